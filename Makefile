@@ -1,0 +1,40 @@
+# Two set-up commands (see README): `make run` and `make test`.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+
+.PHONY: run test install install-test web lint bench clean
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install -q --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/pip install -q -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+# The web bundle is built when web/ has a package.json.
+web:
+	@if [ -f web/package.json ]; then cd web && npm ci --no-audit --no-fund && npm run build; fi
+
+# Install everything, then start the main job.
+run: install web
+	$(BIN)/kilobot sim
+
+# Install what the tests need (Python packages, the browser for the UI tests), then run the suite.
+test: install web
+	@if [ -f web/package.json ] && ! command -v chromium >/dev/null 2>&1; then \
+		apt-get update -qq && apt-get install -y -qq chromium fonts-liberation >/dev/null; fi
+	$(BIN)/python -m pytest -q
+
+lint: install
+	$(BIN)/ruff check app interpreter planner tests benchmarks
+
+bench: install
+	$(BIN)/kilobot bench all
+
+clean:
+	rm -rf $(VENV) web/node_modules web/dist

@@ -1,0 +1,1 @@
+"""The server side: HTTP API, live events, 3D scene, simulated services and the CLI."""

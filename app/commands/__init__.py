@@ -1,0 +1,1 @@
+"""Subcommands of ``kilobot``: one module each, with ``register(subparsers)``."""

@@ -1,0 +1,1 @@
+"""The KiloBot language: program model, node registry, compiler, interpreter, RPC client."""

@@ -1,0 +1,458 @@
+"""The cell: one workstation — robot, tools, static geometry, camera, pallets, devices.
+
+A cell file is YAML or JSON validated by :class:`Cell`. Field descriptions are
+the documentation users read (``docs/cells.md`` is generated from them by
+``scripts/generate.py``). See :func:`load_cell`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from planner.geometry import Pose
+
+# --------------------------------------------------------------------------- shapes
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class BoxShape(_Strict):
+    """An axis-aligned box in its own frame, centred on the frame origin."""
+
+    type: Literal["box"] = "box"
+    half_extents: tuple[float, float, float] = Field(
+        ..., description="Half sizes along x, y, z in metres."
+    )
+
+    @model_validator(mode="after")
+    def _positive(self) -> BoxShape:
+        if any(not (h > 0 and math.isfinite(h)) for h in self.half_extents):
+            raise ValueError("half_extents must be positive")
+        return self
+
+
+class CylinderShape(_Strict):
+    """A cylinder along its frame's z axis, centred on the frame origin."""
+
+    type: Literal["cylinder"] = "cylinder"
+    radius: float = Field(..., gt=0, description="Radius in metres.")
+    length: float = Field(..., gt=0, description="Length along z in metres.")
+
+
+class SphereShape(_Strict):
+    """A sphere centred on its frame origin."""
+
+    type: Literal["sphere"] = "sphere"
+    radius: float = Field(..., gt=0, description="Radius in metres.")
+
+
+class MeshShape(_Strict):
+    """A triangle mesh file (STL, OBJ, DAE…), relative paths resolved from the cell file."""
+
+    type: Literal["mesh"] = "mesh"
+    path: str = Field(..., description="Mesh file; relative to the cell file's folder.")
+    scale: tuple[float, float, float] = Field((1.0, 1.0, 1.0), description="Scale per axis.")
+
+
+Shape = Annotated[BoxShape | CylinderShape | SphereShape | MeshShape, Field(discriminator="type")]
+
+
+class Obstacle(_Strict):
+    """A static collision object of the cell (table, wall, conveyor frame…)."""
+
+    name: str = Field(..., description="Unique name; failures and the 3D view use it.")
+    shape: Shape
+    pose: Pose = Field(default_factory=Pose, description="Pose of the shape in the world frame.")
+    color: tuple[float, float, float] = Field(
+        (0.6, 0.6, 0.65), description="RGB colour in [0, 1] for the 3D view."
+    )
+
+
+class ToolGeometry(_Strict):
+    """One collision shape of a tool, posed relative to the robot's flange."""
+
+    shape: Shape
+    pose: Pose = Field(default_factory=Pose, description="Pose wrt the flange frame.")
+
+
+# --------------------------------------------------------------------------- robot and tools
+
+BUNDLED_ROBOTS: dict[str, dict[str, str]] = {
+    "ur5": {
+        "urdf": "ur_description/urdf/ur5_robot.urdf",
+        "srdf": "ur_description/srdf/ur5.srdf",
+        "flange": "tool0",
+        "kind": "ur",
+    },
+    "ur10": {
+        "urdf": "ur_description/urdf/ur10_robot.urdf",
+        "srdf": "ur_description/srdf/ur5.srdf",
+        "flange": "tool0",
+        "kind": "ur",
+    },
+    "panda": {
+        "urdf": "panda_description/urdf/panda.urdf",
+        "srdf": "panda_description/srdf/panda.srdf",
+        "flange": "panda_link8",
+        "kind": "generic",
+    },
+}
+"""Robots shipped by ``example-robot-data``, by the name a cell uses."""
+
+
+class RobotSpec(_Strict):
+    """The arm: a bundled model by name, or a URDF + SRDF of your own."""
+
+    model: str | None = Field(
+        None, description=f"Bundled robot name: one of {', '.join(BUNDLED_ROBOTS)}."
+    )
+    urdf: str | None = Field(None, description="URDF path (instead of `model`).")
+    srdf: str | None = Field(
+        None, description="SRDF path with the disabled collision pairs (instead of `model`)."
+    )
+    package_dirs: list[str] = Field(
+        default_factory=list, description="Folders that `package://` URIs are resolved in."
+    )
+    flange_frame: str | None = Field(
+        None, description="Frame the tools are mounted on (default: the bundled model's)."
+    )
+    base_pose: Pose = Field(default_factory=Pose, description="Pose of the robot base in the world.")
+    home: list[float] = Field(..., description="Home joint positions in radians.")
+    velocity_limits: list[float] | None = Field(
+        None, description="Joint velocity limits in rad/s (default: the URDF's)."
+    )
+    acceleration_limits: list[float] | None = Field(
+        None, description="Joint acceleration limits in rad/s² (default: 4 × velocity limits)."
+    )
+
+    @model_validator(mode="after")
+    def _one_source(self) -> RobotSpec:
+        if self.model is None and self.urdf is None:
+            raise ValueError("give either `model` (a bundled robot) or `urdf` + `srdf`")
+        if self.model is not None and self.urdf is not None:
+            raise ValueError("give `model` or `urdf`, not both")
+        if self.model is not None and self.model not in BUNDLED_ROBOTS:
+            raise ValueError(
+                f"unknown bundled robot {self.model!r}; known: {', '.join(BUNDLED_ROBOTS)}"
+            )
+        if self.urdf is not None and self.flange_frame is None:
+            raise ValueError("a custom `urdf` needs `flange_frame`")
+        for name in ("velocity_limits", "acceleration_limits"):
+            lim = getattr(self, name)
+            if lim is not None and any(not (v > 0 and math.isfinite(v)) for v in lim):
+                raise ValueError(f"{name} must be positive")
+        if not all(math.isfinite(v) for v in self.home):
+            raise ValueError("home must be finite")
+        return self
+
+
+class SuctionZone(_Strict):
+    """A separately switched part of a suction cup, for picking several objects at once."""
+
+    name: str = Field(..., description="Zone name, e.g. `left`.")
+    offset: tuple[float, float] = Field(
+        ..., description="Centre of the zone in the TCP's x-y plane, metres."
+    )
+    size: tuple[float, float] = Field(..., description="Zone size along TCP x and y, metres.")
+    output: int = Field(..., ge=0, description="Digital output that switches this zone.")
+
+
+class _ToolBase(_Strict):
+    name: str = Field(..., description="Tool name, unique in the cell.")
+    tcp: Pose = Field(
+        default_factory=Pose, description="Tool centre point wrt the flange; z points out of the tool."
+    )
+    geometry: list[ToolGeometry] = Field(
+        default_factory=list, description="Collision shapes of the tool, wrt the flange."
+    )
+    outputs: list[int] = Field(
+        default_factory=list,
+        description="Digital outputs that drive the tool (on = grip). Setting any of them on attaches objects at the TCP.",
+    )
+    max_payload: float = Field(10.0, gt=0, description="Largest mass the tool can hold, kg.")
+
+
+class SuctionTool(_ToolBase):
+    """A vacuum suction cup (or pad)."""
+
+    kind: Literal["suction"] = "suction"
+    size: tuple[float, float] = Field(
+        ..., description="Suction area along TCP x and y, metres."
+    )
+    zones: list[SuctionZone] = Field(
+        default_factory=list, description="Zones for multi-pick; empty means one zone."
+    )
+
+
+class ParallelJawTool(_ToolBase):
+    """A two-finger parallel-jaw gripper closing along TCP y."""
+
+    kind: Literal["parallel_jaw"] = "parallel_jaw"
+    max_opening: float = Field(..., gt=0, description="Largest finger opening, metres.")
+    min_opening: float = Field(0.0, ge=0, description="Smallest finger opening, metres.")
+    finger_depth: float = Field(0.03, gt=0, description="How far the fingers reach past the TCP, metres.")
+
+
+Tool = Annotated[SuctionTool | ParallelJawTool, Field(discriminator="kind")]
+
+
+# --------------------------------------------------------------------------- cell furniture
+
+
+class Camera(_Strict):
+    """The camera of the perception service; it sees objects inside its view cone."""
+
+    id: str = Field("camera", description="Service id of the perception service.")
+    pose: Pose = Field(
+        ..., description="Camera pose in the world; it looks along its +z axis."
+    )
+    fov: tuple[float, float] = Field(
+        (1.0, 0.8), description="Horizontal and vertical field of view, radians."
+    )
+    range: tuple[float, float] = Field((0.2, 3.0), description="Near and far limits, metres.")
+
+
+class Bin(_Strict):
+    """An open box that objects lie in; its floor and four walls become obstacles."""
+
+    name: str = Field(..., description="Bin name; scenes place objects `in` it.")
+    pose: Pose = Field(..., description="Pose of the centre of the bin's inner floor.")
+    inner_size: tuple[float, float, float] = Field(..., description="Inner length, width, height.")
+    wall: float = Field(0.01, gt=0, description="Wall and floor thickness, metres.")
+
+
+class Pallet(_Strict):
+    """A pallet that boxes are stacked on."""
+
+    name: str = Field(..., description="Pallet name; PalletizationMove and scenes refer to it.")
+    pose: Pose = Field(..., description="Pose of the centre of the pallet's top surface.")
+    size: tuple[float, float] = Field(..., description="Length and width of the top, metres.")
+    height: float = Field(0.14, gt=0, description="Height of the pallet itself, metres.")
+    max_stack_height: float = Field(1.2, gt=0, description="Highest allowed stack, metres.")
+
+
+class Conveyor(_Strict):
+    """A belt conveyor: boxes arrive at (or leave from) its pick/place spot."""
+
+    name: str = Field(..., description="Conveyor name.")
+    pose: Pose = Field(..., description="Pose of the centre of the belt surface.")
+    size: tuple[float, float] = Field(..., description="Belt length (along x) and width.")
+    height: float = Field(0.8, gt=0, description="Height of the belt above the floor.")
+
+
+class Device(_Strict):
+    """An external device reached as a service."""
+
+    id: str = Field(..., description="Service id, e.g. `vibrator`.")
+    kind: Literal["vibrator", "conveyor", "pallet_pattern", "io"] = Field(
+        ..., description="What the simulated service behind this id does."
+    )
+    target: str | None = Field(
+        None, description="The bin, conveyor or pallet the device acts on."
+    )
+
+
+class Cell(_Strict):
+    """One workstation."""
+
+    name: str = Field(..., description="Cell name; programs name it in `cell`.")
+    description: str = Field("", description="What this cell is for.")
+    robot: RobotSpec
+    tools: list[Tool] = Field(..., min_length=1, description="Tools; index 0 is active at start.")
+    obstacles: list[Obstacle] = Field(default_factory=list, description="Static collision objects.")
+    bins: list[Bin] = Field(default_factory=list)
+    pallets: list[Pallet] = Field(default_factory=list)
+    conveyors: list[Conveyor] = Field(default_factory=list)
+    camera: Camera
+    devices: list[Device] = Field(default_factory=list)
+    source: str | None = Field(None, description="Set by the loader: the file this cell came from.")
+
+    @model_validator(mode="after")
+    def _unique_names(self) -> Cell:
+        problems: list[str] = []
+        for what, items in (
+            ("tool", [t.name for t in self.tools]),
+            ("obstacle/bin/pallet/conveyor", [o.name for o in self.obstacles]
+             + [b.name for b in self.bins] + [p.name for p in self.pallets]
+             + [c.name for c in self.conveyors]),
+            ("device", [d.id for d in self.devices] + [self.camera.id, "robot"]),
+        ):
+            dup = sorted({n for n in items if items.count(n) > 1})
+            if dup:
+                problems.append(f"duplicate {what} name(s): {', '.join(dup)}")
+        targets = {b.name for b in self.bins} | {p.name for p in self.pallets} | {
+            c.name for c in self.conveyors
+        }
+        for d in self.devices:
+            if d.target is not None and d.target not in targets:
+                problems.append(f"device {d.id!r} targets unknown {d.target!r}")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    def tool(self, name: str):
+        """The tool called ``name``."""
+        for t in self.tools:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+    def all_obstacles(self) -> list[Obstacle]:
+        """Every static collision object, with bins, pallets and conveyors expanded into boxes."""
+        from planner.geometry import pose_matrix
+
+        out = list(self.obstacles)
+
+        def child(name: str, base: Pose, offset, half, color) -> Obstacle:
+            T = base.matrix() @ pose_matrix(offset)
+            return Obstacle(
+                name=name, shape=BoxShape(half_extents=half), pose=Pose.from_matrix(T), color=color
+            )
+
+        for b in self.bins:
+            lx, ly, lz = b.inner_size
+            w = b.wall
+            brown = (0.45, 0.5, 0.6)
+            out.append(child(f"{b.name}_floor", b.pose, (0, 0, -w / 2), (lx / 2 + w, ly / 2 + w, w / 2), brown))
+            out.append(child(f"{b.name}_wall_xp", b.pose, (lx / 2 + w / 2, 0, lz / 2), (w / 2, ly / 2 + w, lz / 2), brown))
+            out.append(child(f"{b.name}_wall_xn", b.pose, (-lx / 2 - w / 2, 0, lz / 2), (w / 2, ly / 2 + w, lz / 2), brown))
+            out.append(child(f"{b.name}_wall_yp", b.pose, (0, ly / 2 + w / 2, lz / 2), (lx / 2, w / 2, lz / 2), brown))
+            out.append(child(f"{b.name}_wall_yn", b.pose, (0, -ly / 2 - w / 2, lz / 2), (lx / 2, w / 2, lz / 2), brown))
+        for p in self.pallets:
+            lx, ly = p.size
+            out.append(child(p.name, p.pose, (0, 0, -p.height / 2), (lx / 2, ly / 2, p.height / 2), (0.7, 0.55, 0.35)))
+        for c in self.conveyors:
+            lx, ly = c.size
+            out.append(child(c.name, c.pose, (0, 0, -0.05), (lx / 2, ly / 2, 0.05), (0.25, 0.25, 0.28)))
+        return out
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class CellError(ValueError):
+    """A cell file that cannot be loaded; the message names the file and the field."""
+
+
+def samples_dir() -> Path:
+    """The folder of shipped samples (``KILOBOT_SAMPLES`` overrides it)."""
+    env = os.environ.get("KILOBOT_SAMPLES")
+    return Path(env) if env else Path(__file__).resolve().parent.parent / "samples"
+
+
+def robot_data_dir() -> Path:
+    """``share/`` of the installed example-robot-data (holds ``example-robot-data/robots``)."""
+    import pinocchio  # noqa: F401  (imports cmeel, which puts its prefix on sys.path)
+    import cmeel
+
+    return Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
+
+
+def format_validation_error(err: ValidationError, source: str) -> str:
+    """One line per problem, each naming the field path, e.g. ``tools.0.size``."""
+    lines = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        lines.append(f"{source}: {loc}: {e['msg']}")
+    return "\n".join(lines)
+
+
+def read_data_file(path: Path) -> object:
+    """Parse a YAML or JSON file (by suffix), raising :class:`CellError` naming the file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise CellError(f"{path}: cannot read: {e.strerror}") from None
+    try:
+        return json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as e:
+        raise CellError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'YAML'}: {e}") from None
+
+
+def resolve_sample(name_or_path: str, kind: str) -> Path:
+    """A file of ``samples/<kind>/`` by name (``ur5_bin``), or a path as given."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml", ".json") and p.exists():
+        return p
+    for suffix in (".yaml", ".yml", ".json"):
+        cand = samples_dir() / kind / f"{name_or_path}{suffix}"
+        if cand.exists():
+            return cand
+    raise CellError(f"no {kind[:-1]} named {name_or_path!r} (looked in {kind}/ and as a path)")
+
+
+def load_cell(name_or_path: str | Path) -> Cell:
+    """Load and validate a cell by name (``samples/cells/<name>.yaml``) or path."""
+    path = resolve_sample(str(name_or_path), "cells")
+    data = read_data_file(path)
+    if not isinstance(data, dict):
+        raise CellError(f"{path}: a cell file must be a mapping at the top level")
+    try:
+        cell = Cell.model_validate({**data, "source": str(path)})
+    except ValidationError as e:
+        raise CellError(format_validation_error(e, str(path))) from None
+    return cell
+
+
+def list_cells() -> list[Path]:
+    """The shipped cell files."""
+    d = samples_dir() / "cells"
+    return sorted(p for p in d.iterdir() if p.suffix in (".yaml", ".yml", ".json"))
+
+
+def robot_files(spec: RobotSpec, cell_source: str | None = None) -> tuple[Path, Path, list[Path], str]:
+    """URDF, SRDF, package dirs and flange frame of a cell's robot."""
+    if spec.model is not None:
+        b = BUNDLED_ROBOTS[spec.model]
+        share = robot_data_dir()
+        robots = share / "example-robot-data" / "robots"
+        return robots / b["urdf"], robots / b["srdf"], [share], spec.flange_frame or b["flange"]
+    base = Path(cell_source).parent if cell_source else Path.cwd()
+
+    def rel(p: str) -> Path:
+        q = Path(p)
+        return q if q.is_absolute() else base / q
+
+    assert spec.urdf is not None and spec.flange_frame is not None
+    srdf = rel(spec.srdf) if spec.srdf else None
+    return rel(spec.urdf), srdf, [rel(d) for d in spec.package_dirs], spec.flange_frame  # type: ignore[return-value]
+
+
+def _docs() -> str:
+    """Markdown reference of the cell format, generated from the models."""
+    out = ["# Cell file reference", "",
+           "Generated by `scripts/generate.py` from `planner/cell.py`; do not edit.", "",
+           "A cell file (YAML or JSON) describes one workstation. Units: metres, radians, "
+           "seconds; poses are `{position: [x, y, z], orientation: [w, x, y, z]}` in the world "
+           "frame unless a field says otherwise. See `samples/cells/` for complete examples.", ""]
+    models = [Cell, RobotSpec, SuctionTool, ParallelJawTool, SuctionZone, ToolGeometry, Obstacle,
+              Bin, Pallet, Conveyor, Camera, Device, BoxShape, CylinderShape, SphereShape, MeshShape, Pose]
+    for m in models:
+        out += [f"## `{m.__name__}`", "", (m.__doc__ or "").strip(), "",
+                "| field | type | default | meaning |", "|---|---|---|---|"]
+        for fname, f in m.model_fields.items():
+            if fname == "source":
+                continue
+            ann = getattr(f.annotation, "__name__", None) or str(f.annotation).replace("typing.", "")
+            ann = ann.replace("planner.cell.", "").replace("planner.geometry.", "").replace("|", "or")
+            default = "required" if f.is_required() else (
+                "—" if f.default_factory is not None else f"`{json.dumps(f.default)}`")
+            out.append(f"| `{fname}` | {ann} | {default} | {(f.description or '').replace('|', '/')} |")
+        out.append("")
+    return "\n".join(out)
+
+
+if __name__ == "__main__":
+    import sys
+
+    if "--docs" in sys.argv:
+        sys.stdout.write(_docs())

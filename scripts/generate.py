@@ -1,0 +1,48 @@
+"""Regenerate every generated file of the repository (docs and, later, web types).
+
+``python scripts/generate.py`` writes them; ``--check`` exits 1 and names the
+stale ones instead (the test suite runs that).
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+
+def _cell_docs() -> str:
+    from planner.cell import _docs
+
+    return _docs()
+
+
+# Each generated file: path relative to the repository, and the function producing its text.
+GENERATED: dict[str, Callable[[], str]] = {
+    "docs/cells.md": _cell_docs,
+}
+
+
+def main(argv: list[str]) -> int:
+    check = "--check" in argv
+    stale = []
+    for rel, make in GENERATED.items():
+        path = ROOT / rel
+        text = make()
+        if check:
+            if not path.exists() or path.read_text(encoding="utf-8") != text:
+                stale.append(rel)
+        else:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+    if stale:
+        print("stale generated files (run `python scripts/generate.py`): " + ", ".join(stale))
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
