@@ -1,0 +1,69 @@
+"""``kilobot serve``: the browser IDE and the HTTP API."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import sys
+import threading
+import webbrowser
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("serve", help="start the browser IDE and the HTTP API")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1; anything else needs --token)")
+    p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
+    p.add_argument("--workspace", default=None,
+                   help="folder of the programs (default: $KILOBOT_WORKSPACE or the user's "
+                        "data folder)")
+    p.add_argument("--token", default=os.environ.get("KILOBOT_TOKEN"),
+                   help="shared secret required from every client (default $KILOBOT_TOKEN); "
+                        "use `--token auto` to generate one")
+    p.add_argument("--no-3d", action="store_true", help="do not start the 3D view")
+    p.add_argument("--open", action="store_true", help="open the IDE in the web browser")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    import socket
+
+    import uvicorn
+
+    from app.main import AppConfig, create_app
+    from app.security import SecurityConfig, is_loopback
+    from app.store import default_workspace
+
+    token = args.token
+    if token == "auto":
+        token = secrets.token_urlsafe(18)
+    sec = SecurityConfig(host=args.host, token=token or None)
+    try:
+        sec.check()
+    except ValueError as e:
+        print(f"kilobot serve: {e}", file=sys.stderr)
+        return 2
+    ws = Path(args.workspace).expanduser() if args.workspace else default_workspace()
+    app = create_app(AppConfig(workspace=ws, security=sec, scene3d=not args.no_3d))
+
+    sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+    try:
+        sock.bind((args.host, args.port))
+    except OSError as e:
+        print(f"kilobot serve: cannot listen on {args.host}:{args.port}: {e.strerror}",
+              file=sys.stderr)
+        return 2
+    port = sock.getsockname()[1]
+    shown = "127.0.0.1" if args.host in ("0.0.0.0", "::") or is_loopback(args.host) else args.host
+    host_part = f"[{shown}]" if ":" in shown else shown
+    url = f"http://{host_part}:{port}/" + (f"?token={token}" if token else "")
+    print(f"KiloBot IDE: {url}  (workspace {ws})", flush=True)
+    if args.open:
+        threading.Timer(1.0, webbrowser.open, args=(url,)).start()
+    config = uvicorn.Config(app, log_level="warning", ws_max_size=sec.max_body,
+                            timeout_graceful_shutdown=5)
+    server = uvicorn.Server(config)
+    server.run(sockets=[sock])
+    return 0

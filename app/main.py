@@ -1,0 +1,112 @@
+"""The IDE server: FastAPI app factory and lifespan. It only wires; routers do the work."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from fastapi import FastAPI, Request
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.staticfiles import StaticFiles
+
+from app.routers import catalog, cells, compile, programs, runs, scene
+from app.security import BodyTooLarge, SecurityConfig, SecurityMiddleware
+from app.store import ProgramStore, default_workspace
+
+log = logging.getLogger(__name__)
+
+WEB_DIST = Path(__file__).resolve().parent.parent / "web" / "dist"
+
+
+@dataclass
+class AppConfig:
+    """How to build the app."""
+
+    workspace: Path = field(default_factory=default_workspace)
+    """Folder the programs are stored in."""
+    security: SecurityConfig = field(default_factory=SecurityConfig)
+    """Host, token and body-size rules."""
+    scene3d: bool = True
+    """Start the viser 3D view."""
+    web_dist: Path = WEB_DIST
+    """Built editor bundle (``web/dist``), served at ``/``."""
+    seed_samples: bool = True
+    """Copy the shipped sample programs into the workspace on start."""
+
+
+def create_app(config: AppConfig | None = None) -> FastAPI:
+    """Build the IDE app (API, 3D view proxy, editor bundle) for ``config``."""
+    cfg = config or AppConfig()
+    cfg.security.check()
+
+    @contextlib.asynccontextmanager
+    async def lifespan(app: FastAPI):
+        loop = asyncio.get_running_loop()
+        view = None
+        if cfg.scene3d:
+            from app.scene3d import Scene3D
+
+            view = await asyncio.to_thread(Scene3D, loop)
+        app.state.scene = view
+        app.state.runs = runs.RunManager(view)
+        try:
+            yield
+        finally:
+            await app.state.runs.stop_all()
+            if view is not None:
+                view.stop()
+
+    app = FastAPI(
+        title="KiloBot IDE",
+        version="1",
+        summary="Programs, node catalog, compiler, runs and live events of the KiloBot IDE.",
+        lifespan=lifespan,
+    )
+    app.state.store = ProgramStore(cfg.workspace)
+    if cfg.seed_samples:
+        app.state.store.seed_samples()
+    app.state.scene = None
+    app.state.runs = runs.RunManager(None)
+    app.state.config = cfg
+
+    @app.exception_handler(BodyTooLarge)
+    async def _too_large(_request: Request, _exc: BodyTooLarge):
+        return JSONResponse({"detail": f"request body too large (limit "
+                                       f"{cfg.security.max_body} bytes)"}, status_code=413)
+
+    @app.exception_handler(RequestValidationError)
+    async def _invalid(_request: Request, exc: RequestValidationError):
+        problems = []
+        for e in exc.errors():
+            loc = ".".join(str(p) for p in e.get("loc", ()))
+            problems.append(f"{loc}: {e.get('msg')}")
+        return JSONResponse({"detail": "; ".join(problems) or "invalid request",
+                             "errors": [{"loc": list(e.get("loc", ())), "msg": e.get("msg")}
+                                        for e in exc.errors()]}, status_code=422)
+
+    for r in (programs.router, catalog.router, cells.router, compile.router, runs.router,
+              scene.router):
+        app.include_router(r)
+
+    @app.get("/api/health", tags=["meta"], summary="Health")
+    def health() -> dict:
+        """Liveness and what this server offers."""
+        return {"ok": True, "scene3d": app.state.scene is not None,
+                "editor": (cfg.web_dist / "index.html").exists()}
+
+    if (cfg.web_dist / "index.html").exists():
+        app.mount("/", StaticFiles(directory=cfg.web_dist, html=True), name="editor")
+    else:
+        @app.get("/", include_in_schema=False)
+        def no_editor() -> HTMLResponse:
+            return HTMLResponse(
+                "<h1>KiloBot IDE</h1><p>The editor bundle is not built: run <code>make web</code>"
+                " (needs Node 20). The API is at <a href='docs'>/docs</a>.</p>", status_code=503)
+
+    app.add_middleware(SecurityMiddleware, config=cfg.security)
+    return app
+

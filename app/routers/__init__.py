@@ -1,0 +1,1 @@
+"""HTTP routers of the IDE server, one per resource."""

@@ -1,0 +1,37 @@
+"""``/api/compile``: diagnostics for a posted program (the editor calls it as you type)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from fastapi import APIRouter, HTTPException
+
+from app.routers.schemas import CompileResponse, Diagnostic
+
+router = APIRouter(prefix="/api", tags=["compile"])
+
+
+def _as_dict(d: Any) -> dict:
+    if hasattr(d, "model_dump"):
+        return d.model_dump()
+    if isinstance(d, dict):
+        return d
+    return {k: getattr(d, k, None)
+            for k in ("severity", "code", "routine", "node", "port", "message")}
+
+
+def compile_document(program: dict[str, Any]):
+    """Compile a program document; returns the compiler's result object."""
+    try:
+        from interpreter.compiler import compile_program
+    except ImportError as e:
+        raise HTTPException(503, f"the compiler is not available: {e}") from None
+    return compile_program(program)
+
+
+@router.post("/compile", response_model=CompileResponse, summary="Compile a program")
+def compile_endpoint(program: dict[str, Any]) -> CompileResponse:
+    """Check a program without running it; every problem is listed, with routine, node, port."""
+    result = compile_document(program)
+    diags = [Diagnostic(**_as_dict(d)) for d in result.diagnostics]
+    return CompileResponse(ok=bool(result.ok), diagnostics=diags)

@@ -1,0 +1,255 @@
+"""``/api/runs``: start a program against the simulated services, control it, stream its events.
+
+A run is an :class:`app.runner.Run`. The :class:`RunManager` keeps each run's
+events so that a WebSocket opened late (or reopened) replays them from the
+start before following live ones, and hands robot and planning events to the
+3D scene.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import uuid
+from dataclasses import dataclass, field
+from typing import Any
+
+from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+
+from app.routers.compile import _as_dict, compile_document
+from app.routers.deps import Runs, Store
+from app.routers.schemas import HelloMessage, RunInfo, RunList, RunRequest, StreamEndMessage
+from app.store import StoreError
+
+log = logging.getLogger(__name__)
+
+router = APIRouter(prefix="/api/runs", tags=["runs"])
+
+KEEP_RUNS = 20
+"""Finished runs remembered (events and result); older ones are forgotten."""
+
+
+def event_dict(ev: Any) -> dict:
+    """An interpreter event as a JSON-able dict."""
+    if hasattr(ev, "model_dump"):
+        return ev.model_dump(mode="json")
+    return dict(ev)
+
+
+@dataclass
+class ManagedRun:
+    """A run and what the server keeps of it."""
+
+    run_id: str
+    program: str
+    scene: str | None
+    run: Any
+    cell: str | None = None
+    status: str = "starting"
+    events: list[dict] = field(default_factory=list)
+    listeners: set[asyncio.Queue] = field(default_factory=set)
+    result: dict | None = None
+    pump: asyncio.Task | None = None
+    ended: asyncio.Event = field(default_factory=asyncio.Event)
+
+    def info(self) -> RunInfo:
+        """The run's public state."""
+        return RunInfo(run_id=self.run_id, status=self.status, program=self.program,
+                       scene=self.scene, events=len(self.events), result=self.result)
+
+
+class RunManager:
+    """The runs of this server process."""
+
+    def __init__(self, scene=None):
+        self.runs: dict[str, ManagedRun] = {}
+        self.scene = scene
+
+    async def start(self, program: dict, req: RunRequest) -> ManagedRun:
+        """Compile and start ``program``; 422 with the diagnostics when it does not compile."""
+        try:
+            from app.runner import Run
+        except ImportError as e:
+            raise HTTPException(503, f"the runner is not available: {e}") from None
+        result = compile_document(program)
+        if not result.ok:
+            raise HTTPException(422, {
+                "message": "the program has errors; fix them before running it",
+                "diagnostics": [_as_dict(d) for d in result.diagnostics]})
+        run = Run(result, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
+                  preplan=req.preplan, max_steps=req.max_steps)
+        rid = getattr(run, "run_id", None) or uuid.uuid4().hex[:12]
+        m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
+                       scene=req.scene, run=run, cell=program.get("cell"))
+        queue = run.subscribe()
+        self.runs[m.run_id] = m
+        self._forget_old()
+        if self.scene is not None and m.cell:
+            self.scene.follow_run(m.run_id, m.cell)
+        await run.start()
+        m.status = "running"
+        m.pump = asyncio.create_task(self._pump(m, queue))
+        return m
+
+    async def _pump(self, m: ManagedRun, queue: asyncio.Queue) -> None:
+        try:
+            while True:
+                ev = await queue.get()
+                if ev is None:
+                    break
+                d = event_dict(ev)
+                self._publish(m, d)
+                if d.get("type") == "run_ended":
+                    m.status = str(d.get("status", "finished"))
+                    break
+            res = await m.run.wait()
+            m.result = res.model_dump(mode="json") if hasattr(res, "model_dump") else dict(res)
+            m.status = str(m.result.get("status", m.status))
+        except Exception as e:  # a fault of the runner: the run failed, the server goes on
+            log.exception("run %s", m.run_id)
+            m.status = "failed"
+            m.result = m.result or {"status": "failed", "error": {"code": "internal",
+                                                                   "message": str(e)}}
+        finally:
+            end = StreamEndMessage(run_id=m.run_id, status=m.status).model_dump()
+            for q in list(m.listeners):
+                q.put_nowait(end)
+            m.ended.set()
+
+    def _publish(self, m: ManagedRun, d: dict) -> None:
+        m.events.append(d)
+        t = d.get("type")
+        if t == "run_paused":
+            m.status = "paused"
+        elif t == "run_resumed":
+            m.status = "running"
+        for q in list(m.listeners):
+            q.put_nowait(d)
+        if self.scene is not None:
+            try:
+                self.scene.on_event(m.run_id, d)
+            except Exception:
+                log.exception("3D scene could not show event %s", t)
+
+    def _forget_old(self) -> None:
+        done = [r for r in self.runs.values() if r.ended.is_set()]
+        for r in done[: max(0, len(self.runs) - KEEP_RUNS)]:
+            self.runs.pop(r.run_id, None)
+
+    def get(self, run_id: str) -> ManagedRun:
+        """A run by id; 404 if unknown."""
+        m = self.runs.get(run_id)
+        if m is None:
+            raise HTTPException(404, f"no run with id {run_id!r}")
+        return m
+
+    async def stop_all(self) -> None:
+        """Stop every run still going (server shutdown)."""
+        for m in list(self.runs.values()):
+            if not m.ended.is_set():
+                with contextlib.suppress(Exception):
+                    m.run.stop()
+                with contextlib.suppress(Exception):
+                    await asyncio.wait_for(m.ended.wait(), 5)
+            if m.pump and not m.pump.done():
+                m.pump.cancel()
+
+
+@router.post("", response_model=RunInfo, status_code=201, summary="Start a run",
+             responses={422: {"description": "the program does not compile"}})
+async def start_run(body: RunRequest, runs: Runs, store: Store) -> RunInfo:
+    """Start a program (posted, or stored by name) against the simulated cell."""
+    program = body.program
+    if program is None:
+        if not body.program_name:
+            raise HTTPException(422, "give `program` (a document) or `program_name`")
+        try:
+            program = store.get(body.program_name).program
+        except StoreError as e:
+            raise HTTPException(e.status, str(e)) from None
+    m = await runs.start(program, body)
+    return m.info()
+
+
+@router.get("", response_model=RunList, summary="List runs")
+def list_runs(runs: Runs) -> RunList:
+    """Runs this server knows, newest first."""
+    return RunList(runs=[m.info() for m in reversed(list(runs.runs.values()))])
+
+
+@router.get("/{run_id}", response_model=RunInfo, summary="Run status")
+def get_run(run_id: str, runs: Runs) -> RunInfo:
+    """Status of a run (and its result once ended)."""
+    return runs.get(run_id).info()
+
+
+@router.get("/{run_id}/result", summary="Run result")
+def get_result(run_id: str, runs: Runs) -> dict[str, Any]:
+    """The run result (LANGUAGE.md §8); 409 while the run is still going."""
+    m = runs.get(run_id)
+    if m.result is None:
+        raise HTTPException(409, f"run {run_id} has not ended yet (status {m.status})")
+    return m.result
+
+
+@router.get("/{run_id}/events", summary="Events so far")
+def get_events(run_id: str, runs: Runs, since: int = 0) -> list[dict[str, Any]]:
+    """The events emitted so far (from index ``since``); the WebSocket streams them live."""
+    return runs.get(run_id).events[since:]
+
+
+def _control(name: str):
+    async def control(run_id: str, runs: Runs) -> RunInfo:
+        m = runs.get(run_id)
+        if m.ended.is_set():
+            raise HTTPException(409, f"run {run_id} has already ended ({m.status})")
+        r = getattr(m.run, name)()
+        if asyncio.iscoroutine(r):
+            await r
+        if name == "pause":
+            m.status = "paused"
+        elif name in ("resume", "step"):
+            m.status = "running" if name == "resume" else "paused"
+        return m.info()
+
+    control.__name__ = f"{name}_run"
+    control.__doc__ = f"{name.capitalize()} a run."
+    return control
+
+
+for _name in ("stop", "pause", "resume", "step"):
+    router.add_api_route(f"/{{run_id}}/{_name}", _control(_name), methods=["POST"],
+                         response_model=RunInfo, summary=f"{_name.capitalize()} a run")
+
+
+@router.websocket("/{run_id}/events")
+async def run_events(ws: WebSocket, run_id: str) -> None:
+    """Every event of the run: first those already emitted, then live ones, then stream_end."""
+    runs: RunManager = ws.app.state.runs
+    m = runs.runs.get(run_id)
+    if m is None:
+        await ws.close(code=4404, reason=f"no run with id {run_id}")
+        return
+    await ws.accept()
+    q: asyncio.Queue = asyncio.Queue()
+    backlog = list(m.events)
+    m.listeners.add(q)
+    try:
+        await ws.send_json(HelloMessage(stream="run").model_dump())
+        for d in backlog:
+            await ws.send_json(d)
+        if m.ended.is_set() and q.empty():
+            await ws.send_json(StreamEndMessage(run_id=m.run_id, status=m.status).model_dump())
+            return
+        while True:
+            d = await q.get()
+            await ws.send_json(d)
+            if d.get("type") == "stream_end":
+                return
+    except WebSocketDisconnect:
+        pass
+    finally:
+        m.listeners.discard(q)
+        with contextlib.suppress(Exception):
+            await ws.close()

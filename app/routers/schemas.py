@@ -1,0 +1,204 @@
+"""Request and response models of the HTTP API and the server's WebSocket messages.
+
+These models are the contract with the browser: the OpenAPI document is built
+from them and ``web/src/generated/api.ts`` is generated from them
+(``scripts/generate.py``), so the editor never re-declares a message by hand.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, Field
+
+
+class ProgramInfo(BaseModel):
+    """One entry of the program list."""
+
+    name: str = Field(..., description="Program name (its file name in the workspace).")
+    revision: int = Field(..., description="Current revision; grows by one per save.")
+
+
+class ProgramList(BaseModel):
+    """The programs of the workspace."""
+
+    programs: list[ProgramInfo] = Field(..., description="Stored programs, sorted by name.")
+    workspace: str = Field(..., description="Workspace folder the programs live in.")
+
+
+class StoredProgram(BaseModel):
+    """A program document with its name and revision."""
+
+    name: str = Field(..., description="Program name.")
+    revision: int = Field(..., description="Revision of this version.")
+    program: dict[str, Any] = Field(..., description="The program document (LANGUAGE.md §1).")
+
+
+class SaveRequest(BaseModel):
+    """Body of a save: the program and the revision it was edited from."""
+
+    program: dict[str, Any] = Field(..., description="The program document to store.")
+    revision: int = Field(
+        0, ge=0,
+        description="Revision the edit started from: 0 for a new program. A stale one is refused "
+                    "with 409.")
+
+
+class RestoreRequest(BaseModel):
+    """Body of a restore: which earlier version becomes current."""
+
+    revision: int = Field(..., ge=1, description="The kept revision to restore.")
+    base_revision: int = Field(..., ge=0, description="The current revision the client knows.")
+
+
+class HistoryEntry(BaseModel):
+    """One kept earlier version of a program."""
+
+    revision: int = Field(..., description="Revision number of that version.")
+    saved_at: float = Field(..., description="When it was replaced, seconds since the epoch.")
+
+
+class History(BaseModel):
+    """Earlier versions of a program, newest first."""
+
+    name: str = Field(..., description="Program name.")
+    revision: int = Field(..., description="Current revision.")
+    versions: list[HistoryEntry] = Field(..., description="Kept versions, newest first.")
+
+
+class Diagnostic(BaseModel):
+    """One problem the compiler found (LANGUAGE.md §7)."""
+
+    severity: Literal["error", "warning", "info"] = Field(..., description="How bad it is.")
+    code: str = Field(..., description="Stable code, e.g. `E_UNWIRED_PORT`.")
+    routine: str | None = Field(None, description="Routine the problem is in.")
+    node: str | None = Field(None, description="Node id the problem is at, if any.")
+    port: str | None = Field(None, description="Out-port the problem is at, if any.")
+    message: str = Field(..., description="What is wrong, for people.")
+
+
+class CompileResponse(BaseModel):
+    """Result of compiling a posted program."""
+
+    ok: bool = Field(..., description="True when there is no error (warnings allowed).")
+    diagnostics: list[Diagnostic] = Field(..., description="Every problem found.")
+
+
+class CellInfo(BaseModel):
+    """One shipped cell."""
+
+    name: str = Field(..., description="Cell name, as programs name it.")
+    description: str = Field("", description="What the cell is for.")
+    robot: str = Field(..., description="Robot model.")
+    tools: list[str] = Field(..., description="Tool names, in index order.")
+    devices: list[str] = Field(..., description="Service ids of the cell's devices.")
+
+
+class SceneInfo(BaseModel):
+    """One shipped scene (objects to place in a cell for a simulated run)."""
+
+    name: str = Field(..., description="Scene name.")
+    cell: str | None = Field(None, description="Cell the scene is made for, if it says.")
+    description: str = Field("", description="What the scene contains.")
+
+
+class RunRequest(BaseModel):
+    """Start a run: a program (posted or stored) against the simulated services."""
+
+    program: dict[str, Any] | None = Field(
+        None, description="The program document to run (takes precedence over `program_name`).")
+    program_name: str | None = Field(None, description="A stored program to run instead.")
+    scene: str | None = Field(None, description="Scene name (samples/scenes) to simulate.")
+    seed: int = Field(0, description="Seed of the simulation.")
+    time_scale: float = Field(
+        1.0, gt=0, le=1000, description="Simulated time factor: 2 runs the robot twice as fast.")
+    preplan: bool = Field(True, description="Plan the next plan-routine while the robot moves.")
+    max_steps: int | None = Field(None, ge=1, description="Stop after this many node steps.")
+
+
+class RunInfo(BaseModel):
+    """State of a run."""
+
+    run_id: str = Field(..., description="Run id, used in every run URL.")
+    status: str = Field(
+        ..., description="`starting`, `running`, `paused`, `finished`, `failed` or `stopped`.")
+    program: str = Field(..., description="Name of the program being run.")
+    scene: str | None = Field(None, description="Scene simulated.")
+    events: int = Field(0, description="Events emitted so far.")
+    result: dict[str, Any] | None = Field(
+        None, description="The run result (LANGUAGE.md §8) once the run has ended.")
+
+
+class RunList(BaseModel):
+    """Runs this server knows, newest first."""
+
+    runs: list[RunInfo] = Field(..., description="Runs, newest first.")
+
+
+class JointsResponse(BaseModel):
+    """The robot's current joint positions (for "teach")."""
+
+    joint_names: list[str] = Field(..., description="Joint names in the robot's order.")
+    positions: list[float] = Field(..., description="Joint positions, radians.")
+    tcp_pose: dict[str, Any] | None = Field(
+        None, description="World pose of the active tool's TCP at those joints.")
+    source: str = Field(..., description="`run` (from the robot service) or `home` (the cell's).")
+
+
+class SelectRequest(BaseModel):
+    """Tell the 3D view which node parameter its gizmo edits."""
+
+    cell: str = Field(..., description="Cell of the program being edited.")
+    routine: str | None = Field(None, description="Routine of the selected node.")
+    node: str | None = Field(None, description="Selected node id; None clears the gizmo.")
+    param: str | None = Field(None, description="Parameter the gizmo edits, e.g. `target`.")
+    kind: Literal["pose", "joints", "none"] = Field(
+        "none", description="Whether that parameter is a pose or joint positions.")
+    value: Any = Field(None, description="Its current value.")
+
+
+class ErrorResponse(BaseModel):
+    """Body of every 4xx answer."""
+
+    detail: Any = Field(..., description="What was wrong with the request, for people.")
+
+
+# --------------------------------------------------------------------------- WebSocket messages
+
+
+class HelloMessage(BaseModel):
+    """First message on every server WebSocket: protocol version and what follows."""
+
+    type: Literal["hello"] = "hello"
+    protocol: int = Field(1, description="Protocol version of the server's messages.")
+    stream: str = Field(..., description="`run` or `scene`.")
+
+
+class ParamEditedMessage(BaseModel):
+    """The 3D gizmo moved: the selected node's parameter has a new value."""
+
+    type: Literal["param_edited"] = "param_edited"
+    routine: str | None = Field(None, description="Routine of the node.")
+    node: str = Field(..., description="Node id.")
+    param: str = Field(..., description="Parameter name.")
+    value: Any = Field(..., description="New value (a pose, or joint positions).")
+
+
+class SceneStatusMessage(BaseModel):
+    """State of the 3D scene (cell shown, run followed)."""
+
+    type: Literal["scene_status"] = "scene_status"
+    cell: str | None = Field(None, description="Cell shown.")
+    run_id: str | None = Field(None, description="Run the robot follows, if any.")
+
+
+class StreamEndMessage(BaseModel):
+    """Last message of a run's event stream."""
+
+    type: Literal["stream_end"] = "stream_end"
+    run_id: str = Field(..., description="The run.")
+    status: str = Field(..., description="Final status.")
+
+
+SERVER_MESSAGES = [HelloMessage, ParamEditedMessage, SceneStatusMessage, StreamEndMessage]
+"""Messages the server sends that are not run events (run events: interpreter.events)."""

@@ -1,0 +1,429 @@
+"""The 3D view: a viser scene of the cell, the robot, objects, tool paths and a pose gizmo.
+
+The viser server runs on loopback in this process (its own thread and event
+loop) and is reached only through the app at ``/viser/``
+(:mod:`app.routers.scene`), which checks the origin. What it shows:
+
+* the cell of the program being edited: obstacles, bins, pallets, conveyors,
+  the camera, and the robot's links (pinocchio forward kinematics of the
+  visual model, meshes loaded by trimesh);
+* while a run is followed: the robot at the joints its ``robot_progress``
+  events report, the perceived objects (``{srv}_perception`` variables), the
+  attached and placed objects, and the tool path of each planned trajectory;
+* a transform gizmo at the pose parameter of the node selected in the editor;
+  dragging it sends :class:`~app.routers.schemas.ParamEditedMessage` to the
+  editor's scene WebSocket, which writes the node's parameter.
+
+Viser callbacks run on viser's threads; they hand work to the app's loop with
+``loop.call_soon_threadsafe``.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.routers.schemas import ParamEditedMessage, SceneStatusMessage, SelectRequest
+from planner.cell import Cell, CellError, load_cell
+from planner.geometry import Pose
+
+log = logging.getLogger(__name__)
+
+CELL_COLOUR = (150, 150, 160)
+BIN_COLOUR = (70, 110, 170)
+PALLET_COLOUR = (170, 130, 80)
+CONVEYOR_COLOUR = (60, 60, 60)
+OBJECT_COLOUR = (230, 150, 40)
+ATTACHED_COLOUR = (60, 190, 90)
+PLACED_COLOUR = (120, 120, 200)
+PATH_COLOUR = (220, 40, 160)
+
+
+def _rgb(c) -> tuple[int, int, int]:
+    return tuple(int(round(255 * float(v))) for v in c)  # type: ignore[return-value]
+
+
+def _pose(p: Any) -> Pose | None:
+    try:
+        return Pose.model_validate(p)
+    except Exception:
+        return None
+
+
+class Scene3D:
+    """The viser server and what it shows (see the module doc)."""
+
+    def __init__(self, loop: asyncio.AbstractEventLoop | None = None, port: int = 0):
+        import viser
+
+        self.loop = loop
+        self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        self.server.gui.configure_theme(show_share_button=False, control_layout="collapsible")
+        self.server.scene.set_up_direction("+z")
+        self.lock = threading.RLock()
+        self.cell: Cell | None = None
+        self.robot = None
+        self.joints: np.ndarray | None = None
+        self.joints_source = "home"
+        self.run_id: str | None = None
+        self.listeners: set[asyncio.Queue] = set()
+        self.selection: SelectRequest | None = None
+        self._gizmo = None
+        self._links: list[tuple[Any, int, np.ndarray]] = []
+        self._mesh_cache: dict[str, Any] = {}
+        self._paths = 0
+        self.gizmo_updates = 0
+
+    @property
+    def port(self) -> int:
+        """Loopback port of the viser server (the app proxies it)."""
+        return int(self.server.get_port())
+
+    def stop(self) -> None:
+        """Stop the viser server."""
+        self.server.stop()
+
+    # ------------------------------------------------------------------ cell
+
+    def show_cell(self, name: str) -> None:
+        """Show cell ``name`` (no-op when it is already shown)."""
+        with self.lock:
+            if self.cell is not None and self.cell.name == name:
+                return
+            try:
+                cell = load_cell(name)
+            except CellError as e:
+                log.warning("3D view: %s", e)
+                return
+            self.server.scene.reset()
+            self.cell = cell
+            self._links = []
+            self._gizmo = None
+            self.selection = None
+            sc = self.server.scene
+            sc.add_grid("/floor", width=6, height=6, cell_size=0.25, section_size=1.0)
+            for ob in cell.obstacles:
+                self._add_shape(f"/cell/obstacles/{ob.name}", ob.shape, ob.pose, _rgb(ob.color))
+            for b in cell.bins:
+                self._add_bin(b)
+            for p in cell.pallets:
+                T = p.pose.matrix()
+                c = T @ np.array([0, 0, -p.height / 2, 1.0])
+                sc.add_box(f"/cell/pallets/{p.name}", color=PALLET_COLOUR,
+                           dimensions=(p.size[0], p.size[1], p.height),
+                           position=tuple(c[:3]), wxyz=p.pose.orientation)
+            for cv in cell.conveyors:
+                T = cv.pose.matrix()
+                c = T @ np.array([0, 0, -0.025, 1.0])
+                sc.add_box(f"/cell/conveyors/{cv.name}", color=CONVEYOR_COLOUR,
+                           dimensions=(cv.size[0], cv.size[1], 0.05),
+                           position=tuple(c[:3]), wxyz=cv.pose.orientation)
+            if cell.camera is not None:
+                sc.add_frame("/cell/camera", axes_length=0.1, axes_radius=0.005,
+                             position=cell.camera.pose.position,
+                             wxyz=cell.camera.pose.orientation)
+            self._add_robot()
+        self._broadcast(SceneStatusMessage(cell=name, run_id=self.run_id).model_dump())
+
+    def _add_shape(self, name: str, shape, pose: Pose, colour, opacity=None):
+        sc = self.server.scene
+        kw = dict(position=pose.position, wxyz=pose.orientation)
+        if shape.type == "box":
+            return sc.add_box(name, color=colour, dimensions=tuple(2 * h for h in shape.half_extents),
+                              opacity=opacity, **kw)
+        if shape.type == "cylinder":
+            return sc.add_cylinder(name, radius=shape.radius, height=shape.length, color=colour,
+                                   opacity=opacity, **kw)
+        if shape.type == "sphere":
+            return sc.add_icosphere(name, radius=shape.radius, color=colour, opacity=opacity, **kw)
+        if shape.type == "mesh" and self.cell is not None and self.cell.source:
+            p = Path(shape.path)
+            p = p if p.is_absolute() else Path(self.cell.source).parent / p
+            mesh = self._mesh(str(p))
+            if mesh is not None:
+                return sc.add_mesh_trimesh(name, mesh, scale=shape.scale, **kw)
+        return None
+
+    def _add_bin(self, b) -> None:
+        sc = self.server.scene
+        T = b.pose.matrix()
+        lx, ly, h = b.inner_size
+        w = b.wall
+        parts = {
+            "floor": ((0, 0, -w / 2), (lx + 2 * w, ly + 2 * w, w)),
+            "wall_x+": ((lx / 2 + w / 2, 0, h / 2), (w, ly + 2 * w, h)),
+            "wall_x-": ((-lx / 2 - w / 2, 0, h / 2), (w, ly + 2 * w, h)),
+            "wall_y+": ((0, ly / 2 + w / 2, h / 2), (lx, w, h)),
+            "wall_y-": ((0, -ly / 2 - w / 2, h / 2), (lx, w, h)),
+        }
+        for part, (c, dims) in parts.items():
+            pc = T @ np.array([*c, 1.0])
+            sc.add_box(f"/cell/bins/{b.name}/{part}", color=BIN_COLOUR, dimensions=dims,
+                       position=tuple(pc[:3]), wxyz=b.pose.orientation)
+
+    def _mesh(self, path: str):
+        if path not in self._mesh_cache:
+            import trimesh
+
+            try:
+                m = trimesh.load(path, force="mesh")
+                self._mesh_cache[path] = m if isinstance(m, trimesh.Trimesh) else None
+            except Exception as e:
+                log.warning("3D view: cannot load mesh %s: %s", path, e)
+                self._mesh_cache[path] = None
+        return self._mesh_cache[path]
+
+    def _add_robot(self) -> None:
+        try:
+            from planner.robot import load_robot
+
+            self.robot = load_robot(self.cell)
+        except Exception as e:
+            log.warning("3D view: robot not shown: %s", e)
+            self.robot = None
+            return
+        import trimesh
+
+        vm = self.robot.visual_model
+        for i, go in enumerate(vm.geometryObjects):
+            mesh = None
+            path = getattr(go, "meshPath", "") or ""
+            if path and Path(path).exists():
+                mesh = self._mesh(path)
+                if mesh is not None:
+                    mesh = mesh.copy()
+                    mesh.apply_scale(np.asarray(go.meshScale, dtype=float))
+            if mesh is None:
+                try:
+                    import coal
+
+                    g = go.geometry
+                    if isinstance(g, coal.Box):
+                        mesh = trimesh.creation.box(extents=2 * np.asarray(g.halfSide))
+                    elif isinstance(g, coal.Cylinder):
+                        mesh = trimesh.creation.cylinder(radius=g.radius, height=2 * g.halfLength)
+                    elif isinstance(g, coal.Sphere):
+                        mesh = trimesh.creation.icosphere(radius=g.radius)
+                except Exception:
+                    mesh = None
+            if mesh is None:
+                continue
+            h = self.server.scene.add_mesh_trimesh(f"/robot/links/{i}_{go.name}", mesh)
+            self._links.append((h, i, None))
+        for t, tool in enumerate(self.cell.tools):
+            for k, g in enumerate(tool.geometry):
+                h = self._add_shape(f"/robot/tool{t}/{k}", g.shape, g.pose, (90, 90, 100))
+                if h is not None:
+                    self._links.append((h, -1 - t, g.pose.matrix()))
+        self.set_joints(self.robot.home, source="home")
+
+    def set_joints(self, q, source: str = "run") -> None:
+        """Show the robot at joint positions ``q`` (radians)."""
+        with self.lock:
+            if self.robot is None:
+                return
+            q = np.asarray(q, dtype=float)
+            if q.shape != (self.robot.dof,):
+                return
+            import pinocchio as pin
+
+            self.joints = q
+            self.joints_source = source
+            model, vm = self.robot.model, self.robot.visual_model
+            data = model.createData()
+            vdata = pin.GeometryData(vm)
+            pin.forwardKinematics(model, data, q)
+            pin.updateGeometryPlacements(model, data, vm, vdata)
+            Tb = self.robot.T_world_base
+            T_flange = self.robot.fk_flange(q)
+            active = 0
+            with self.server.atomic():
+                for h, i, T_local in self._links:
+                    if i >= 0:
+                        T = Tb @ vdata.oMg[i].homogeneous
+                    else:
+                        tool = -1 - i
+                        h.visible = tool == active
+                        T = T_flange @ T_local
+                    p = Pose.from_matrix(T)
+                    h.position = p.position
+                    h.wxyz = p.orientation
+
+    # ------------------------------------------------------------------ runs
+
+    def follow_run(self, run_id: str, cell: str) -> None:
+        """Show ``cell`` and let the robot follow run ``run_id``'s events."""
+        self.show_cell(cell)
+        with self.lock:
+            self.run_id = run_id
+            for name in ("/objects", "/paths"):
+                try:
+                    self.server.scene.remove_by_name(name)  # type: ignore[attr-defined]
+                except Exception:
+                    pass
+            self._paths = 0
+        self._broadcast(SceneStatusMessage(cell=cell, run_id=run_id).model_dump())
+
+    def on_event(self, run_id: str, ev: dict) -> None:
+        """Update the scene from one run event (called on the app loop)."""
+        if run_id != self.run_id:
+            return
+        t = ev.get("type")
+        if t == "robot_progress":
+            q = ev.get("positions") or ev.get("joints") or ev.get("q")
+            if q is not None:
+                self.set_joints(q, source="run")
+        elif t == "variable_changed":
+            name, value = ev.get("name", ""), ev.get("value")
+            if name.endswith("_perception") and isinstance(value, dict):
+                self._show_objects("/objects/perceived", value.get("objects", []), OBJECT_COLOUR)
+            elif name == "picked_objects" and isinstance(value, list):
+                self._show_objects("/objects/attached", value, ATTACHED_COLOUR)
+            elif name == "placed_objects" and isinstance(value, list):
+                self._show_objects("/objects/placed", value, PLACED_COLOUR)
+            elif name == "jps" and isinstance(value, list):
+                self.set_joints(value, source="run")
+        elif t == "planning_finished":
+            self._show_paths(ev)
+
+    def _show_objects(self, root: str, objects: list, colour) -> None:
+        with self.lock:
+            try:
+                self.server.scene.remove_by_name(root)  # type: ignore[attr-defined]
+            except Exception:
+                pass
+            from planner.cell import BoxShape, CylinderShape
+
+            for k, o in enumerate(objects):
+                if not isinstance(o, dict):
+                    continue
+                pose = _pose(o.get("pose") or o.get("world_pose"))
+                shape = o.get("shape") or {}
+                if pose is None:
+                    continue
+                try:
+                    s = (CylinderShape.model_validate(shape) if shape.get("type") == "cylinder"
+                         else BoxShape.model_validate(shape))
+                except Exception:
+                    dims = o.get("dimensions") or [0.05, 0.05, 0.05]
+                    s = BoxShape(half_extents=tuple(float(d) / 2 for d in dims[:3]))
+                self._add_shape(f"{root}/{k}_{o.get('id', k)}", s, pose, colour)
+
+    def _show_paths(self, ev: dict) -> None:
+        """Draw the TCP path of every trajectory found in a planning result."""
+        if self.robot is None:
+            return
+        trajs = []
+
+        def walk(x):
+            if isinstance(x, dict):
+                if "points" in x and "joint_names" in x:
+                    trajs.append(x)
+                    return
+                for v in x.values():
+                    walk(v)
+            elif isinstance(x, list):
+                for v in x:
+                    walk(v)
+
+        walk(ev)
+        with self.lock:
+            for tr in trajs:
+                pts = []
+                for p in tr.get("points", [])[:: max(1, len(tr["points"]) // 60)]:
+                    q = p.get("positions")
+                    if q is not None and len(q) == self.robot.dof:
+                        pts.append(self.robot.fk_tcp(q, 0)[:3, 3])
+                if len(pts) >= 2:
+                    self._paths += 1
+                    self.server.scene.add_spline_catmull_rom(
+                        f"/paths/{self._paths}", np.array(pts), color=PATH_COLOUR,
+                        thickness=0.004)
+
+    # ------------------------------------------------------------------ gizmo
+
+    def select(self, sel: SelectRequest) -> dict:
+        """Put the gizmo on the selected node's pose parameter (or remove it)."""
+        self.show_cell(sel.cell)
+        with self.lock:
+            if self._gizmo is not None:
+                self._gizmo.remove()
+                self._gizmo = None
+            self.selection = sel if sel.node else None
+            if not sel.node or sel.kind == "none":
+                return {"gizmo": False}
+            pose = None
+            if sel.kind == "pose":
+                pose = _pose(sel.value)
+            elif sel.kind == "joints" and self.robot is not None and isinstance(sel.value, list) \
+                    and len(sel.value) == self.robot.dof:
+                pose = Pose.from_matrix(self.robot.fk_tcp(sel.value, 0))
+            if pose is None:
+                return {"gizmo": False}
+            g = self.server.scene.add_transform_controls(
+                "/gizmo", scale=0.2, position=pose.position, wxyz=pose.orientation,
+                disable_sliders=True, fixed=sel.kind == "joints")
+            self._gizmo = g
+
+            @g.on_update
+            def _(_event) -> None:
+                self._gizmo_moved(tuple(g.position), tuple(g.wxyz))
+
+        return {"gizmo": True, "pose": pose.model_dump(mode="json")}
+
+    def move_gizmo(self, pose: Pose) -> dict:
+        """Move the gizmo as a drag would (for tests and scripted tuning)."""
+        with self.lock:
+            if self._gizmo is None or self.selection is None:
+                raise LookupError("no node is selected in the 3D view")
+            self._gizmo.position = pose.position
+            self._gizmo.wxyz = pose.orientation
+        return self._gizmo_moved(pose.position, pose.orientation)
+
+    def _gizmo_moved(self, position, wxyz) -> dict:
+        sel = self.selection
+        if sel is None or sel.kind != "pose":
+            return {}
+        p = Pose(position=tuple(round(float(v), 5) for v in position),
+                 orientation=tuple(float(v) for v in wxyz))
+        value = p.model_dump(mode="json")
+        self.gizmo_updates += 1
+        msg = ParamEditedMessage(routine=sel.routine, node=sel.node or "", param=sel.param or "",
+                                 value=value).model_dump(mode="json")
+        sel.value = value
+        self._broadcast(msg)
+        return msg
+
+    # ------------------------------------------------------------------ listeners
+
+    def _broadcast(self, msg: dict) -> None:
+        def put():
+            for q in list(self.listeners):
+                q.put_nowait(msg)
+
+        if self.loop is None:
+            return
+        try:
+            running = asyncio.get_running_loop()
+        except RuntimeError:
+            running = None
+        if running is self.loop:
+            put()
+        else:
+            self.loop.call_soon_threadsafe(put)
+
+    def current_joints(self) -> dict:
+        """Joints the robot is shown at, with the TCP pose (for "teach")."""
+        with self.lock:
+            if self.robot is None:
+                raise LookupError("no robot is shown (no cell loaded)")
+            q = self.joints if self.joints is not None else self.robot.home
+            return {"joint_names": list(self.robot.joint_names),
+                    "positions": [float(v) for v in q],
+                    "tcp_pose": Pose.from_matrix(self.robot.fk_tcp(q, 0)).model_dump(mode="json"),
+                    "source": self.joints_source}

@@ -1,0 +1,203 @@
+"""Who may talk to the server: loopback by default, a token otherwise, same-origin only.
+
+One ASGI middleware (:class:`SecurityMiddleware`) applies these rules to every
+HTTP request and WebSocket handshake, before any route runs:
+
+* **Host** — on a loopback bind the ``Host`` header must name a loopback host
+  (``localhost``, ``127.0.0.1``, ``[::1]``): a page on another site that
+  re-points its DNS name at 127.0.0.1 is refused (DNS rebinding).
+* **Token** — when the server was started with a token (required for a
+  non-loopback ``--host``), every request must carry it: header
+  ``Authorization: Bearer <t>`` or ``X-Kilobot-Token: <t>``, cookie
+  ``kilobot_token``, or query ``?token=<t>`` (the browser's first visit; the
+  answer then sets the cookie).
+* **Origin** — a WebSocket handshake, or a state-changing HTTP request, whose
+  ``Origin`` is not this server is refused *before* it is accepted (Starlette's
+  CORS middleware does not cover WebSockets and uvicorn checks nothing).
+* **Body size** — a request body larger than ``max_body`` bytes is answered 413.
+"""
+
+from __future__ import annotations
+
+import hmac
+import ipaddress
+import json
+from dataclasses import dataclass, field
+from http.cookies import SimpleCookie
+from urllib.parse import parse_qs, urlsplit
+
+LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1", "[::1]"}
+TOKEN_COOKIE = "kilobot_token"
+DEFAULT_MAX_BODY = 2 * 1024 * 1024
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` (a name or an address) is this machine only."""
+    h = host.strip("[]").lower()
+    if h == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(h).is_loopback
+    except ValueError:
+        return False
+
+
+@dataclass
+class SecurityConfig:
+    """The rules the middleware enforces."""
+
+    host: str = "127.0.0.1"
+    """The address the server is bound to."""
+    token: str | None = None
+    """Shared secret every request must carry; None means no token check (loopback only)."""
+    max_body: int = DEFAULT_MAX_BODY
+    """Largest accepted request body in bytes."""
+    extra_hosts: set[str] = field(default_factory=set)
+    """More host names accepted in ``Host`` (e.g. ``testserver`` for the test client)."""
+
+    def check(self) -> None:
+        """Refuse an unsafe set-up: a non-loopback bind without a token."""
+        if not is_loopback(self.host) and not self.token:
+            raise ValueError(
+                f"--host {self.host} is reachable from other machines: give --token "
+                "(or KILOBOT_TOKEN) so that only people who know it can use the IDE"
+            )
+
+
+def _host_name(host_header: str) -> str:
+    """``Host`` header without its port (IPv6 brackets kept off)."""
+    h = host_header.strip().lower()
+    if h.startswith("["):
+        return h[1:h.find("]")] if "]" in h else h
+    return h.rsplit(":", 1)[0] if h.count(":") == 1 else h
+
+
+class SecurityMiddleware:
+    """ASGI middleware enforcing :class:`SecurityConfig` (see the module doc)."""
+
+    def __init__(self, app, config: SecurityConfig):
+        self.app = app
+        self.config = config
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] not in ("http", "websocket"):
+            return await self.app(scope, receive, send)
+        headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
+        problem = self._problem(scope, headers)
+        if problem:
+            status, message = problem
+            return await self._refuse(scope, receive, send, status, message)
+        set_cookie = None
+        if self.config.token:
+            query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+            if query.get("token", [None])[0] and scope["type"] == "http":
+                set_cookie = self.config.token
+        if scope["type"] == "http":
+            send = self._wrap_send(send, set_cookie)
+            receive = self._limit_body(scope, receive, headers)
+            if receive is None:
+                return await self._refuse(
+                    scope, None, send, 413,
+                    f"request body too large (limit {self.config.max_body} bytes)")
+        return await self.app(scope, receive, send)
+
+    # ------------------------------------------------------------------ checks
+
+    def _problem(self, scope, headers: dict[str, str]) -> tuple[int, str] | None:
+        cfg = self.config
+        host_header = headers.get("host", "")
+        host = _host_name(host_header)
+        if is_loopback(cfg.host):
+            if not (is_loopback(host) or host in cfg.extra_hosts):
+                return 421, (f"host {host_header!r} refused: this server answers only to "
+                             "localhost / 127.0.0.1")
+        if cfg.token and not self._has_token(scope, headers):
+            return 401, ("a token is required: open the URL printed by `kilobot serve` "
+                         "(it ends in ?token=...) or send the X-Kilobot-Token header")
+        origin = headers.get("origin")
+        unsafe = scope["type"] == "websocket" or scope.get("method") not in (
+            "GET", "HEAD", "OPTIONS")
+        if origin and unsafe:
+            o = urlsplit(origin)
+            if origin == "null" or (o.netloc or "").lower() != host_header.strip().lower():
+                return 403, f"origin {origin!r} refused: only pages of this server may connect"
+        return None
+
+    def _has_token(self, scope, headers: dict[str, str]) -> bool:
+        want = self.config.token or ""
+        cands = []
+        auth = headers.get("authorization", "")
+        if auth.lower().startswith("bearer "):
+            cands.append(auth[7:].strip())
+        if "x-kilobot-token" in headers:
+            cands.append(headers["x-kilobot-token"])
+        if "cookie" in headers:
+            c = SimpleCookie()
+            try:
+                c.load(headers["cookie"])
+            except Exception:
+                pass
+            if TOKEN_COOKIE in c:
+                cands.append(c[TOKEN_COOKIE].value)
+        query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
+        cands += query.get("token", [])
+        return any(hmac.compare_digest(c.encode(), want.encode()) for c in cands)
+
+    # ------------------------------------------------------------------ plumbing
+
+    def _wrap_send(self, send, cookie_token: str | None):
+        if not cookie_token:
+            return send
+
+        async def wrapped(message):
+            if message["type"] == "http.response.start":
+                cookie = f"{TOKEN_COOKIE}={cookie_token}; Path=/; HttpOnly; SameSite=Strict"
+                message = {**message,
+                           "headers": [*message.get("headers", []),
+                                       (b"set-cookie", cookie.encode("latin-1"))]}
+            await send(message)
+
+        return wrapped
+
+    def _limit_body(self, scope, receive, headers):
+        limit = self.config.max_body
+        try:
+            declared = int(headers.get("content-length", "0") or 0)
+        except ValueError:
+            declared = 0
+        if declared > limit:
+            return None
+        seen = 0
+
+        async def limited():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > limit:
+                    raise BodyTooLarge()
+            return message
+
+        return limited
+
+    async def _refuse(self, scope, receive, send, status: int, message: str):
+        if scope["type"] == "websocket":
+            # Refuse the handshake before accepting: the client sees an HTTP error.
+            await receive()  # websocket.connect
+            if "websocket.http.response" not in scope.get("extensions", {}):
+                await send({"type": "websocket.close", "code": 1008, "reason": message[:120]})
+                return
+            await send({"type": "websocket.http.response.start", "status": status,
+                        "headers": [(b"content-type", b"application/json")]})
+            await send({"type": "websocket.http.response.body",
+                        "body": json.dumps({"detail": message}).encode()})
+            return
+        body = json.dumps({"detail": message}).encode()
+        await send({"type": "http.response.start", "status": status,
+                    "headers": [(b"content-type", b"application/json"),
+                                (b"content-length", str(len(body)).encode())]})
+        await send({"type": "http.response.body", "body": body})
+
+
+class BodyTooLarge(Exception):
+    """A streamed request body went past the limit (turned into 413 by the app)."""
