@@ -1,0 +1,252 @@
+"""Scenes: the objects a simulated cell starts with, and how they are arranged.
+
+A scene file (``samples/scenes/*.yaml``, YAML or JSON) is validated by :class:`Scene`.
+Field descriptions are the documentation (``docs/scenes.md`` is generated from them
+by ``scripts/generate.py``). See :func:`load_scene`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from interpreter.protocol import Grasp, Symmetry
+from planner.cell import (
+    BoxShape,
+    Cell,
+    CellError,
+    CylinderShape,
+    format_validation_error,
+    read_data_file,
+    resolve_sample,
+    samples_dir,
+)
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+
+
+class PoseNoise(_Strict):
+    """Gaussian noise the perception service adds to every reported pose."""
+
+    position: float = Field(0.0, ge=0, description="Standard deviation of each position coordinate, metres.")
+    angle: float = Field(0.0, ge=0, description="Standard deviation of the rotation error angle, radians.")
+
+
+class ObjectType(_Strict):
+    """A kind of object: its shape, mass, look and the ways a tool can hold it."""
+
+    name: str = Field(..., description="Type name; object ids are `<name>_<n>`.")
+    shape: Annotated[BoxShape | CylinderShape, Field(discriminator="type")] = Field(
+        ..., description="Collision shape, centred on the object frame (cylinders along z)."
+    )
+    mass: float = Field(0.2, gt=0, description="Mass, kg; a tool cannot hold more than its max_payload.")
+    color: tuple[float, float, float] = Field((0.8, 0.5, 0.2), description="RGB colour in [0, 1] for the 3D view.")
+    symmetry: Symmetry = Field(default_factory=Symmetry, description="Rotational symmetry of the object.")
+    grasps: list[Grasp] = Field(default_factory=list, description="Grasp candidates (TCP pose in the object frame).")
+
+    @model_validator(mode="after")
+    def _unique_grasps(self) -> ObjectType:
+        ids = [g.id for g in self.grasps]
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        if dup:
+            raise ValueError(f"duplicate grasp id(s): {', '.join(dup)}")
+        return self
+
+    def dimensions(self) -> tuple[float, float, float]:
+        """Size of the bounding box along the object's x, y, z, metres."""
+        s = self.shape
+        if isinstance(s, BoxShape):
+            return tuple(2 * h for h in s.half_extents)  # type: ignore[return-value]
+        return (2 * s.radius, 2 * s.radius, s.length)
+
+
+class Count(_Strict):
+    """How many objects of one type."""
+
+    type: str = Field(..., description="Object type name.")
+    count: int = Field(..., ge=0, le=500, description="Number of objects.")
+
+
+class BinSpawn(_Strict):
+    """Objects dropped at random into a bin: flat, not overlapping, stacked where they land."""
+
+    kind: Literal["bin"] = "bin"
+    bin: str = Field(..., description="Name of a bin of the cell.")
+    objects: list[Count] = Field(..., min_length=1, description="What to drop, in this order.")
+    leaning: int = Field(
+        0, ge=0,
+        description="How many of them (the last ones) lean against a wall with their grasp face "
+        "turned to it, so no grasp is feasible until the bin is shaken.",
+    )
+    margin: float = Field(0.005, ge=0, description="Clearance kept to the walls, metres.")
+
+
+class PalletSpawn(_Strict):
+    """Equal boxes stacked on a pallet in rows × cols × layers, centred on the pallet."""
+
+    kind: Literal["pallet"] = "pallet"
+    pallet: str = Field(..., description="Name of a pallet of the cell.")
+    type: str = Field(..., description="Object type (a box) to stack.")
+    rows: int = Field(..., ge=1, description="Boxes along the pallet's x.")
+    cols: int = Field(..., ge=1, description="Boxes along the pallet's y.")
+    layers: int = Field(..., ge=1, description="Number of layers.")
+    gap: float = Field(0.005, ge=0, description="Gap between neighbouring boxes, metres.")
+
+
+class ConveyorSpawn(_Strict):
+    """Boxes arriving one at a time at a conveyor's pick spot; `advance` brings the next."""
+
+    kind: Literal["conveyor"] = "conveyor"
+    conveyor: str = Field(..., description="Name of a conveyor of the cell.")
+    sequence: list[str] = Field(..., min_length=1, description="Object types in arrival order.")
+    repeat: int = Field(1, ge=1, description="How many times the sequence is repeated.")
+    spot: float = Field(0.0, description="Pick spot along the belt's x from its centre, metres.")
+
+
+class SurfaceSpawn(_Strict):
+    """Objects laid flat on the top of a static obstacle (a table, a station), in a grid."""
+
+    kind: Literal["surface"] = "surface"
+    obstacle: str = Field(..., description="Name of a box obstacle of the cell (e.g. `station_a`).")
+    objects: list[Count] = Field(..., min_length=1, description="What to lay out, in this order.")
+    spacing: float = Field(0.02, ge=0, description="Gap between objects, metres.")
+
+
+Spawn = Annotated[BinSpawn | PalletSpawn | ConveyorSpawn | SurfaceSpawn, Field(discriminator="kind")]
+
+
+class Scene(_Strict):
+    """The starting state of a simulated cell."""
+
+    name: str = Field(..., description="Scene name; `kilobot sim --scene` and runs refer to it.")
+    description: str = Field("", description="What this scene is for.")
+    cell: str = Field(..., description="Name of the cell this scene is for.")
+    seed: int = Field(0, description="Seed of every random choice (placement, noise, shaking).")
+    pose_noise: PoseNoise = Field(default_factory=PoseNoise, description="Perception pose noise.")
+    object_types: list[ObjectType] = Field(..., min_length=1, description="The kinds of objects.")
+    spawns: list[Spawn] = Field(default_factory=list, description="Where objects start.")
+    source: str | None = Field(None, description="Set by the loader: the file this scene came from.")
+
+    @model_validator(mode="after")
+    def _references(self) -> Scene:
+        names = [t.name for t in self.object_types]
+        problems = []
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            problems.append(f"duplicate object type(s): {', '.join(dup)}")
+        for i, s in enumerate(self.spawns):
+            used = (
+                [c.type for c in s.objects] if isinstance(s, BinSpawn | SurfaceSpawn)
+                else [s.type] if isinstance(s, PalletSpawn) else list(s.sequence)
+            )
+            for u in used:
+                if u not in names:
+                    problems.append(f"spawns.{i}: unknown object type {u!r}")
+            if isinstance(s, BinSpawn) and s.leaning > sum(c.count for c in s.objects):
+                problems.append(f"spawns.{i}: leaning is more than the number of objects")
+            if isinstance(s, PalletSpawn) and not isinstance(self.object_type(s.type).shape, BoxShape):
+                problems.append(f"spawns.{i}: pallet layers need a box type")
+        if problems:
+            raise ValueError("; ".join(problems))
+        return self
+
+    def object_type(self, name: str) -> ObjectType:
+        """The object type called ``name``."""
+        for t in self.object_types:
+            if t.name == name:
+                return t
+        raise KeyError(name)
+
+    def check_cell(self, cell: Cell) -> list[str]:
+        """Problems of using this scene with ``cell`` (names it refers to that the cell lacks)."""
+        problems = []
+        if cell.name != self.cell:
+            problems.append(f"scene {self.name!r} is for cell {self.cell!r}, not {cell.name!r}")
+        tools = {t.name for t in cell.tools}
+        for t in self.object_types:
+            for g in t.grasps:
+                if g.tool not in tools:
+                    problems.append(f"object type {t.name!r}: grasp {g.id!r} names unknown tool {g.tool!r}")
+        obstacles = {o.name for o in cell.obstacles}
+        for i, s in enumerate(self.spawns):
+            if isinstance(s, BinSpawn) and s.bin not in {b.name for b in cell.bins}:
+                problems.append(f"spawns.{i}: the cell has no bin {s.bin!r}")
+            if isinstance(s, PalletSpawn) and s.pallet not in {p.name for p in cell.pallets}:
+                problems.append(f"spawns.{i}: the cell has no pallet {s.pallet!r}")
+            if isinstance(s, ConveyorSpawn) and s.conveyor not in {c.name for c in cell.conveyors}:
+                problems.append(f"spawns.{i}: the cell has no conveyor {s.conveyor!r}")
+            if isinstance(s, SurfaceSpawn):
+                obs = next((o for o in cell.obstacles if o.name == s.obstacle), None)
+                if s.obstacle not in obstacles:
+                    problems.append(f"spawns.{i}: the cell has no obstacle {s.obstacle!r}")
+                elif not isinstance(obs.shape, BoxShape):  # type: ignore[union-attr]
+                    problems.append(f"spawns.{i}: obstacle {s.obstacle!r} is not a box")
+        return problems
+
+
+def load_scene(name_or_path: str | Path) -> Scene:
+    """Load and validate a scene by name (``samples/scenes/<name>.yaml``) or path."""
+    path = resolve_sample(str(name_or_path), "scenes")
+    data = read_data_file(path)
+    if not isinstance(data, dict):
+        raise CellError(f"{path}: a scene file must be a mapping at the top level")
+    try:
+        return Scene.model_validate({**data, "source": str(path)})
+    except ValidationError as e:
+        raise CellError(format_validation_error(e, str(path))) from None
+
+
+def list_scenes() -> list[Path]:
+    """The shipped scene files."""
+    d = samples_dir() / "scenes"
+    if not d.is_dir():
+        return []
+    return sorted(p for p in d.iterdir() if p.suffix in (".yaml", ".yml", ".json"))
+
+
+def default_scene(cell_name: str) -> Scene | None:
+    """The first shipped scene (by file name) for the cell ``cell_name``, if any."""
+    for p in list_scenes():
+        s = load_scene(p)
+        if s.cell == cell_name:
+            return s
+    return None
+
+
+def _docs() -> str:
+    """Markdown reference of the scene format, generated from the models."""
+    out = ["# Scene file reference", "",
+           "Generated by `scripts/generate.py` from `app/sim/scene.py`; do not edit.", "",
+           "A scene file (YAML or JSON, `samples/scenes/`) gives the objects a simulated cell "
+           "starts with. Units: metres, radians, kilograms; poses are "
+           "`{position: [x, y, z], orientation: [w, x, y, z]}`. An object's frame is the centre of "
+           "its shape; a grasp pose is the TCP pose in that frame, with the TCP's z axis pointing "
+           "into the object (so a top suction grasp of a box of height h is "
+           "`{position: [0, 0, h/2], orientation: [0, 1, 0, 0]}`).", "",
+           "Spawns are placed in order with the scene's seed; objects never interpenetrate. "
+           "`kilobot sim --scene NAME` serves a scene.", ""]
+    models = [Scene, PoseNoise, ObjectType, Grasp, Symmetry, Count, BinSpawn, PalletSpawn,
+              ConveyorSpawn, SurfaceSpawn]
+    for m in models:
+        out += [f"## `{m.__name__}`", "", (m.__doc__ or "").strip(), "",
+                "| field | type | default | meaning |", "|---|---|---|---|"]
+        for fname, f in m.model_fields.items():
+            if fname == "source":
+                continue
+            ann = getattr(f.annotation, "__name__", None) or str(f.annotation)
+            for junk in ("typing.", "planner.cell.", "planner.geometry.", "interpreter.protocol.",
+                         "app.sim.scene.", "Annotated[", ", FieldInfo(annotation=NoneType, "
+                         "required=True, discriminator='type')]", ", FieldInfo(annotation=NoneType, "
+                         "required=True, discriminator='kind')]"):
+                ann = ann.replace(junk, "")
+            ann = ann.replace("|", "or")
+            default = "required" if f.is_required() else (
+                "—" if f.default_factory is not None else f"`{json.dumps(f.default)}`")
+            out.append(f"| `{fname}` | {ann} | {default} | {(f.description or '').replace('|', '/')} |")
+        out.append("")
+    return "\n".join(out)

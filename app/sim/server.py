@@ -1,0 +1,207 @@
+"""One WebSocket endpoint hosting several services, routed by the request's ``service``.
+
+Every request is handled in its own task, so a slow call (a trajectory) never
+blocks a quick one (``get_joints``) on the same connection. A bad frame is
+answered with an error and the connection goes on.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from dataclasses import dataclass, field
+
+from pydantic import ValidationError
+from websockets.asyncio.server import Server, ServerConnection, serve
+from websockets.exceptions import ConnectionClosed
+
+from app.sim.scene import Scene
+from app.sim.services import Refused, Service, build_services
+from app.sim.world import World
+from interpreter.protocol import (
+    MAX_FRAME_BYTES,
+    SUBPROTOCOL,
+    FrameError,
+    Progress,
+    Request,
+    Response,
+    dumps,
+    error_response,
+    parse_request,
+)
+from interpreter.rpc import ServiceRegistry
+from planner.cell import Cell
+
+log = logging.getLogger(__name__)
+
+
+def _params_message(err: ValidationError) -> str:
+    parts = []
+    for e in err.errors():
+        loc = ".".join(str(p) for p in e["loc"]) or "(top level)"
+        parts.append(f"params.{loc}: {e['msg']}")
+    return "; ".join(parts)
+
+
+class ServiceHost:
+    """Serves a set of services (by id) over the protocol on one WebSocket endpoint."""
+
+    def __init__(self, services: dict[str, Service]):
+        self.services = services
+        self.connections: set[ServerConnection] = set()
+        self.bad_frames = 0
+
+    async def handle(self, ws: ServerConnection) -> None:
+        """Serve one connection until it closes; its calls still running are cancelled."""
+        self.connections.add(ws)
+        tasks: dict[str, asyncio.Task] = {}
+        lock = asyncio.Lock()
+
+        async def send(frame) -> None:
+            text = dumps(frame)
+            async with lock:
+                await ws.send(text)
+
+        try:
+            async for text in ws:
+                try:
+                    req = parse_request(text)
+                except FrameError as e:
+                    self.bad_frames += 1
+                    await send(error_response(e.request_id, "bad_message", str(e)))
+                    continue
+                if req.id in tasks:
+                    await send(error_response(req.id, "bad_message", f"id {req.id!r} is already in flight"))
+                    continue
+                task = asyncio.create_task(self._call(req, send), name=f"{req.service}.{req.method}")
+                tasks[req.id] = task
+                task.add_done_callback(lambda _t, rid=req.id: tasks.pop(rid, None))
+        except ConnectionClosed:
+            pass
+        finally:
+            self.connections.discard(ws)
+            for t in list(tasks.values()):
+                t.cancel()
+            if tasks:
+                await asyncio.gather(*tasks.values(), return_exceptions=True)
+
+    async def _call(self, req: Request, send) -> None:
+        resp = await self.dispatch(req, send)
+        try:
+            await send(resp)
+        except ConnectionClosed:
+            log.info("%s.%s (%s): connection closed before the answer", req.service, req.method, req.id)
+        except ValueError as e:  # result not serialisable as JSON (NaN…): a bug of the service
+            log.exception("%s.%s: bad result", req.service, req.method)
+            await send(error_response(req.id, "internal", f"result not serialisable: {e}"))
+
+    async def dispatch(self, req: Request, send) -> Response:
+        """Run one request and return its response (errors included)."""
+        svc = self.services.get(req.service)
+        if svc is None:
+            return error_response(
+                req.id, "unknown_service",
+                f"no service {req.service!r} here (services: {', '.join(sorted(self.services))})",
+            )
+        methods = svc.methods()
+        spec = methods.get(req.method)
+        if spec is None:
+            return error_response(
+                req.id, "unknown_method",
+                f"service {req.service!r} has no method {req.method!r} "
+                f"(methods: {', '.join(sorted(methods))})",
+            )
+        try:
+            params = spec.params.model_validate(req.params)
+        except ValidationError as e:
+            return error_response(req.id, "bad_params", f"{req.service}.{req.method}: {_params_message(e)}")
+
+        async def progress(data: dict) -> None:
+            try:
+                await send(Progress(id=req.id, progress=data))
+            except ConnectionClosed:
+                pass
+
+        try:
+            result = await spec.handler(params, progress)
+        except Refused as e:
+            return error_response(req.id, "refused", f"{req.service}.{req.method}: {e}")
+        except asyncio.CancelledError:
+            raise
+        except Exception as e:  # noqa: BLE001 — a service bug is answered, not fatal
+            log.exception("%s.%s failed", req.service, req.method)
+            return error_response(req.id, "internal", f"{req.service}.{req.method}: {type(e).__name__}: {e}")
+        return Response(id=req.id, result=result)
+
+
+def _select_subprotocol(connection, offered):
+    """Select the protocol's subprotocol when offered; clients offering none are served too."""
+    return SUBPROTOCOL if SUBPROTOCOL in offered else None
+
+
+@dataclass
+class SimHandle:
+    """A running simulation: its URL, the in-process world and the services."""
+
+    url: str
+    world: World
+    services: dict[str, Service]
+    host: ServiceHost
+    server: Server
+    _registries: list[ServiceRegistry] = field(default_factory=list)
+
+    @property
+    def port(self) -> int:
+        """The TCP port the services listen on."""
+        return int(self.url.rsplit(":", 1)[1])
+
+    def service_ids(self) -> list[str]:
+        """Ids of the served services, sorted."""
+        return sorted(self.services)
+
+    async def registry(self) -> ServiceRegistry:
+        """A connected registry with every service of the cell (one shared connection)."""
+        reg = await ServiceRegistry.connect({sid: self.url for sid in self.service_ids()})
+        self._registries.append(reg)
+        return reg
+
+    async def stop(self) -> None:
+        """Put the devices in their safe state, close every connection and the server."""
+        for svc in self.services.values():
+            await svc.shutdown()
+        for reg in self._registries:
+            await reg.close()
+        self.server.close()
+        await self.server.wait_closed()
+
+
+async def start_sim(
+    cell: Cell,
+    scene: Scene | None = None,
+    *,
+    seed: int | None = None,
+    time_scale: float = 1.0,
+    host: str = "127.0.0.1",
+    port: int = 0,
+) -> SimHandle:
+    """Start the simulated services of ``cell`` (with ``scene``'s objects) on ``host:port``.
+
+    ``seed`` overrides the scene's seed; ``time_scale`` multiplies every duration
+    (0: motions are instantaneous). ``port=0`` picks a free port (see ``.url``).
+    """
+    if not time_scale >= 0:
+        raise ValueError("time_scale must be >= 0")
+    world = World(cell, scene, seed=seed)
+    services = build_services(world, time_scale)
+    svc_host = ServiceHost(services)
+    server = await serve(
+        svc_host.handle, host, port,
+        select_subprotocol=_select_subprotocol,
+        max_size=MAX_FRAME_BYTES * 4,  # frames over MAX_FRAME_BYTES are answered with an error
+        ping_interval=None,
+        compression=None,
+    )
+    sock = next(iter(server.sockets))
+    bound_port = sock.getsockname()[1]
+    shown = f"[{host}]" if ":" in host else host
+    return SimHandle(f"ws://{shown}:{bound_port}", world, services, svc_host, server)
