@@ -20,9 +20,16 @@ def _cell_docs() -> str:
     return _docs()
 
 
+def _web_types() -> str:
+    from app.tsgen import web_types
+
+    return web_types()
+
+
 # Each generated file: path relative to the repository, and the function producing its text.
 GENERATED: dict[str, Callable[[], str]] = {
     "docs/cells.md": _cell_docs,
+    "web/src/generated/api.ts": _web_types,
 }
 
 

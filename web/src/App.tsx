@@ -1,0 +1,1012 @@
+// The KiloBot IDE: palette, routine tabs, canvas, parameters, 3D view, run controls and panels.
+import {
+  Background,
+  Controls,
+  MiniMap,
+  ReactFlow,
+  type Connection,
+  type Edge,
+  type EdgeChange,
+  type NodeChange,
+  useReactFlow,
+} from "@xyflow/react";
+import { useCallback, useEffect, useMemo, useRef, useState } from "react";
+import { api, ApiError, wsUrl } from "./api";
+import { FlowNode, type FlowNodeData, type KiloNode } from "./FlowNode";
+import type { CellInfo, Diagnostic, ProgramInfo, SceneInfo } from "./generated/api";
+import { freshId, nodePorts } from "./graph";
+import { ParamForm, targetParams } from "./ParamForm";
+import { Timeline, type PlanRow } from "./Timeline";
+import { emptyProgram, type Catalog, type Json, type NodeTypeInfo, type ProgramDoc, type ProgramEdge, type ProgramNode, type Routine } from "./types";
+
+const nodeTypes = { kilo: FlowNode };
+const DEFAULT_PROGRAM = "bin_picking";
+const clone = <T,>(x: T): T => JSON.parse(JSON.stringify(x)) as T;
+
+type RunStatus = "idle" | "starting" | "running" | "paused" | "finished" | "failed" | "stopped";
+interface LogLine { t: number; level: string; text: string; routine?: string | null; node?: string | null }
+interface RunState {
+  id: string | null;
+  status: RunStatus;
+  active: { routine: string; node: string } | null;
+  preplan: { routine: string; node: string } | null;
+  visited: Set<string>;
+  trace: string[];
+  variables: Record<string, unknown>;
+  log: LogLine[];
+  plans: PlanRow[];
+  t: number;
+  error: { code?: string; routine?: string | null; node?: string | null; message?: string } | null;
+  result: Record<string, unknown> | null;
+}
+const idleRun = (): RunState => ({ id: null, status: "idle", active: null, preplan: null, visited: new Set(), trace: [], variables: {}, log: [], plans: [], t: 0, error: null, result: null });
+
+function summarize(node: ProgramNode): string {
+  const p = node.params ?? {};
+  const parts: string[] = [];
+  for (const [k, v] of Object.entries(p)) {
+    if (v === null || typeof v === "object") continue;
+    parts.push(`${k}: ${String(v)}`);
+    if (parts.length >= 2) break;
+  }
+  const s = parts.join(", ");
+  return s.length > 48 ? s.slice(0, 45) + "…" : s;
+}
+
+export default function App() {
+  const rf = useReactFlow();
+  const [catalog, setCatalog] = useState<Catalog | null>(null);
+  const [catalogError, setCatalogError] = useState<string | null>(null);
+  const [program, setProgram] = useState<ProgramDoc>(() => emptyProgram("untitled", "ur5_bin"));
+  const [storedName, setStoredName] = useState<string | null>(null);
+  const [revision, setRevision] = useState(0);
+  const [dirty, setDirty] = useState(false);
+  const [nameInput, setNameInput] = useState("untitled");
+  const [activeRoutine, setActiveRoutine] = useState("main");
+  const [selected, setSelected] = useState<Set<string>>(new Set());
+  const [measured, setMeasured] = useState<Record<string, { width: number; height: number }>>({});
+  const [diagnostics, setDiagnostics] = useState<Diagnostic[]>([]);
+  const [compileState, setCompileState] = useState<"idle" | "compiling" | "ok" | "errors" | "unavailable">("idle");
+  const [programs, setPrograms] = useState<ProgramInfo[]>([]);
+  const [cells, setCells] = useState<CellInfo[]>([]);
+  const [scenes, setScenes] = useState<SceneInfo[]>([]);
+  const [scene, setScene] = useState<string>("");
+  const [preplan, setPreplan] = useState(true);
+  const [timeScale, setTimeScale] = useState(1);
+  const [follow, setFollow] = useState(true);
+  const [run, setRun] = useState<RunState>(idleRun);
+  const [bottomTab, setBottomTab] = useState<"problems" | "log" | "variables" | "timeline" | "trace">("problems");
+  const [message, setMessage] = useState<{ kind: "info" | "error"; text: string } | null>(null);
+  const [conflict, setConflict] = useState<number | null>(null);
+  const [search, setSearch] = useState("");
+  const [newRoutine, setNewRoutine] = useState("");
+  const [show3d, setShow3d] = useState(true);
+  const [sceneConnected, setSceneConnected] = useState(false);
+  const past = useRef<ProgramDoc[]>([]);
+  const future = useRef<ProgramDoc[]>([]);
+  const dragSnapshot = useRef<ProgramDoc | null>(null);
+  const clipboard = useRef<{ nodes: ProgramNode[]; edges: ProgramEdge[] } | null>(null);
+  const programRef = useRef(program);
+  programRef.current = program;
+  const wsRef = useRef<WebSocket | null>(null);
+
+  const typeInfo = useMemo(() => new Map((catalog?.node_types ?? []).map((t) => [t.type, t])), [catalog]);
+  const routine: Routine | undefined = program.routines.find((r) => r.name === activeRoutine) ?? program.routines[0];
+
+  // ------------------------------------------------------------------ program edits (undoable)
+  const commit = useCallback((next: ProgramDoc) => {
+    past.current.push(programRef.current);
+    if (past.current.length > 200) past.current.shift();
+    future.current = [];
+    setProgram(next);
+    setDirty(true);
+  }, []);
+
+  const editRoutine = useCallback(
+    (fn: (r: Routine) => void, live = false) => {
+      const next = clone(programRef.current);
+      const r = next.routines.find((x) => x.name === activeRoutine);
+      if (!r) return;
+      fn(r);
+      if (live) {
+        setProgram(next);
+        setDirty(true);
+      } else commit(next);
+    },
+    [activeRoutine, commit],
+  );
+
+  const undo = useCallback(() => {
+    const prev = past.current.pop();
+    if (!prev) return;
+    future.current.push(programRef.current);
+    setProgram(prev);
+    setDirty(true);
+  }, []);
+  const redo = useCallback(() => {
+    const next = future.current.pop();
+    if (!next) return;
+    past.current.push(programRef.current);
+    setProgram(next);
+    setDirty(true);
+  }, []);
+
+  const loadDocument = useCallback((doc: ProgramDoc, name: string | null, rev: number) => {
+    past.current = [];
+    future.current = [];
+    setProgram(doc);
+    setStoredName(name);
+    setRevision(rev);
+    setDirty(false);
+    setNameInput(name ?? doc.name ?? "untitled");
+    setSelected(new Set());
+    setActiveRoutine(doc.routines.find((r) => r.name === "main") ? "main" : doc.routines[0]?.name ?? "main");
+    setConflict(null);
+    setTimeout(() => rf.fitView({ padding: 0.2 }), 50);
+  }, [rf]);
+
+  // ------------------------------------------------------------------ start-up
+  useEffect(() => {
+    api.catalog().then(setCatalog).catch((e: Error) => setCatalogError(e.message));
+    api.cells().then(setCells).catch(() => undefined);
+    api.scenes().then(setScenes).catch(() => undefined);
+    api
+      .programs()
+      .then(async (list) => {
+        setPrograms(list.programs);
+        const wanted = new URLSearchParams(window.location.search).get("program");
+        const names = list.programs.map((p) => p.name);
+        const pick = wanted && names.includes(wanted) ? wanted : names.includes(DEFAULT_PROGRAM) ? DEFAULT_PROGRAM : names[0];
+        if (pick) {
+          const s = await api.program(pick);
+          loadDocument(s.program as unknown as ProgramDoc, s.name, s.revision);
+        }
+      })
+      .catch((e: Error) => setMessage({ kind: "error", text: `cannot list programs: ${e.message}` }));
+  }, [loadDocument]);
+
+  const refreshPrograms = useCallback(() => api.programs().then((l) => setPrograms(l.programs)).catch(() => undefined), []);
+
+  // ------------------------------------------------------------------ compile as you edit
+  useEffect(() => {
+    let cancelled = false;
+    setCompileState("compiling");
+    const h = setTimeout(() => {
+      api
+        .compile(program)
+        .then((r) => {
+          if (cancelled) return;
+          setDiagnostics(r.diagnostics);
+          setCompileState(r.ok ? "ok" : "errors");
+        })
+        .catch((e: ApiError) => {
+          if (cancelled) return;
+          setCompileState(e.status === 503 ? "unavailable" : "errors");
+          if (e.status !== 503) setDiagnostics([{ severity: "error", code: "E_FORMAT", routine: null, node: null, port: null, message: e.message }]);
+        });
+    }, 300);
+    return () => {
+      cancelled = true;
+      clearTimeout(h);
+    };
+  }, [program]);
+
+  const diagByNode = useMemo(() => {
+    const m = new Map<string, Diagnostic[]>();
+    for (const d of diagnostics) {
+      if (!d.node) continue;
+      const k = `${d.routine ?? ""}/${d.node}`;
+      m.set(k, [...(m.get(k) ?? []), d]);
+    }
+    return m;
+  }, [diagnostics]);
+
+  // ------------------------------------------------------------------ canvas model
+  const rfNodes: KiloNode[] = useMemo(() => {
+    if (!routine) return [];
+    return routine.nodes.map((n, i) => {
+      const info = typeInfo.get(n.type);
+      const key = `${routine.name}/${n.id}`;
+      let state: FlowNodeData["state"] = "";
+      if (run.error && run.error.routine === routine.name && run.error.node === n.id && run.status === "failed") state = "failed";
+      else if (run.active && run.active.routine === routine.name && run.active.node === n.id) state = "active";
+      else if (run.preplan && run.preplan.routine === routine.name && run.preplan.node === n.id) state = "preplan";
+      else if (run.visited.has(key)) state = "visited";
+      const pos = n.position ?? [0, i * 120];
+      return {
+        id: n.id,
+        type: "kilo",
+        position: { x: pos[0], y: pos[1] },
+        selected: selected.has(n.id),
+        measured: measured[key],
+        data: {
+          type: n.type,
+          title: info?.title ?? n.type,
+          label: n.label,
+          family: info?.family ?? "unknown",
+          ports: nodePorts(n, info, program),
+          entry: n.type === "RoutineEntry" || n.type === "PlanRoutineEntry" || info?.allowed_in === "entry",
+          unknown: !info && !!catalog,
+          diagnostics: diagByNode.get(key) ?? [],
+          state,
+          summary: summarize(n),
+        },
+      };
+    });
+  }, [routine, typeInfo, selected, measured, program, diagByNode, run, catalog]);
+
+  const rfEdges: Edge[] = useMemo(() => {
+    if (!routine) return [];
+    return routine.edges.map((e) => {
+      const from = routine.nodes.find((n) => n.id === e.from);
+      const ports = from ? nodePorts(from, typeInfo.get(from.type), program) : [];
+      const exc = e.exception || ports.find((p) => p.name === e.port)?.exception;
+      return {
+        id: `${e.from}:${e.port}`,
+        source: e.from,
+        sourceHandle: e.port,
+        target: e.to,
+        targetHandle: "in",
+        className: exc ? "edge-exception" : "",
+        animated: !!(run.active && run.active.routine === routine.name && run.active.node === e.to && run.status === "running"),
+        label: e.port,
+      };
+    });
+  }, [routine, typeInfo, program, run.active, run.status]);
+
+  const onNodesChange = useCallback(
+    (changes: NodeChange<KiloNode>[]) => {
+      let sel: Set<string> | null = null;
+      const moves: { id: string; x: number; y: number; dragging: boolean }[] = [];
+      const removes: string[] = [];
+      const dims: Record<string, { width: number; height: number }> = {};
+      for (const c of changes) {
+        if (c.type === "select") {
+          sel = sel ?? new Set(selected);
+          if (c.selected) sel.add(c.id);
+          else sel.delete(c.id);
+        } else if (c.type === "position" && c.position) {
+          moves.push({ id: c.id, x: c.position.x, y: c.position.y, dragging: !!c.dragging });
+        } else if (c.type === "remove") {
+          removes.push(c.id);
+        } else if (c.type === "dimensions" && c.dimensions) {
+          dims[`${activeRoutine}/${c.id}`] = c.dimensions;
+        }
+      }
+      if (sel) setSelected(sel);
+      if (Object.keys(dims).length) setMeasured((m) => ({ ...m, ...dims }));
+      if (moves.length) {
+        if (!dragSnapshot.current) dragSnapshot.current = programRef.current;
+        const done = moves.every((m) => !m.dragging);
+        editRoutine((r) => {
+          for (const m of moves) {
+            const n = r.nodes.find((x) => x.id === m.id);
+            if (n) n.position = [Math.round(m.x), Math.round(m.y)];
+          }
+        }, true);
+        if (done && dragSnapshot.current) {
+          past.current.push(dragSnapshot.current);
+          future.current = [];
+          dragSnapshot.current = null;
+        }
+      }
+      if (removes.length) {
+        editRoutine((r) => {
+          r.nodes = r.nodes.filter((n) => !removes.includes(n.id));
+          r.edges = r.edges.filter((e) => !removes.includes(e.from) && !removes.includes(e.to));
+        });
+        setSelected((s) => new Set([...s].filter((x) => !removes.includes(x))));
+      }
+    },
+    [selected, editRoutine, activeRoutine],
+  );
+
+  const onNodeDragStop = useCallback(() => {
+    if (dragSnapshot.current) {
+      past.current.push(dragSnapshot.current);
+      future.current = [];
+      dragSnapshot.current = null;
+    }
+  }, []);
+
+  const onEdgesChange = useCallback(
+    (changes: EdgeChange[]) => {
+      const removes = changes.filter((c) => c.type === "remove").map((c) => c.id);
+      if (removes.length) editRoutine((r) => (r.edges = r.edges.filter((e) => !removes.includes(`${e.from}:${e.port}`))));
+    },
+    [editRoutine],
+  );
+
+  const onConnect = useCallback(
+    (c: Connection) => {
+      if (!c.source || !c.target || !c.sourceHandle) return;
+      editRoutine((r) => {
+        r.edges = r.edges.filter((e) => !(e.from === c.source && e.port === c.sourceHandle));
+        r.edges.push({ from: c.source, port: c.sourceHandle as string, to: c.target });
+      });
+    },
+    [editRoutine],
+  );
+
+  const addNode = useCallback(
+    (type: string, at?: { x: number; y: number }) => {
+      const info = typeInfo.get(type);
+      editRoutine((r) => {
+        const id = freshId(type, new Set(r.nodes.map((n) => n.id)));
+        const pos = at ?? rf.screenToFlowPosition({ x: window.innerWidth / 2, y: window.innerHeight / 2 });
+        r.nodes.push({ id, type, params: {}, position: [Math.round(pos.x), Math.round(pos.y)], label: info?.title });
+        setSelected(new Set([id]));
+      });
+    },
+    [editRoutine, rf, typeInfo],
+  );
+
+  const onDrop = useCallback(
+    (ev: React.DragEvent) => {
+      ev.preventDefault();
+      const type = ev.dataTransfer.getData("application/kilobot-node") || ev.dataTransfer.getData("text/plain");
+      if (!type || !typeInfo.has(type)) return;
+      addNode(type, rf.screenToFlowPosition({ x: ev.clientX, y: ev.clientY }));
+    },
+    [addNode, rf, typeInfo],
+  );
+
+  // ------------------------------------------------------------------ copy / paste / keys
+  const copy = useCallback(() => {
+    if (!routine) return;
+    const nodes = routine.nodes.filter((n) => selected.has(n.id));
+    const ids = new Set(nodes.map((n) => n.id));
+    clipboard.current = { nodes: clone(nodes), edges: clone(routine.edges.filter((e) => ids.has(e.from) && ids.has(e.to))) };
+  }, [routine, selected]);
+
+  const paste = useCallback(() => {
+    const cb = clipboard.current;
+    if (!cb || cb.nodes.length === 0) return;
+    editRoutine((r) => {
+      const taken = new Set(r.nodes.map((n) => n.id));
+      const map = new Map<string, string>();
+      for (const n of cb.nodes) {
+        const id = freshId(n.type, taken);
+        taken.add(id);
+        map.set(n.id, id);
+        const pos = n.position ?? [0, 0];
+        r.nodes.push({ ...clone(n), id, position: [pos[0] + 40, pos[1] + 40] });
+      }
+      for (const e of cb.edges) r.edges.push({ ...e, from: map.get(e.from)!, to: map.get(e.to)! });
+      setSelected(new Set(map.values()));
+    });
+  }, [editRoutine]);
+
+  const deleteSelected = useCallback(() => {
+    const ids = [...selected];
+    if (!ids.length) return;
+    editRoutine((r) => {
+      r.nodes = r.nodes.filter((n) => !ids.includes(n.id));
+      r.edges = r.edges.filter((e) => !ids.includes(e.from) && !ids.includes(e.to));
+    });
+    setSelected(new Set());
+  }, [selected, editRoutine]);
+
+  // ------------------------------------------------------------------ save / load
+  const save = useCallback(
+    async (overwriteRevision?: number) => {
+      const name = nameInput.trim();
+      const rev = overwriteRevision ?? (name === storedName ? revision : 0);
+      try {
+        const s = await api.save(name, { ...programRef.current, name }, rev);
+        setStoredName(s.name);
+        setRevision(s.revision);
+        setDirty(false);
+        setConflict(null);
+        setMessage({ kind: "info", text: `saved ${s.name} (revision ${s.revision})` });
+        refreshPrograms();
+      } catch (e) {
+        const err = e as ApiError;
+        if (err.status === 409) {
+          const d = err.detail as { current_revision?: number };
+          setConflict(d?.current_revision ?? 0);
+        }
+        setMessage({ kind: "error", text: `not saved: ${err.message}` });
+      }
+    },
+    [nameInput, storedName, revision, refreshPrograms],
+  );
+
+  const openProgram = useCallback(
+    async (name: string) => {
+      if (dirty && !window.confirm("Discard unsaved changes?")) return;
+      try {
+        const s = await api.program(name);
+        loadDocument(s.program as unknown as ProgramDoc, s.name, s.revision);
+      } catch (e) {
+        setMessage({ kind: "error", text: (e as Error).message });
+      }
+    },
+    [dirty, loadDocument],
+  );
+
+  const exportProgram = () => {
+    const blob = new Blob([JSON.stringify({ ...program, name: nameInput }, null, 2)], { type: "application/json" });
+    const a = document.createElement("a");
+    a.href = URL.createObjectURL(blob);
+    a.download = `${nameInput || "program"}.json`;
+    a.click();
+    URL.revokeObjectURL(a.href);
+  };
+  const importProgram = (f: File) => {
+    f.text().then((t) => {
+      try {
+        const doc = JSON.parse(t) as ProgramDoc;
+        if (!doc || typeof doc !== "object" || !Array.isArray(doc.routines)) throw new Error("not a KiloBot program (no routines)");
+        loadDocument(doc, null, 0);
+        setNameInput(doc.name || f.name.replace(/\.json$/, ""));
+        setDirty(true);
+        setMessage({ kind: "info", text: `imported ${f.name}; save it to keep it` });
+      } catch (e) {
+        setMessage({ kind: "error", text: `cannot import ${f.name}: ${(e as Error).message}` });
+      }
+    });
+  };
+
+  useEffect(() => {
+    const onKey = (e: KeyboardEvent) => {
+      const t = e.target as HTMLElement;
+      if (t && (t.tagName === "INPUT" || t.tagName === "TEXTAREA" || t.tagName === "SELECT")) return;
+      const mod = e.ctrlKey || e.metaKey;
+      if (mod && e.key.toLowerCase() === "z" && !e.shiftKey) { e.preventDefault(); undo(); }
+      else if (mod && (e.key.toLowerCase() === "y" || (e.key.toLowerCase() === "z" && e.shiftKey))) { e.preventDefault(); redo(); }
+      else if (mod && e.key.toLowerCase() === "c") copy();
+      else if (mod && e.key.toLowerCase() === "v") paste();
+      else if (mod && e.key.toLowerCase() === "s") { e.preventDefault(); void save(); }
+      else if (mod && e.key.toLowerCase() === "a") { e.preventDefault(); setSelected(new Set(routine?.nodes.map((n) => n.id) ?? [])); }
+      else if (!mod && e.key === "f") rf.fitView({ padding: 0.2 });
+    };
+    window.addEventListener("keydown", onKey);
+    return () => window.removeEventListener("keydown", onKey);
+  }, [undo, redo, copy, paste, save, rf, routine]);
+
+  // ------------------------------------------------------------------ routines
+  const addRoutine = (kind: "routine" | "plan") => {
+    const name = newRoutine.trim();
+    if (!/^[A-Za-z_][A-Za-z0-9_]*$/.test(name) || program.routines.some((r) => r.name === name)) {
+      setMessage({ kind: "error", text: `routine name ${JSON.stringify(name)} is empty, invalid or taken` });
+      return;
+    }
+    const next = clone(program);
+    next.routines.push({
+      name,
+      kind,
+      nodes: [
+        { id: "entry", type: kind === "plan" ? "PlanRoutineEntry" : "RoutineEntry", position: [0, 0] },
+        { id: "exit", type: "RoutineExit", position: [0, 200] },
+      ],
+      edges: [{ from: "entry", port: "next", to: "exit" }],
+    });
+    commit(next);
+    setActiveRoutine(name);
+    setNewRoutine("");
+  };
+  const removeRoutine = (name: string) => {
+    if (name === "main" || !window.confirm(`Delete routine ${name}?`)) return;
+    const next = clone(program);
+    next.routines = next.routines.filter((r) => r.name !== name);
+    commit(next);
+    setActiveRoutine("main");
+  };
+
+  // ------------------------------------------------------------------ selection, params, 3D
+  const selNode = selected.size === 1 && routine ? routine.nodes.find((n) => selected.has(n.id)) : undefined;
+  const selInfo = selNode ? typeInfo.get(selNode.type) : undefined;
+
+  const setParams = useCallback(
+    (id: string, params: Record<string, Json>, routineName?: string) => {
+      const next = clone(programRef.current);
+      const r = next.routines.find((x) => x.name === (routineName ?? activeRoutine));
+      const n = r?.nodes.find((x) => x.id === id);
+      if (!n) return;
+      n.params = params;
+      commit(next);
+    },
+    [activeRoutine, commit],
+  );
+  const setNodeField = (id: string, field: "label" | "comment", value: string) =>
+    editRoutine((r) => {
+      const n = r.nodes.find((x) => x.id === id);
+      if (n) n[field] = value || undefined;
+    });
+
+  const selTarget = selInfo ? targetParams(selInfo.params_schema)[0] : undefined;
+  const selKey = selNode ? `${activeRoutine}/${selNode.id}/${JSON.stringify(selTarget ? selNode.params?.[selTarget.name] ?? null : null)}` : "";
+  const lastSelectKey = useRef("");
+  useEffect(() => {
+    if (!show3d) return;
+    const id = selNode?.id ?? null;
+    const key = selKey || "none";
+    if (key === lastSelectKey.current) return;
+    lastSelectKey.current = key;
+    api
+      .select({
+        cell: program.cell,
+        routine: activeRoutine,
+        node: selTarget ? id : null,
+        param: selTarget?.name ?? null,
+        kind: selTarget?.kind ?? "none",
+        value: (selTarget && selNode ? selNode.params?.[selTarget.name] : null) ?? null,
+      })
+      .catch(() => undefined);
+  }, [selKey, selNode, selTarget, program.cell, activeRoutine, show3d]);
+
+  // The 3D view's messages: gizmo drags edit the node's parameter.
+  useEffect(() => {
+    let ws: WebSocket | null = null;
+    let stop = false;
+    let retry: ReturnType<typeof setTimeout> | undefined;
+    const connect = () => {
+      ws = new WebSocket(wsUrl("api/scene/events"));
+      ws.onopen = () => setSceneConnected(true);
+      ws.onclose = () => {
+        setSceneConnected(false);
+        if (!stop) retry = setTimeout(connect, 2000);
+      };
+      ws.onmessage = (m) => {
+        const msg = JSON.parse(m.data as string) as { type: string; routine?: string; node?: string; param?: string; value?: Json };
+        if (msg.type === "param_edited" && msg.node && msg.param) {
+          const doc = programRef.current;
+          const r = doc.routines.find((x) => x.name === msg.routine) ?? doc.routines.find((x) => x.nodes.some((n) => n.id === msg.node));
+          const n = r?.nodes.find((x) => x.id === msg.node);
+          if (r && n) {
+            lastSelectKey.current = `${r.name}/${n.id}/${JSON.stringify(msg.value ?? null)}`;
+            setParams(n.id, { ...(n.params ?? {}), [msg.param]: msg.value as Json }, r.name);
+          }
+        }
+      };
+    };
+    connect();
+    return () => {
+      stop = true;
+      clearTimeout(retry);
+      ws?.close();
+    };
+  }, [setParams]);
+
+  const teach = async (kind: "pose" | "joints", path: string[]) => {
+    if (!selNode) return;
+    try {
+      const j = await api.joints(program.cell);
+      const value = (kind === "pose" ? j.tcp_pose : j.positions) as Json;
+      const params = clone(selNode.params ?? {}) as Record<string, Json>;
+      let cur: Record<string, Json> = params;
+      for (const k of path.slice(0, -1)) {
+        if (!cur[k] || typeof cur[k] !== "object") cur[k] = {};
+        cur = cur[k] as Record<string, Json>;
+      }
+      cur[path[path.length - 1]] = value;
+      setParams(selNode.id, params);
+      setMessage({ kind: "info", text: `taught ${path.join(".")} from the robot (${j.source})` });
+    } catch (e) {
+      setMessage({ kind: "error", text: `teach failed: ${(e as Error).message}` });
+    }
+  };
+
+  const focusNode = useCallback(
+    (routineName: string | null | undefined, nodeId: string | null | undefined) => {
+      if (routineName && program.routines.some((r) => r.name === routineName)) setActiveRoutine(routineName);
+      if (!nodeId) return;
+      setSelected(new Set([nodeId]));
+      setTimeout(() => {
+        const r = programRef.current.routines.find((x) => x.name === (routineName ?? activeRoutine));
+        const n = r?.nodes.find((x) => x.id === nodeId);
+        if (n?.position) rf.setCenter(n.position[0] + 80, n.position[1] + 40, { zoom: 1.2, duration: 300 });
+      }, 30);
+    },
+    [program.routines, rf, activeRoutine],
+  );
+
+  // ------------------------------------------------------------------ runs
+  const handleEvent = useCallback(
+    (ev: Record<string, any>) => {
+      setRun((s) => {
+        const n: RunState = { ...s, t: typeof ev.t === "number" ? ev.t : s.t };
+        switch (ev.type) {
+          case "node_entered":
+            n.active = { routine: ev.routine, node: ev.node };
+            n.trace = [...s.trace, `${ev.routine}/${ev.node}`];
+            break;
+          case "node_left": {
+            n.visited = new Set(s.visited);
+            n.visited.add(`${ev.routine}/${ev.node}`);
+            break;
+          }
+          case "variable_changed":
+            n.variables = { ...s.variables, [ev.name]: ev.value };
+            break;
+          case "log":
+            n.log = [...s.log, { t: ev.t, level: ev.level, text: ev.message, routine: ev.routine, node: ev.node }].slice(-500);
+            break;
+          case "preplan_position":
+            n.preplan = ev.node ? { routine: ev.routine, node: ev.node } : null;
+            break;
+          case "planning_started":
+          case "planning_finished":
+          case "waiting_started":
+          case "waiting_finished": {
+            const key = `${ev.routine}#${ev.invocation ?? 0}`;
+            const rows = [...s.plans];
+            let i = rows.findIndex((r) => r.key === key);
+            if (i < 0) {
+              rows.push({ key, routine: ev.routine, invocation: ev.invocation ?? rows.length });
+              i = rows.length - 1;
+            }
+            const r = { ...rows[i] };
+            if (ev.type === "planning_started") r.planStart = ev.t;
+            if (ev.type === "planning_finished") { r.planEnd = ev.t; r.result = ev.result ?? ev.status; if (ev.hit !== undefined) r.hit = ev.hit; if (ev.preplanned !== undefined) r.preplanned = ev.preplanned; }
+            if (ev.type === "waiting_started") r.waitStart = ev.t;
+            if (ev.type === "waiting_finished") { r.waitEnd = ev.t; if (ev.hit !== undefined) r.hit = ev.hit; }
+            rows[i] = r;
+            n.plans = rows;
+            break;
+          }
+          case "run_paused":
+            n.status = "paused";
+            break;
+          case "run_resumed":
+            n.status = "running";
+            break;
+          case "run_ended":
+            n.status = (ev.status as RunStatus) ?? "finished";
+            n.error = ev.error ?? null;
+            n.active = null;
+            n.preplan = null;
+            break;
+          case "stream_end":
+            if (s.status === "running" || s.status === "paused" || s.status === "starting") n.status = (ev.status as RunStatus) ?? "finished";
+            break;
+          default:
+            break;
+        }
+        return n;
+      });
+      if (follow && ev.type === "node_entered" && ev.routine) setActiveRoutine((cur) => (programRef.current.routines.some((r) => r.name === ev.routine) ? ev.routine : cur));
+    },
+    [follow],
+  );
+
+  const startRun = async () => {
+    wsRef.current?.close();
+    setRun({ ...idleRun(), status: "starting" });
+    setBottomTab("trace");
+    try {
+      const info = await api.startRun({ program: { ...program, name: nameInput }, scene: scene || null, preplan, time_scale: timeScale, seed: 0 });
+      setRun((s) => ({ ...s, id: info.run_id, status: "running" }));
+      const ws = new WebSocket(wsUrl(`api/runs/${info.run_id}/events`));
+      wsRef.current = ws;
+      ws.onmessage = (m) => handleEvent(JSON.parse(m.data as string));
+      ws.onclose = () => {
+        api.run(info.run_id).then((r) => setRun((s) => ({ ...s, result: r.result ?? null, status: (r.status as RunStatus) ?? s.status }))).catch(() => undefined);
+      };
+    } catch (e) {
+      const err = e as ApiError;
+      setRun((s) => ({ ...s, status: "failed", error: { message: err.message } }));
+      setMessage({ kind: "error", text: `run not started: ${err.message}` });
+      setBottomTab("problems");
+    }
+  };
+  const control = async (a: "stop" | "pause" | "resume" | "step") => {
+    if (!run.id) return;
+    try {
+      const info = await api.control(run.id, a);
+      setRun((s) => (["finished", "failed", "stopped"].includes(s.status) ? s : { ...s, status: info.status as RunStatus }));
+    } catch (e) {
+      setMessage({ kind: "error", text: (e as Error).message });
+    }
+  };
+  const running = run.status === "running" || run.status === "paused" || run.status === "starting";
+
+  // ------------------------------------------------------------------ palette
+  const palette = useMemo(() => {
+    const q = search.trim().toLowerCase();
+    const groups = new Map<string, NodeTypeInfo[]>();
+    for (const fam of catalog?.families ?? []) groups.set(fam, []);
+    for (const t of catalog?.node_types ?? []) {
+      if (t.allowed_in === "entry") continue;
+      if (q && !`${t.type} ${t.title} ${t.doc} ${t.family}`.toLowerCase().includes(q)) continue;
+      if (!groups.has(t.family)) groups.set(t.family, []);
+      groups.get(t.family)!.push(t);
+    }
+    return [...groups.entries()].filter(([, v]) => v.length > 0);
+  }, [catalog, search]);
+
+  const errors = diagnostics.filter((d) => d.severity === "error").length;
+  const warnings = diagnostics.length - errors;
+
+  return (
+    <div className="app">
+      <header className="toolbar">
+        <span className="brand">KiloBot IDE</span>
+        <select data-testid="program-select" value={storedName ?? ""} onChange={(e) => e.target.value && openProgram(e.target.value)}>
+          <option value="">— open a program —</option>
+          {programs.map((p) => (
+            <option key={p.name} value={p.name}>
+              {p.name}
+            </option>
+          ))}
+        </select>
+        <input data-testid="program-name" className="name" value={nameInput} onChange={(e) => setNameInput(e.target.value)} title="Program name (saving under a new name makes a copy)" />
+        <span className="muted" data-testid="revision">
+          rev {revision}
+          {dirty ? " •" : ""}
+        </span>
+        <button data-testid="save" onClick={() => save()} title="Save (Ctrl+S)">Save</button>
+        <button data-testid="new" onClick={() => loadDocument(emptyProgram("untitled", program.cell), null, 0)}>New</button>
+        <label className="button">
+          Import
+          <input type="file" accept=".json,application/json" data-testid="import" hidden onChange={(e) => e.target.files?.[0] && importProgram(e.target.files[0])} />
+        </label>
+        <button data-testid="export" onClick={exportProgram}>Export</button>
+        <span className="sep" />
+        <button data-testid="undo" onClick={undo} title="Undo (Ctrl+Z)">↶</button>
+        <button data-testid="redo" onClick={redo} title="Redo (Ctrl+Shift+Z)">↷</button>
+        <button onClick={copy} title="Copy (Ctrl+C)">Copy</button>
+        <button onClick={paste} title="Paste (Ctrl+V)">Paste</button>
+        <button data-testid="delete" onClick={deleteSelected} title="Delete (Del)">Delete</button>
+        <button data-testid="fit" onClick={() => rf.fitView({ padding: 0.2 })} title="Fit view (F)">Fit</button>
+        <span className="sep" />
+        <select data-testid="scene-select" value={scene} onChange={(e) => setScene(e.target.value)} title="Scene simulated by the run">
+          <option value="">default scene</option>
+          {scenes.filter((s) => !s.cell || s.cell === program.cell).map((s) => (
+            <option key={s.name} value={s.name}>
+              {s.name}
+            </option>
+          ))}
+        </select>
+        <label title="Plan the next plan-routine while the robot moves">
+          <input type="checkbox" data-testid="preplan" checked={preplan} onChange={(e) => setPreplan(e.target.checked)} /> pre-plan
+        </label>
+        <label title="Simulated time factor">
+          ×<input type="number" className="short" min={0.1} step={0.5} value={timeScale} data-testid="time-scale" onChange={(e) => setTimeScale(Math.max(0.1, parseFloat(e.target.value) || 1))} />
+        </label>
+        <button data-testid="run" className="primary" disabled={running} onClick={startRun}>▶ Run</button>
+        <button data-testid="pause" disabled={run.status !== "running"} onClick={() => control("pause")}>❚❚</button>
+        <button data-testid="resume" disabled={run.status !== "paused"} onClick={() => control("resume")}>⏵</button>
+        <button data-testid="step" disabled={!running} onClick={() => control("step")}>Step</button>
+        <button data-testid="stop" disabled={!running} onClick={() => control("stop")}>■ Stop</button>
+        <span className={`status status-${run.status}`} data-testid="run-status">{run.status}</span>
+      </header>
+      {message && (
+        <div className={`message ${message.kind}`} data-testid="message" onClick={() => setMessage(null)}>
+          {message.text}
+          {conflict !== null && (
+            <>
+              {" "}
+              <button data-testid="conflict-reload" onClick={() => storedName && openProgram(storedName)}>Reload theirs</button>
+              <button data-testid="conflict-overwrite" onClick={() => save(conflict)}>Overwrite with mine</button>
+            </>
+          )}
+        </div>
+      )}
+      <aside className="palette" data-testid="palette">
+        <input data-testid="palette-search" placeholder="Search nodes…" value={search} onChange={(e) => setSearch(e.target.value)} />
+        {catalogError && <div className="error">Node catalog unavailable: {catalogError}</div>}
+        {palette.map(([fam, types]) => (
+          <div key={fam} className="family">
+            <div className="family-name">{fam}</div>
+            {types.map((t) => {
+              const allowed = t.allowed_in === "any" || (t.allowed_in === "plan" ? routine?.kind === "plan" : routine?.kind !== "plan") || (t.motion && routine?.kind !== "plan");
+              return (
+                <div
+                  key={t.type}
+                  className={`palette-item fam-${fam} ${allowed ? "" : "dim"}`}
+                  data-testid={`palette-${t.type}`}
+                  draggable
+                  title={t.doc}
+                  onDragStart={(e) => {
+                    e.dataTransfer.setData("application/kilobot-node", t.type);
+                    e.dataTransfer.setData("text/plain", t.type);
+                    e.dataTransfer.effectAllowed = "copy";
+                  }}
+                  onDoubleClick={() => addNode(t.type)}
+                >
+                  {t.title}
+                </div>
+              );
+            })}
+          </div>
+        ))}
+      </aside>
+      <main className="canvas">
+        <div className="tabs" data-testid="routine-tabs">
+          {program.routines.map((r) => (
+            <div key={r.name} className={`tab ${r.name === routine?.name ? "active" : ""} ${r.kind}`} data-testid={`tab-${r.name}`} onClick={() => { setActiveRoutine(r.name); setSelected(new Set()); setTimeout(() => rf.fitView({ padding: 0.2 }), 30); }}>
+              {r.kind === "plan" ? "⚙ " : ""}
+              {r.name}
+              {diagnostics.some((d) => d.routine === r.name && d.severity === "error") && <span className="dot" />}
+              {r.name !== "main" && (
+                <span className="close" title="delete routine" onClick={(e) => { e.stopPropagation(); removeRoutine(r.name); }}>×</span>
+              )}
+            </div>
+          ))}
+          <input data-testid="new-routine-name" placeholder="new routine" value={newRoutine} onChange={(e) => setNewRoutine(e.target.value)} />
+          <button data-testid="add-routine" onClick={() => addRoutine("routine")}>+ routine</button>
+          <button data-testid="add-plan-routine" onClick={() => addRoutine("plan")}>+ plan-routine</button>
+          <label className="follow"><input type="checkbox" checked={follow} onChange={(e) => setFollow(e.target.checked)} /> follow run</label>
+        </div>
+        <div className="flow" data-testid="canvas" onDrop={onDrop} onDragOver={(e) => { e.preventDefault(); e.dataTransfer.dropEffect = "copy"; }}>
+          <ReactFlow
+            nodes={rfNodes}
+            edges={rfEdges}
+            nodeTypes={nodeTypes}
+            onNodesChange={onNodesChange}
+            onEdgesChange={onEdgesChange}
+            onConnect={onConnect}
+            onNodeDragStop={onNodeDragStop}
+            isValidConnection={(c) => c.targetHandle === "in" || c.targetHandle === null}
+            deleteKeyCode={["Delete", "Backspace"]}
+            multiSelectionKeyCode={["Shift", "Control", "Meta"]}
+            fitView
+            minZoom={0.1}
+            proOptions={{ hideAttribution: true }}
+          >
+            <MiniMap pannable zoomable />
+            <Controls />
+            <Background gap={20} />
+          </ReactFlow>
+        </div>
+      </main>
+      <aside className="side">
+        <section className="params" data-testid="params">
+          {selNode ? (
+            <>
+              <h3>
+                {selInfo?.title ?? selNode.type} <span className="muted">{selNode.id}</span>
+              </h3>
+              {selInfo?.doc && <p className="doc">{selInfo.doc}</p>}
+              <div className="field">
+                <span className="field-name">label</span>
+                <input data-testid="node-label" value={selNode.label ?? ""} onChange={(e) => setNodeField(selNode.id, "label", e.target.value)} />
+              </div>
+              {selInfo ? (
+                <ParamForm
+                  key={`${activeRoutine}/${selNode.id}`}
+                  schema={selInfo.params_schema}
+                  params={(selNode.params ?? {}) as Record<string, Json>}
+                  onChange={(p) => setParams(selNode.id, p)}
+                  onTeach={teach}
+                  onFocusPose={() => setShow3d(true)}
+                />
+              ) : (
+                <div className="error">Unknown node type {selNode.type}.</div>
+              )}
+              <div className="field">
+                <span className="field-name">comment</span>
+                <textarea value={selNode.comment ?? ""} onChange={(e) => setNodeField(selNode.id, "comment", e.target.value)} />
+              </div>
+            </>
+          ) : (
+            <ProgramPanel program={program} cells={cells} selectedCount={selected.size} onChange={commit} />
+          )}
+        </section>
+        <section className="viewer">
+          <div className="viewer-head">
+            3D view {sceneConnected ? "" : "(connecting…)"}
+            <button onClick={() => setShow3d(!show3d)}>{show3d ? "hide" : "show"}</button>
+          </div>
+          {show3d && <iframe title="3D view" data-testid="viewer3d" src="viser/" />}
+        </section>
+      </aside>
+      <footer className="bottom">
+        <div className="tabs">
+          {(["problems", "trace", "log", "variables", "timeline"] as const).map((t) => (
+            <div key={t} className={`tab ${bottomTab === t ? "active" : ""}`} data-testid={`bottom-${t}`} onClick={() => setBottomTab(t)}>
+              {t === "problems" ? `Problems (${errors} errors, ${warnings} warnings)` : t}
+            </div>
+          ))}
+          <span className={`compile compile-${compileState}`} data-testid="compile-state">
+            {compileState === "unavailable" ? "compiler unavailable" : compileState}
+          </span>
+        </div>
+        <div className="bottom-body">
+          {bottomTab === "problems" && (
+            <ul className="problems" data-testid="problems">
+              {run.error && (
+                <li className="problem error run-error" data-testid="run-error" onClick={() => focusNode(run.error?.routine, run.error?.node)}>
+                  <b>run failed</b> {run.error.code ? `${run.error.code}: ` : ""}
+                  {run.error.routine ? `${run.error.routine}/${run.error.node}: ` : ""}
+                  {run.error.message}
+                </li>
+              )}
+              {diagnostics.length === 0 && !run.error && <li className="muted">No problems.</li>}
+              {diagnostics.map((d, i) => (
+                <li key={i} className={`problem ${d.severity}`} data-testid="problem" data-code={d.code} data-node={d.node ?? ""} onClick={() => focusNode(d.routine, d.node)}>
+                  <span className="code">{d.code}</span> {d.routine ? <span className="where">{d.routine}{d.node ? `/${d.node}` : ""}{d.port ? `:${d.port}` : ""}</span> : null} {d.message}
+                </li>
+              ))}
+            </ul>
+          )}
+          {bottomTab === "trace" && (
+            <div>
+              <div className="muted">
+                {run.id ? `run ${run.id}: ${run.status}, t = ${run.t.toFixed(2)} s, ${run.trace.length} steps` : "No run yet: press Run."}
+              </div>
+              <ol className="trace" data-testid="trace">
+                {run.trace.slice(-300).map((k, i) => (
+                  <li key={i} data-testid="trace-item" onClick={() => focusNode(k.split("/")[0], k.split("/")[1])}>{k}</li>
+                ))}
+              </ol>
+              {run.result && <pre className="result" data-testid="run-result">{JSON.stringify(run.result, null, 2)}</pre>}
+            </div>
+          )}
+          {bottomTab === "log" && (
+            <ul className="log" data-testid="log">
+              {run.log.map((l, i) => (
+                <li key={i} className={`log-${l.level}`}>
+                  <span className="muted">{l.t.toFixed(2)}s</span> [{l.level}] {l.node ? <a onClick={() => focusNode(l.routine, l.node)}>{l.routine}/{l.node}</a> : null} {l.text}
+                </li>
+              ))}
+            </ul>
+          )}
+          {bottomTab === "variables" && (
+            <table className="vars" data-testid="variables">
+              <tbody>
+                {Object.entries(run.variables).sort().map(([k, v]) => (
+                  <tr key={k} data-testid={`var-${k}`}>
+                    <td>{k}</td>
+                    <td><code>{JSON.stringify(v).slice(0, 300)}</code></td>
+                  </tr>
+                ))}
+              </tbody>
+            </table>
+          )}
+          {bottomTab === "timeline" && <Timeline rows={run.plans} now={run.t} />}
+        </div>
+      </footer>
+    </div>
+  );
+}
+
+function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; selectedCount: number; onChange: (p: ProgramDoc) => void }) {
+  const { program } = props;
+  const [vars, setVars] = useState<string | null>(null);
+  const [bad, setBad] = useState(false);
+  return (
+    <div data-testid="program-panel">
+      <h3>Program</h3>
+      {props.selectedCount > 1 && <p className="muted">{props.selectedCount} nodes selected.</p>}
+      <div className="field">
+        <span className="field-name">cell</span>
+        <select data-testid="program-cell" value={program.cell} onChange={(e) => props.onChange({ ...program, cell: e.target.value })}>
+          {!props.cells.some((c) => c.name === program.cell) && <option value={program.cell}>{program.cell}</option>}
+          {props.cells.map((c) => (
+            <option key={c.name} value={c.name}>
+              {c.name}
+            </option>
+          ))}
+        </select>
+        <div className="help">{props.cells.find((c) => c.name === program.cell)?.description}</div>
+      </div>
+      <div className="field">
+        <span className="field-name">variables (JSON)</span>
+        <textarea
+          className={bad ? "bad" : ""}
+          data-testid="program-variables"
+          rows={6}
+          value={vars ?? JSON.stringify(program.variables ?? {}, null, 1)}
+          onChange={(e) => {
+            setVars(e.target.value);
+            try {
+              const v = JSON.parse(e.target.value);
+              if (v && typeof v === "object" && !Array.isArray(v)) {
+                setBad(false);
+                props.onChange({ ...program, variables: v });
+              } else setBad(true);
+            } catch {
+              setBad(true);
+            }
+          }}
+          onBlur={() => setVars(null)}
+        />
+        <div className="help">User variables and their initial values.</div>
+      </div>
+      <p className="muted">Select a node to edit its parameters. Drag nodes from the palette; connect an out-port (bottom) to a node's in-port (top). Red ports are exceptions.</p>
+    </div>
+  );
+}

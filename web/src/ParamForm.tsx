@@ -1,0 +1,324 @@
+// A small form generated from a node type's JSON schema (field descriptions are the help).
+import { useState } from "react";
+import type { Json, JsonSchema } from "./types";
+
+interface Ctx {
+  root: JsonSchema;
+  onTeach?: (kind: "pose" | "joints", path: string[]) => void;
+  onFocusPose?: (path: string[], kind: "pose" | "joints") => void;
+}
+
+export function resolve(s: JsonSchema, root: JsonSchema): JsonSchema {
+  let cur = s;
+  for (let i = 0; i < 8 && cur.$ref; i++) {
+    const name = cur.$ref.split("/").pop() ?? "";
+    const target = root.$defs?.[name];
+    if (!target) break;
+    const { $ref: _ref, ...rest } = cur;
+    void _ref;
+    cur = { ...target, ...rest };
+  }
+  if (cur.allOf && cur.allOf.length === 1) {
+    const { allOf, ...rest } = cur;
+    cur = { ...resolve(allOf[0], root), ...rest };
+  }
+  return cur;
+}
+
+/** The non-null alternative of an optional field (`anyOf: [X, null]`). */
+function unwrapOptional(s: JsonSchema, root: JsonSchema): { schema: JsonSchema; nullable: boolean } {
+  const alts = s.anyOf ?? s.oneOf;
+  if (alts) {
+    const nonNull = alts.filter((a) => a.type !== "null");
+    if (nonNull.length === 1 && nonNull.length < alts.length) {
+      return { schema: { ...resolve(nonNull[0], root), description: s.description, default: s.default, title: s.title }, nullable: true };
+    }
+  }
+  return { schema: resolve(s, root), nullable: false };
+}
+
+export function isPoseSchema(s: JsonSchema, root: JsonSchema): boolean {
+  const r = unwrapOptional(s, root).schema;
+  return !!r.properties && "position" in r.properties && "orientation" in r.properties;
+}
+
+export function isJointsSchema(name: string, s: JsonSchema, root: JsonSchema): boolean {
+  const r = unwrapOptional(s, root).schema;
+  const t = r.items ? resolve(r.items, root).type : undefined;
+  return r.type === "array" && (t === "number" || t === "integer") && /target|joint|jps|q$/i.test(name);
+}
+
+/** Parameters of a schema that hold a pose or joint target (for the 3D gizmo). */
+export function targetParams(schema: JsonSchema): { name: string; kind: "pose" | "joints" }[] {
+  const out: { name: string; kind: "pose" | "joints" }[] = [];
+  for (const [name, p] of Object.entries(schema.properties ?? {})) {
+    if (isPoseSchema(p, schema)) out.push({ name, kind: "pose" });
+    else if (isJointsSchema(name, p, schema)) out.push({ name, kind: "joints" });
+  }
+  return out;
+}
+
+const DEG = 180 / Math.PI;
+
+function quatToRpy(q: number[]): [number, number, number] {
+  const [w, x, y, z] = q;
+  const roll = Math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y));
+  const sp = Math.max(-1, Math.min(1, 2 * (w * y - z * x)));
+  const pitch = Math.asin(sp);
+  const yaw = Math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z));
+  return [roll, pitch, yaw];
+}
+
+function rpyToQuat(r: number, p: number, y: number): [number, number, number, number] {
+  const cr = Math.cos(r / 2), sr = Math.sin(r / 2);
+  const cp = Math.cos(p / 2), sp = Math.sin(p / 2);
+  const cy = Math.cos(y / 2), sy = Math.sin(y / 2);
+  return [cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy];
+}
+
+function round(v: number, d = 2): number {
+  const f = 10 ** d;
+  return Math.round(v * f) / f;
+}
+
+function NumberInput(props: { value: number | undefined; onChange: (v: number) => void; testid: string; step?: number; integer?: boolean }) {
+  const [text, setText] = useState<string | null>(null);
+  const shown = text ?? (props.value === undefined || props.value === null ? "" : String(props.value));
+  return (
+    <input
+      type="number"
+      data-testid={props.testid}
+      step={props.step ?? (props.integer ? 1 : "any")}
+      value={shown}
+      onChange={(e) => {
+        setText(e.target.value);
+        const v = props.integer ? parseInt(e.target.value, 10) : parseFloat(e.target.value);
+        if (!Number.isNaN(v)) props.onChange(v);
+      }}
+      onBlur={() => setText(null)}
+    />
+  );
+}
+
+function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string }) {
+  const v = (props.value ?? { position: [0, 0, 0], orientation: [1, 0, 0, 0] }) as { position: number[]; orientation: number[] };
+  const pos = v.position ?? [0, 0, 0];
+  const rpy = quatToRpy(v.orientation ?? [1, 0, 0, 0]);
+  const setPos = (i: number, mm: number) => {
+    const p = [...pos];
+    p[i] = mm / 1000;
+    props.onChange({ position: p, orientation: v.orientation ?? [1, 0, 0, 0] } as Json);
+  };
+  const setRot = (i: number, deg: number) => {
+    const r = [...rpy];
+    r[i] = deg / DEG;
+    props.onChange({ position: pos, orientation: rpyToQuat(r[0], r[1], r[2]) } as Json);
+  };
+  return (
+    <div className="pose" data-testid={props.testid}>
+      <div className="row">
+        {["x", "y", "z"].map((a, i) => (
+          <label key={a}>
+            {a} mm
+            <NumberInput testid={`${props.testid}-${a}`} value={round(pos[i] * 1000, 1)} onChange={(n) => setPos(i, n)} />
+          </label>
+        ))}
+      </div>
+      <div className="row">
+        {["roll", "pitch", "yaw"].map((a, i) => (
+          <label key={a}>
+            {a}°
+            <NumberInput testid={`${props.testid}-${a}`} value={round(rpy[i] * DEG, 1)} onChange={(n) => setRot(i, n)} />
+          </label>
+        ))}
+      </div>
+    </div>
+  );
+}
+
+function JointsField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; n?: number }) {
+  const q = Array.isArray(props.value) ? (props.value as number[]) : new Array(props.n ?? 6).fill(0);
+  return (
+    <div className="row wrap" data-testid={props.testid}>
+      {q.map((v, i) => (
+        <label key={i}>
+          j{i + 1}°
+          <NumberInput
+            testid={`${props.testid}-${i}`}
+            value={round(v * DEG, 1)}
+            onChange={(d) => {
+              const n = [...q];
+              n[i] = d / DEG;
+              props.onChange(n);
+            }}
+          />
+        </label>
+      ))}
+    </div>
+  );
+}
+
+function Field(props: { name: string; schema: JsonSchema; value: Json | undefined; onChange: (v: Json | undefined) => void; path: string[]; ctx: Ctx; required: boolean }) {
+  const { ctx, path } = props;
+  const { schema, nullable } = unwrapOptional(props.schema, ctx.root);
+  const testid = `param-${path.join(".")}`;
+  const help = schema.description ?? props.schema.description;
+  const title = schema.title ?? props.name;
+  const value = props.value;
+  let input: React.ReactNode;
+  if (isPoseSchema(schema, ctx.root)) {
+    input = (
+      <>
+        <PoseField value={value} onChange={props.onChange} testid={testid} />
+        <div className="row">
+          {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>Teach (robot's TCP)</button>}
+          {ctx.onFocusPose && <button onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}
+        </div>
+      </>
+    );
+  } else if (isJointsSchema(props.name, schema, ctx.root)) {
+    input = (
+      <>
+        <JointsField value={value} onChange={props.onChange} testid={testid} n={schema.minItems} />
+        {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("joints", path)}>Teach (robot's joints)</button>}
+      </>
+    );
+  } else if (schema.enum || schema.const !== undefined) {
+    const opts = schema.enum ?? [schema.const as Json];
+    input = (
+      <select data-testid={testid} value={JSON.stringify(value ?? schema.default ?? opts[0])} onChange={(e) => props.onChange(JSON.parse(e.target.value))}>
+        {opts.map((o) => (
+          <option key={JSON.stringify(o)} value={JSON.stringify(o)}>
+            {String(o)}
+          </option>
+        ))}
+      </select>
+    );
+  } else if (schema.type === "boolean") {
+    input = <input type="checkbox" data-testid={testid} checked={Boolean(value ?? schema.default)} onChange={(e) => props.onChange(e.target.checked)} />;
+  } else if (schema.type === "number" || schema.type === "integer") {
+    input = <NumberInput testid={testid} integer={schema.type === "integer"} value={(value ?? schema.default) as number | undefined} onChange={props.onChange} />;
+  } else if (schema.type === "string") {
+    input = <input type="text" data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />;
+  } else if (schema.type === "object" && schema.properties) {
+    const obj = (value && typeof value === "object" && !Array.isArray(value) ? value : {}) as Record<string, Json>;
+    input = (
+      <fieldset>
+        {Object.entries(schema.properties).map(([k, s]) => (
+          <Field
+            key={k}
+            name={k}
+            schema={s}
+            value={obj[k]}
+            path={[...path, k]}
+            ctx={ctx}
+            required={(schema.required ?? []).includes(k)}
+            onChange={(v) => {
+              const n = { ...obj };
+              if (v === undefined) delete n[k];
+              else n[k] = v;
+              props.onChange(n);
+            }}
+          />
+        ))}
+      </fieldset>
+    );
+  } else if (schema.type === "array" && schema.items && ["string", "number", "integer"].includes(String(resolve(schema.items, ctx.root).type))) {
+    const it = resolve(schema.items, ctx.root).type;
+    const arr = Array.isArray(value) ? value : [];
+    input = (
+      <input
+        type="text"
+        data-testid={testid}
+        value={arr.join(", ")}
+        placeholder="comma separated"
+        onChange={(e) => {
+          const parts = e.target.value.split(",").map((s) => s.trim()).filter((s) => s !== "");
+          props.onChange(it === "string" ? parts : parts.map(Number));
+        }}
+      />
+    );
+  } else {
+    input = <JsonText value={value} onChange={props.onChange} testid={testid} />;
+  }
+  return (
+    <div className="field">
+      <div className="field-head">
+        <span className="field-name" title={help}>
+          {title}
+          {props.required && !nullable ? " *" : ""}
+        </span>
+        {value !== undefined && !props.required && (
+          <button className="link" title="use the default" onClick={() => props.onChange(undefined)}>
+            reset
+          </button>
+        )}
+      </div>
+      {input}
+      {help && <div className="help">{help}</div>}
+    </div>
+  );
+}
+
+function JsonText(props: { value: Json | undefined; onChange: (v: Json | undefined) => void; testid: string }) {
+  const [text, setText] = useState<string | null>(null);
+  const [bad, setBad] = useState(false);
+  const shown = text ?? (props.value === undefined ? "" : JSON.stringify(props.value));
+  return (
+    <textarea
+      data-testid={props.testid}
+      className={bad ? "bad" : ""}
+      value={shown}
+      placeholder="JSON value"
+      onChange={(e) => {
+        setText(e.target.value);
+        if (e.target.value.trim() === "") {
+          setBad(false);
+          props.onChange(undefined);
+          return;
+        }
+        try {
+          props.onChange(JSON.parse(e.target.value));
+          setBad(false);
+        } catch {
+          setBad(true);
+        }
+      }}
+      onBlur={() => setText(null)}
+    />
+  );
+}
+
+export function ParamForm(props: {
+  schema: JsonSchema;
+  params: Record<string, Json>;
+  onChange: (p: Record<string, Json>) => void;
+  onTeach?: Ctx["onTeach"];
+  onFocusPose?: Ctx["onFocusPose"];
+}) {
+  const ctx: Ctx = { root: props.schema, onTeach: props.onTeach, onFocusPose: props.onFocusPose };
+  const root = resolve(props.schema, props.schema);
+  const entries = Object.entries(root.properties ?? {});
+  if (entries.length === 0) return <div className="muted">This node has no parameters.</div>;
+  return (
+    <div className="form">
+      {entries.map(([k, s]) => (
+        <Field
+          key={k}
+          name={k}
+          schema={s}
+          value={props.params[k]}
+          path={[k]}
+          ctx={ctx}
+          required={(root.required ?? []).includes(k)}
+          onChange={(v) => {
+            const n = { ...props.params };
+            if (v === undefined) delete n[k];
+            else n[k] = v;
+            props.onChange(n);
+          }}
+        />
+      ))}
+    </div>
+  );
+}
