@@ -106,10 +106,18 @@ def dumps(frame: BaseModel) -> str:
 
     Unset optional fields are left out, except a response's ``id`` (null when unknown).
     """
-    data = frame.model_dump(mode="json", exclude_none=True)
+    data = frame.model_dump(mode="python", exclude_none=True)
     if isinstance(frame, Response):
         data = {"id": frame.id, **data}
-    return json.dumps(data, allow_nan=False)
+    return json.dumps(data, allow_nan=False, default=_json_default)
+
+
+def _json_default(o: Any) -> Any:
+    if hasattr(o, "tolist"):  # numpy arrays and scalars
+        return o.tolist()
+    if isinstance(o, BaseModel):
+        return o.model_dump(mode="json")
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
 class FrameError(ValueError):

@@ -514,13 +514,20 @@ class World:
         """The tool's vacuum/grip sensor on input ``port``: true while something is held through it."""
         return bool(self.attached_to(port))
 
-    def _grip(self, tool_i: int, port: int) -> list[str]:
+    def would_hold(self, tool_i: int, port: int, T_tcp: np.ndarray) -> list[str]:
+        """Ids of the free objects tool ``tool_i`` would grip through output ``port`` with its
+        TCP at ``T_tcp`` (world 4x4), within the tool's payload, in id order.
+
+        Suction: the cup (or, for zoned cups, each zone driven by ``port``) lies on a flat
+        face within a few mm (:data:`SUCTION_DISTANCE`), tilted at most :data:`SUCTION_TILT`;
+        a plain cup must lie wholly on the face, a zone must be at least half covered.
+        Jaw: the point ``finger_depth / 2`` ahead of the TCP is inside the object and the
+        object's width across the fingers (TCP y) is within the jaw's opening range.
+        """
         tool = self.cell.tools[tool_i]
-        T_tcp = self.robot.fk_tcp(self.joints, tool_i)
         load = sum(o.type.mass for o in self.objects.values() if o.attached and o.attached.tool == tool_i)
-        picked = []
+        out = []
         for o in self.free_objects():
-            T_o = o.T
             if isinstance(tool, SuctionTool):
                 ok = self._suction_holds(tool, port, T_tcp, o)
             else:
@@ -531,8 +538,15 @@ class World:
                 log.info("%s too heavy for %s (payload %.2f kg)", o.id, tool.name, tool.max_payload)
                 continue
             load += o.type.mass
-            o.attached = Attachment(tool_i, port, inverse(T_tcp) @ T_o)
-            picked.append(o.id)
+            out.append(o.id)
+        return out
+
+    def _grip(self, tool_i: int, port: int) -> list[str]:
+        T_tcp = self.robot.fk_tcp(self.joints, tool_i)
+        picked = self.would_hold(tool_i, port, T_tcp)
+        for oid in picked:
+            o = self.objects[oid]
+            o.attached = Attachment(tool_i, port, inverse(T_tcp) @ o.T)
         return picked
 
     def _suction_holds(self, tool: SuctionTool, port: int, T_tcp: np.ndarray, o: SimObject) -> bool:
