@@ -1,0 +1,95 @@
+"""The backend graph: what the interpreter (and, later, the pre-planner) runs.
+
+Routines of primitive nodes (sugar removed by the compiler), each node holding
+its node-type instance, and its out-ports resolved to direct references to the
+next node — ``None`` for an exception port left unwired (unhandled: the run
+fails there). Backend nodes remember the frontend node they came from, so
+events, errors and plans always name what the user drew.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from interpreter.registry import NodeType
+
+
+class BNode:
+    """One primitive node of a backend routine."""
+
+    __slots__ = ("id", "source", "routine", "impl", "next", "exception_ports", "report", "op",
+                 "is_async", "motion", "first", "last_ports", "index")
+
+    def __init__(self, id: str, source: str, routine: str, impl: NodeType):
+        #: Backend id: the frontend id, or ``frontend_id/suffix`` for nodes sugar expands to.
+        self.id = id
+        #: Id of the frontend node it came from (events and errors name this one).
+        self.source = source
+        self.routine = routine
+        self.impl = impl
+        #: Out-port → next node (None: unwired exception port).
+        self.next: dict[str, BNode | None] = {}
+        #: Out-ports that are exceptions (by node type or by an edge's ``exception`` flag).
+        self.exception_ports: frozenset[str] = frozenset()
+        #: Out-port → port name of the frontend node, for ports that leave the frontend node.
+        self.report: dict[str, str] = {}
+        self.op = impl.op
+        self.is_async = impl.is_async
+        self.motion = impl.motion
+        #: True for the node a frontend node is entered at.
+        self.first = True
+        #: Ports that leave the frontend node (node_left is emitted for those).
+        self.last_ports: frozenset[str] = frozenset()
+        self.index = 0
+
+    def __repr__(self) -> str:
+        return f"BNode({self.routine}/{self.id}: {self.impl.type})"
+
+
+@dataclass
+class BRoutine:
+    """A backend routine."""
+
+    name: str
+    #: ``routine`` or ``plan``.
+    kind: str
+    nodes: list[BNode]
+    entry: BNode
+    #: Exit names in order of appearance.
+    exits: list[str]
+    #: True for a plan-routine the compiler made around a lone motion node.
+    implicit: bool = False
+
+    def node(self, id: str) -> BNode | None:
+        """The backend node with backend id ``id``."""
+        for n in self.nodes:
+            if n.id == id:
+                return n
+        return None
+
+
+@dataclass
+class BackendProgram:
+    """A compiled program."""
+
+    name: str
+    #: The cell as named by the program, and the loaded cell model (None if it failed).
+    cell_name: str
+    cell: Any
+    #: Initial values of the user variables.
+    variables: dict[str, Any]
+    routines: dict[str, BRoutine]
+    #: Every built-in variable name of the cell.
+    builtins: frozenset[str] = field(default_factory=frozenset)
+    #: The frontend program it was compiled from.
+    source: Any = None
+
+    @property
+    def main(self) -> BRoutine:
+        """The routine runs start in."""
+        return self.routines["main"]
+
+    def node_count(self) -> int:
+        """Number of backend nodes."""
+        return sum(len(r.nodes) for r in self.routines.values())

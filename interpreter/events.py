@@ -1,0 +1,143 @@
+"""Events of a run: pydantic models (the run's WebSocket messages) and the event bus.
+
+Every event carries ``run_id``, ``seq`` (monotonic per run, from 1) and ``t``
+(seconds since the run started). Delivery never blocks the interpreter: each
+subscriber has its own bounded queue, and when a subscriber falls behind the
+**oldest** queued event is dropped to make room (counted in
+:attr:`EventQueue.dropped`; ``seq`` gaps show where). ``run_ended`` is always
+delivered. With no subscriber, emitting costs one attribute test.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, Field, TypeAdapter
+
+
+class EventBase(BaseModel):
+    """Fields of every event."""
+
+    run_id: str = Field(..., description="The run this event belongs to.")
+    seq: int = Field(..., description="Sequence number within the run, from 1, no repeats.")
+    t: float = Field(..., description="Seconds since the run started.")
+
+
+class NodeEntered(EventBase):
+    """The interpreter entered a node."""
+
+    type: Literal["node_entered"] = "node_entered"
+    routine: str = Field(..., description="Routine of the node.")
+    node: str = Field(..., description="Node id (as in the program file).")
+    step: int = Field(..., description="Step counter of the run when it was entered.")
+
+
+class NodeLeft(EventBase):
+    """The interpreter left a node through a port."""
+
+    type: Literal["node_left"] = "node_left"
+    routine: str = Field(..., description="Routine of the node.")
+    node: str = Field(..., description="Node id.")
+    port: str = Field(..., description="Out-port it left through.")
+
+
+class VariableChanged(EventBase):
+    """A variable got a new value."""
+
+    type: Literal["variable_changed"] = "variable_changed"
+    name: str = Field(..., description="Variable name.")
+    value: Any = Field(None, description="The new value (JSON).")
+
+
+class LogEvent(EventBase):
+    """A log message (Log node, or the runtime)."""
+
+    type: Literal["log"] = "log"
+    level: Literal["debug", "info", "warning", "error"] = Field("info", description="Severity.")
+    message: str = Field(..., description="The text.")
+    routine: str | None = Field(None, description="Routine of the node that logged, if any.")
+    node: str | None = Field(None, description="Node that logged, if any.")
+
+
+class RunEnded(EventBase):
+    """The run ended; the last event of a run."""
+
+    type: Literal["run_ended"] = "run_ended"
+    status: Literal["finished", "failed", "stopped"] = Field(..., description="How it ended.")
+    error: dict[str, Any] | None = Field(
+        None, description="`{code, routine, node, message}` when it failed.")
+
+
+Event = Annotated[NodeEntered | NodeLeft | VariableChanged | LogEvent | RunEnded,
+                  Field(discriminator="type")]
+#: Validates/parses any event (e.g. ``EVENT_ADAPTER.validate_python(d)``).
+EVENT_ADAPTER: TypeAdapter = TypeAdapter(Event)
+EVENT_TYPES: tuple[type[EventBase], ...] = (NodeEntered, NodeLeft, VariableChanged, LogEvent,
+                                            RunEnded)
+
+DEFAULT_QUEUE_SIZE = 10_000
+
+
+class EventQueue(asyncio.Queue):
+    """A subscriber's queue: bounded; when full, the oldest event is dropped."""
+
+    def __init__(self, maxsize: int = DEFAULT_QUEUE_SIZE):
+        super().__init__(maxsize=maxsize)
+        #: Events dropped because this subscriber fell behind.
+        self.dropped = 0
+
+    def offer(self, event: EventBase) -> None:
+        """Put without blocking, dropping the oldest queued event when full."""
+        while True:
+            try:
+                self.put_nowait(event)
+                return
+            except asyncio.QueueFull:
+                try:
+                    self.get_nowait()
+                    self.dropped += 1
+                except asyncio.QueueEmpty:  # pragma: no cover - maxsize > 0
+                    return
+
+
+class EventBus:
+    """Fans the events of one run out to its subscribers."""
+
+    def __init__(self, run_id: str, clock=time.monotonic):
+        self.run_id = run_id
+        self._clock = clock
+        self._t0 = clock()
+        self._seq = 0
+        self._subs: list[EventQueue] = []
+        #: True while someone listens (the interpreter tests this before building an event).
+        self.active = False
+
+    def restart_clock(self) -> None:
+        """Set t = 0 to now (at the start of the run)."""
+        self._t0 = self._clock()
+
+    def subscribe(self, maxsize: int = DEFAULT_QUEUE_SIZE) -> EventQueue:
+        """A new queue receiving every later event."""
+        q = EventQueue(maxsize)
+        self._subs.append(q)
+        self.active = True
+        return q
+
+    def unsubscribe(self, q: EventQueue) -> None:
+        """Stop delivering to ``q``."""
+        if q in self._subs:
+            self._subs.remove(q)
+        self.active = bool(self._subs)
+
+    def emit(self, cls: type[EventBase], **fields: Any) -> EventBase | None:
+        """Build an event of ``cls`` and deliver it to every subscriber."""
+        if not self._subs:
+            return None
+        self._seq += 1
+        ev = cls.model_construct(run_id=self.run_id, seq=self._seq,
+                                 t=self._clock() - self._t0, **fields)
+        for q in self._subs:
+            q.offer(ev)
+        return ev

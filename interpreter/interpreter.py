@@ -1,0 +1,318 @@
+"""The interpreter: runs a backend program on an asyncio loop.
+
+One program counter walks the backend graph; ``RoutineInvoke`` pushes the
+call stack, ``RoutineExit`` pops it (in ``main`` it ends the run as finished).
+Plain nodes run synchronously — the loop awaits only nodes that are async
+(service calls, Wait) and yields to the event loop every
+:data:`YIELD_EVERY` steps so other tasks (pause, stop, the server) get their
+turn. An exception port without an edge ends the run as ``failed`` naming the
+node and the exception.
+
+The interpreter is also the ``ctx`` that node types' ``execute`` receives:
+``ctx.vars``, ``ctx.set(name, value)``, ``await ctx.call(srv_id, method,
+params, timeout_s)``, ``await ctx.sleep(seconds)``, ``ctx.log(level, text,
+node)`` and ``ctx.exception`` (what an exception port was taken for).
+
+Pre-planning (LANGUAGE.md §6) will add a second program counter advanced
+with each node type's ``simulate``; :meth:`Interpreter.invoke_plan_routine`
+is the hook where plan-routine invocations go.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from interpreter.backend import BackendProgram, BNode
+from interpreter.events import EventBus, LogEvent, NodeEntered, NodeLeft, RunEnded, VariableChanged
+from interpreter.expressions import ExpressionError
+from interpreter.registry import NodeError
+from interpreter.variables import HIDDEN_PREFIX, initial_variables, user_view
+
+YIELD_EVERY = 1024
+
+
+@dataclass
+class RunError:
+    """Why a run failed: code, where, what."""
+
+    code: str
+    routine: str | None
+    node: str | None
+    message: str
+
+    def to_json(self) -> dict[str, Any]:
+        """``{"code", "routine", "node", "message"}``."""
+        return {"code": self.code, "routine": self.routine, "node": self.node,
+                "message": self.message}
+
+
+@dataclass
+class Outcome:
+    """How an interpreter run ended."""
+
+    status: Literal["finished", "failed", "stopped"]
+    error: RunError | None
+    steps: int
+    wall_s: float
+    variables: dict[str, Any]
+    robot: dict[str, Any] = field(default_factory=lambda: {"motion_s": 0.0, "trajectories": 0})
+
+
+class _Stopped(Exception):
+    pass
+
+
+class _Ended(Exception):
+    def __init__(self, status: str, error: RunError | None = None):
+        self.status = status
+        self.error = error
+
+
+class Interpreter:
+    """Runs one backend program once. Control it from other tasks while :meth:`run` runs."""
+
+    def __init__(self, program: BackendProgram, services: Any = None, *, run_id: str = "run",
+                 bus: EventBus | None = None, max_steps: int | None = None,
+                 time_scale: float = 1.0, cell: Any = None):
+        self.program = program
+        #: Anything with ``await call(srv_id, method, params, timeout_s) -> dict``.
+        self.services = services
+        self.bus = bus or EventBus(run_id)
+        self.max_steps = max_steps
+        self.time_scale = time_scale
+        self.cell = cell if cell is not None else program.cell
+        self.vars: dict[str, Any] = initial_variables(self.cell, program.variables)
+        self.steps = 0
+        #: What the last exception port was taken for (set by nodes).
+        self.exception = ""
+        self.node: BNode | None = None
+        self.stack: list[BNode] = []
+        self.robot = {"motion_s": 0.0, "trajectories": 0}
+        self._ctl = False
+        self._paused = False
+        self._stop = False
+        self._grant = 0
+        self._wake = asyncio.Event()
+        self._task: asyncio.Task | None = None
+        self._in_await = False
+        self._started = False
+
+    # -- control from other tasks -----------------------------------------------------
+
+    def pause(self) -> None:
+        """Pause before the next node (a node already running finishes first)."""
+        self._paused = True
+        self._ctl = True
+
+    def resume(self) -> None:
+        """Continue after :meth:`pause` or :meth:`step`."""
+        self._paused = False
+        self._ctl = self._stop
+        self._wake.set()
+
+    def step(self) -> None:
+        """Run exactly one more node, then stay paused (pauses a running program first)."""
+        if self._paused:
+            self._grant += 1
+        self._paused = True
+        self._ctl = True
+        self._wake.set()
+
+    def stop(self) -> None:
+        """End the run as ``stopped``; interrupts a pending Wait or service call at once."""
+        self._stop = True
+        self._ctl = True
+        self._wake.set()
+        if self._in_await and self._task is not None and not self._task.done():
+            self._task.cancel()
+
+    @property
+    def paused(self) -> bool:
+        """True while paused."""
+        return self._paused
+
+    async def _control(self) -> None:
+        while True:
+            if self._stop:
+                raise _Stopped
+            if not self._paused:
+                self._ctl = False
+                return
+            if self._grant > 0:
+                self._grant -= 1
+                return
+            self._wake.clear()
+            await self._wake.wait()
+
+    # -- ctx API for node types ----------------------------------------------------------
+
+    def set(self, name: str, value: Any) -> None:
+        """Assign a variable (and publish ``variable_changed``)."""
+        self.vars[name] = value
+        if self.bus.active and not name.startswith(HIDDEN_PREFIX):
+            self.bus.emit(VariableChanged, name=name, value=value)
+
+    def log(self, level: str, message: str, node: Any = None) -> None:
+        """Publish a ``log`` event."""
+        if self.bus.active:
+            self.bus.emit(LogEvent, level=level, message=message,
+                          routine=getattr(node, "routine", None), node=getattr(node, "node", None))
+
+    async def sleep(self, seconds: float) -> None:
+        """Sleep ``seconds`` of program time (× time_scale of wall time); stop interrupts it."""
+        if seconds > 0 and self.time_scale > 0:
+            await asyncio.sleep(seconds * self.time_scale)
+
+    async def call(self, srv_id: str, method: str, params: dict[str, Any], timeout_s: float
+                   ) -> dict[str, Any]:
+        """Call a service (errors: :class:`interpreter.rpc.ServiceError`)."""
+        if self.services is None:
+            from interpreter.rpc import ServiceError
+
+            raise ServiceError("unknown_service", "no services are connected", srv_id, method)
+        result = await self.services.call(srv_id, method, params, timeout_s)
+        if method == "execute_trajectory" and srv_id == "robot":
+            self.robot["trajectories"] += 1
+            if isinstance(result, dict) and isinstance(result.get("t"), (int, float)):
+                self.robot["motion_s"] += float(result["t"])
+        return result
+
+    # -- running -----------------------------------------------------------------------
+
+    async def read_builtins(self) -> None:
+        """Fill ``jps`` from the robot service (if any)."""
+        if self.services is None:
+            return
+        r = await self.services.call("robot", "get_joints", {}, 10.0)
+        if isinstance(r, dict) and isinstance(r.get("positions"), list):
+            self.vars["jps"] = r["positions"]
+
+    async def invoke_plan_routine(self, node: BNode) -> BNode:
+        """Where a plan-routine invocation starts. Without a planner it runs node by node."""
+        callee = self.program.routines[node.impl.params.routine]
+        return callee.entry
+
+    async def run(self) -> Outcome:
+        """Run the program to its end; returns the :class:`Outcome` (never raises on faults)."""
+        if self._started:
+            raise RuntimeError("an Interpreter runs once")
+        self._started = True
+        self._task = asyncio.current_task()
+        t0 = time.monotonic()
+        self.bus.restart_clock()
+        status, error = "finished", None
+        try:
+            try:
+                self._in_await = True
+                await self.read_builtins()
+            except asyncio.CancelledError:
+                raise
+            except Exception as e:  # noqa: BLE001 - a service fault ends the run, named
+                raise _Ended("failed", RunError("E_SERVICE", None, None,
+                                                f"cannot read the robot's joints: {e}")) from None
+            finally:
+                self._in_await = False
+            await self._loop()
+        except _Ended as e:
+            status, error = e.status, e.error
+        except _Stopped:
+            status = "stopped"
+        except asyncio.CancelledError:
+            if not self._stop:
+                raise
+            if self._task is not None:
+                self._task.uncancel()
+            status = "stopped"
+        wall = time.monotonic() - t0
+        self.bus.emit(RunEnded, status=status, error=error.to_json() if error else None)
+        return Outcome(status, error, self.steps, wall,
+                       user_view(self.vars, self.program.builtins), dict(self.robot))
+
+    def _fail(self, node: BNode, code: str, message: str) -> _Ended:
+        return _Ended("failed", RunError(code, node.routine, node.source, message))
+
+    async def _loop(self) -> None:
+        routines = self.program.routines
+        node: BNode | None = self.program.main.entry
+        stack = self.stack
+        bus = self.bus
+        max_steps = self.max_steps if self.max_steps is not None else float("inf")
+        steps = self.steps
+        left = True  # the previous transition left a frontend node (or called/returned)
+        while True:
+            steps += 1
+            self.steps = steps
+            if steps > max_steps:
+                self.steps = steps - 1
+                raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} reached "
+                                 f"(at {node.impl.type} {node.source!r})")
+            if self._ctl:
+                await self._control()
+            elif not steps % YIELD_EVERY:
+                await asyncio.sleep(0)
+            self.node = node
+            if left and node.first and bus.active:
+                bus.emit(NodeEntered, routine=node.routine, node=node.source, step=steps)
+            op = node.op
+            try:
+                if op == 0:
+                    if node.is_async:
+                        self.exception = ""
+                        self._in_await = True
+                        try:
+                            port = await node.impl.execute(self)
+                        finally:
+                            self._in_await = False
+                    else:
+                        port = node.impl.execute(self)
+                elif op == 1:
+                    stack.append(node)
+                    left = True
+                    callee = routines[node.impl.params.routine]
+                    if callee.kind == "plan":
+                        node = await self.invoke_plan_routine(node)
+                    else:
+                        node = callee.entry
+                    continue
+                elif op == 2:
+                    port = node.impl.params.name
+                    if not stack:
+                        if bus.active:
+                            bus.emit(NodeLeft, routine=node.routine, node=node.source, port=port)
+                        raise _Ended("finished")
+                    node = stack.pop()
+                else:
+                    node.impl.execute(self)  # Stop: raises for status failed
+                    raise _Ended("finished")
+            except ExpressionError as e:
+                raise self._fail(node, "E_EXPRESSION", f"{node.impl.type} {node.source!r}: "
+                                 f"{e}") from None
+            except NodeError as e:
+                raise self._fail(node, e.code, f"{node.impl.type} {node.source!r}: "
+                                 f"{e.message}") from None
+            except (_Ended, _Stopped, asyncio.CancelledError):
+                raise
+            except Exception as e:  # noqa: BLE001 - a fault in a node ends the run, named
+                raise self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r}: "
+                                 f"{type(e).__name__}: {e}") from None
+            nxt = node.next.get(port, _MISSING)
+            left = port in node.last_ports
+            if left and bus.active:
+                bus.emit(NodeLeft, routine=node.routine, node=node.source,
+                         port=node.report[port])
+            if nxt is None or nxt is _MISSING:
+                shown = node.report.get(port, port)
+                why = f": {self.exception}" if self.exception else ""
+                if nxt is _MISSING:
+                    raise self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r} "
+                                     f"returned unknown port {port!r}")
+                raise self._fail(node, "E_UNHANDLED_EXCEPTION",
+                                 f"{node.source!r} left through exception port {shown!r}, "
+                                 f"which is not wired{why}")
+            node = nxt
+
+
+_MISSING: Any = object()
