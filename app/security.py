@@ -94,7 +94,7 @@ class SecurityMiddleware:
                 set_cookie = self.config.token
         if scope["type"] == "http":
             send = self._wrap_send(send, set_cookie)
-            receive = self._limit_body(scope, receive, headers)
+            receive = await self._read_body(receive, headers)
             if receive is None:
                 return await self._refuse(
                     scope, None, send, 413,
@@ -159,7 +159,8 @@ class SecurityMiddleware:
 
         return wrapped
 
-    def _limit_body(self, scope, receive, headers):
+    async def _read_body(self, receive, headers):
+        """Read the whole body (up to the limit) first; None when it is too large."""
         limit = self.config.max_body
         try:
             declared = int(headers.get("content-length", "0") or 0)
@@ -167,18 +168,29 @@ class SecurityMiddleware:
             declared = 0
         if declared > limit:
             return None
-        seen = 0
-
-        async def limited():
-            nonlocal seen
+        chunks, size = [], 0
+        while True:
             message = await receive()
-            if message["type"] == "http.request":
-                seen += len(message.get("body", b""))
-                if seen > limit:
-                    raise BodyTooLarge()
-            return message
+            if message["type"] != "http.request":
+                chunks.append(message)
+                break
+            body = message.get("body", b"")
+            size += len(body)
+            if size > limit:
+                return None
+            chunks.append(body)
+            if not message.get("more_body", False):
+                break
+        body = b"".join(c for c in chunks if isinstance(c, bytes))
+        replay = [{"type": "http.request", "body": body, "more_body": False}]
+        replay += [c for c in chunks if isinstance(c, dict)]
 
-        return limited
+        async def replayed():
+            if replay:
+                return replay.pop(0)
+            return await receive()
+
+        return replayed
 
     async def _refuse(self, scope, receive, send, status: int, message: str):
         if scope["type"] == "websocket":
@@ -200,4 +212,4 @@ class SecurityMiddleware:
 
 
 class BodyTooLarge(Exception):
-    """A streamed request body went past the limit (turned into 413 by the app)."""
+    """A request body went past the limit (answered 413)."""
