@@ -1,0 +1,93 @@
+"""``kilobot run PROGRAM [--scene SCENE] [--seed N] [--time-scale X] [--no-preplan]
+[--max-steps N] [--json]``: run a program against the simulated services.
+
+Exit 0 when the run finished, 1 when it failed or the program has errors,
+2 when the file cannot be read as JSON (LANGUAGE.md §8).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import sys
+
+from interpreter.compiler import compile_file
+from interpreter.program import ProgramError
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError("must be at least 1")
+    return v
+
+
+def _scale(text: str) -> float:
+    import argparse
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not v >= 0:
+        raise argparse.ArgumentTypeError("must be >= 0")
+    return v
+
+
+def register(sub) -> None:
+    p = sub.add_parser("run", help="run a program against the simulated services")
+    p.add_argument("program", help="program file (JSON)")
+    p.add_argument("--scene", help="scene name or file (default: the cell's first scene)")
+    p.add_argument("--seed", type=int, default=None, help="random seed of the scene")
+    p.add_argument("--time-scale", type=_scale, default=1.0, dest="time_scale",
+                   help="wall seconds per simulated second (0: as fast as possible)")
+    p.add_argument("--no-preplan", action="store_true", help="do not plan ahead")
+    p.add_argument("--max-steps", type=_positive_int, default=None, dest="max_steps",
+                   help="fail the run after this many steps")
+    p.add_argument("--json", action="store_true", help="print the run result as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args) -> int:
+    try:
+        compiled = compile_file(args.program)
+    except ProgramError as e:
+        print(str(e), file=sys.stderr)
+        return 2
+    if not compiled.ok:
+        if args.json:
+            err = compiled.errors[0]
+            print(json.dumps({"status": "failed", "error": {
+                "code": "E_COMPILE", "routine": err.routine, "node": err.node,
+                "message": f"{len(compiled.errors)} compile error(s); first: {err}"},
+                "diagnostics": [d.model_dump() for d in compiled.diagnostics]}, indent=2))
+        for d in compiled.diagnostics:
+            print(f"{args.program}: {d}", file=sys.stderr)
+        return 1
+    from app.runner import Run
+
+    async def go() -> dict:
+        r = Run(compiled.program, scene=args.scene, seed=args.seed, time_scale=args.time_scale,
+                preplan=not args.no_preplan, max_steps=args.max_steps)
+        await r.start()
+        return await r.wait()
+
+    try:
+        result = asyncio.run(go())
+    except KeyboardInterrupt:
+        return 1
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        err = result["error"]
+        print(f"{result['status']} after {result['steps']} steps in {result['wall_s']:.3f} s"
+              + (f": {err['code']} at {err['routine']}/{err['node']}: {err['message']}"
+                 if err else ""))
+        for k, v in result["variables"].items():
+            print(f"  {k} = {json.dumps(v)}")
+    return 0 if result["status"] == "finished" else 1

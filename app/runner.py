@@ -1,0 +1,206 @@
+"""Running a program: :class:`Run`, used by ``kilobot run`` and by the HTTP server alike.
+
+A run starts the simulated services of the program's cell (``app.sim``) — or
+uses services it is given — connects a service registry, runs the interpreter
+and builds the run result of LANGUAGE.md §8::
+
+    run = Run(compiled, scene="bin_parts", seed=1, time_scale=0.0)
+    events = run.subscribe()
+    await run.start()
+    result = await run.wait()      # {"status": ..., "error": ..., "steps": ..., ...}
+"""
+
+from __future__ import annotations
+
+import asyncio
+import secrets
+import time
+from typing import Any
+
+from interpreter.backend import BackendProgram
+from interpreter.events import EventBus, EventQueue, RunEnded
+from interpreter.interpreter import Interpreter, Outcome, RunError
+
+
+class RunStateError(RuntimeError):
+    """A Run method called in a state where it makes no sense (e.g. start twice)."""
+
+
+class Run:
+    """One run of a compiled program against simulated (or given) services."""
+
+    def __init__(self, program: BackendProgram, *, scene: Any = None, seed: int | None = 0,
+                 time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
+                 run_id: str | None = None, services: Any = None):
+        """``scene``: a name, path or :class:`app.sim.Scene` (None: the cell's first scene).
+
+        ``services``: a connected registry to use instead of starting the simulation.
+        ``preplan`` is recorded; pre-planning itself comes with plan-routines.
+        """
+        if time_scale < 0:
+            raise ValueError("time_scale must be >= 0")
+        if max_steps is not None and max_steps < 1:
+            raise ValueError("max_steps must be >= 1")
+        self.program = program
+        self.scene = scene
+        self.seed = seed
+        self.time_scale = time_scale
+        self.preplan = preplan
+        self.max_steps = max_steps
+        self.id = run_id or secrets.token_hex(6)
+        self.bus = EventBus(self.id)
+        self._given_services = services
+        self._sim: Any = None
+        self._registry: Any = None
+        self.interpreter: Interpreter | None = None
+        self._task: asyncio.Task | None = None
+        self._result: dict[str, Any] | None = None
+        self._stop_requested = False
+        self._t0 = 0.0
+
+    # -- state ---------------------------------------------------------------------------
+
+    @property
+    def status(self) -> str:
+        """``created``, ``running``, ``paused``, or the final status."""
+        if self._result is not None:
+            return self._result["status"]
+        if self._task is None:
+            return "created"
+        if self.interpreter is not None and self.interpreter.paused:
+            return "paused"
+        return "running"
+
+    @property
+    def result(self) -> dict[str, Any] | None:
+        """The run result once ended, else None."""
+        return self._result
+
+    @property
+    def world(self) -> Any:
+        """The simulated world (None when services were given)."""
+        return self._sim.world if self._sim is not None else None
+
+    @property
+    def variables(self) -> dict[str, Any]:
+        """The live variable map (empty before start)."""
+        return self.interpreter.vars if self.interpreter is not None else {}
+
+    # -- control -------------------------------------------------------------------------
+
+    def subscribe(self, maxsize: int = 10_000) -> EventQueue:
+        """A queue of this run's events (bounded; drops the oldest when the reader lags)."""
+        return self.bus.subscribe(maxsize)
+
+    def unsubscribe(self, q: EventQueue) -> None:
+        """Stop delivering events to ``q``."""
+        self.bus.unsubscribe(q)
+
+    async def start(self) -> None:
+        """Start the run in the background (services, then the interpreter)."""
+        if self._task is not None:
+            raise RunStateError("the run was already started")
+        self._t0 = time.monotonic()
+        self._task = asyncio.create_task(self._main(), name=f"run-{self.id}")
+
+    def pause(self) -> None:
+        """Pause before the next node."""
+        if self.interpreter is not None:
+            self.interpreter.pause()
+
+    def resume(self) -> None:
+        """Continue a paused run."""
+        if self.interpreter is not None:
+            self.interpreter.resume()
+
+    def step(self) -> None:
+        """Run one node, then stay paused."""
+        if self.interpreter is not None:
+            self.interpreter.step()
+
+    def stop(self) -> None:
+        """End the run as ``stopped`` (promptly, also during a Wait or a service call)."""
+        self._stop_requested = True
+        if self.interpreter is not None:
+            self.interpreter.stop()
+        elif self._task is not None and not self._task.done():
+            self._task.cancel()
+
+    async def wait(self) -> dict[str, Any]:
+        """Wait for the end; returns the run result."""
+        if self._task is None:
+            raise RunStateError("the run was not started")
+        await asyncio.shield(self._task)
+        assert self._result is not None
+        return self._result
+
+    # -- the run -------------------------------------------------------------------------
+
+    async def _services(self) -> Any:
+        if self._given_services is not None:
+            return self._given_services
+        from app.sim import default_scene, load_scene, start_sim
+
+        cell = self.program.cell
+        scene = self.scene
+        if isinstance(scene, str):
+            scene = load_scene(scene)
+        elif scene is None:
+            scene = default_scene(cell.name)
+        self._sim = await start_sim(cell, scene, seed=self.seed, time_scale=self.time_scale)
+        self._registry = await self._sim.registry()
+        return self._registry
+
+    async def _main(self) -> None:
+        outcome: Outcome | None = None
+        try:
+            try:
+                services = await self._services()
+            except asyncio.CancelledError:
+                raise
+            except Exception as e:  # noqa: BLE001 - reported in the result
+                err = RunError("E_SERVICE", None, None, f"cannot start the services: {e}")
+                self._finish(Outcome("failed", err, 0, time.monotonic() - self._t0, {}))
+                return
+            self.interpreter = Interpreter(
+                self.program, services, run_id=self.id, bus=self.bus, max_steps=self.max_steps,
+                time_scale=self.time_scale)
+            if self._stop_requested:
+                self.interpreter.stop()
+            outcome = await self.interpreter.run()
+            self._finish(outcome)
+        except asyncio.CancelledError:
+            self._finish(Outcome("stopped", None, 0, time.monotonic() - self._t0, {}))
+            self.bus.emit(RunEnded, status="stopped", error=None)
+        finally:
+            if self._sim is not None:
+                try:
+                    await self._sim.stop()
+                except Exception:  # noqa: BLE001 - the result is already recorded
+                    pass
+
+    def _finish(self, o: Outcome) -> None:
+        if o.error is not None and self.interpreter is None:
+            self.bus.emit(RunEnded, status=o.status, error=o.error.to_json())
+        objects = {"picked": 0, "placed": 0}
+        if self.interpreter is not None:
+            objects["placed"] = len(self.interpreter.vars.get("placed_objects") or [])
+            objects["picked"] = getattr(self.interpreter, "picked_count", objects["placed"])
+        self._result = {
+            "status": o.status,
+            "error": o.error.to_json() if o.error else None,
+            "steps": o.steps,
+            "wall_s": round(time.monotonic() - self._t0, 6),
+            "plans": [],
+            "robot": {"motion_s": round(o.robot.get("motion_s", 0.0), 6),
+                      "trajectories": o.robot.get("trajectories", 0)},
+            "objects": objects,
+            "variables": o.variables,
+        }
+
+
+async def run_program(program: BackendProgram, **options: Any) -> dict[str, Any]:
+    """Run ``program`` to its end with :class:`Run` options; returns the run result."""
+    run = Run(program, **options)
+    await run.start()
+    return await run.wait()
