@@ -31,6 +31,7 @@ from interpreter.protocol import (
 )
 from interpreter.rpc import ServiceRegistry
 from planner.cell import Cell
+from planner.robot import Robot
 
 log = logging.getLogger(__name__)
 
@@ -183,15 +184,17 @@ async def start_sim(
     time_scale: float = 1.0,
     host: str = "127.0.0.1",
     port: int = 0,
+    robot: Robot | None = None,
 ) -> SimHandle:
     """Start the simulated services of ``cell`` (with ``scene``'s objects) on ``host:port``.
 
     ``seed`` overrides the scene's seed; ``time_scale`` multiplies every duration
     (0: motions are instantaneous). ``port=0`` picks a free port (see ``.url``).
+    ``robot`` is the cell's :class:`planner.robot.Robot` if already loaded.
     """
     if not time_scale >= 0:
         raise ValueError("time_scale must be >= 0")
-    world = World(cell, scene, seed=seed)
+    world = World(cell, scene, seed=seed, robot=robot)
     services = build_services(world, time_scale)
     svc_host = ServiceHost(services)
     server = await serve(

@@ -358,16 +358,19 @@ class World:
             if abs(p[0]) <= lx / 2 and abs(p[1]) <= ly / 2 and -0.01 <= p[2] <= lz * 2:
                 inside.append(o)
         saved = {o.id: o.T for o in inside}
-        for o in inside:  # lift them out, then drop them back one by one
-            o.T = translation(0, 0, 1e3) @ o.T
+        for o in inside:  # take them out, then drop them back one by one
+            del self.objects[o.id]
         try:
             for o in inside:
+                self.objects[o.id] = o
                 self._place_in_bin(o, bin_name, 0.005)
-                o.meta.pop("leaning", None)
         except SpawnError:
             for o in inside:
                 o.T = saved[o.id]
+                self.objects[o.id] = o
             raise
+        for o in inside:
+            o.meta.pop("leaning", None)
         return [o.id for o in inside]
 
     # ------------------------------------------------------------------ conveyor
