@@ -55,6 +55,10 @@ class ManagedRun:
 
     def info(self) -> RunInfo:
         """The run's public state."""
+        if not self.ended.is_set():
+            live = getattr(self.run, "status", None)
+            if live in ("running", "paused"):
+                self.status = live
         return RunInfo(run_id=self.run_id, status=self.status, program=self.program,
                        scene=self.scene, events=len(self.events), result=self.result)
 
@@ -77,9 +81,9 @@ class RunManager:
             raise HTTPException(422, {
                 "message": "the program has errors; fix them before running it",
                 "diagnostics": [_as_dict(d) for d in result.diagnostics]})
-        run = Run(result, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
-                  preplan=req.preplan, max_steps=req.max_steps)
-        rid = getattr(run, "run_id", None) or uuid.uuid4().hex[:12]
+        run = Run(result.program, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
+                  preplan=req.preplan, max_steps=req.max_steps, run_id=uuid.uuid4().hex[:12])
+        rid = run.id
         m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
                        scene=req.scene, run=run, cell=program.get("cell"))
         queue = run.subscribe()
@@ -207,10 +211,10 @@ def _control(name: str):
         r = getattr(m.run, name)()
         if asyncio.iscoroutine(r):
             await r
-        if name == "pause":
-            m.status = "paused"
-        elif name in ("resume", "step"):
-            m.status = "running" if name == "resume" else "paused"
+        if name == "stop":
+            with contextlib.suppress(asyncio.TimeoutError):
+                await asyncio.wait_for(m.ended.wait(), 5)
+        await asyncio.sleep(0)
         return m.info()
 
     control.__name__ = f"{name}_run"

@@ -111,7 +111,9 @@ class RunRequest(BaseModel):
     scene: str | None = Field(None, description="Scene name (samples/scenes) to simulate.")
     seed: int = Field(0, description="Seed of the simulation.")
     time_scale: float = Field(
-        1.0, gt=0, le=1000, description="Simulated time factor: 2 runs the robot twice as fast.")
+        1.0, ge=0, le=100,
+        description="Multiplies every simulated duration (robot motion, Wait): 1 is real time, "
+                    "0.5 twice as fast, 0 as fast as possible.")
     preplan: bool = Field(True, description="Plan the next plan-routine while the robot moves.")
     max_steps: int | None = Field(None, ge=1, description="Stop after this many node steps.")
 

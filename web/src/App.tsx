@@ -762,8 +762,8 @@ export default function App() {
         <label title="Plan the next plan-routine while the robot moves">
           <input type="checkbox" data-testid="preplan" checked={preplan} onChange={(e) => setPreplan(e.target.checked)} /> pre-plan
         </label>
-        <label title="Simulated time factor">
-          ×<input type="number" className="short" min={0.1} step={0.5} value={timeScale} data-testid="time-scale" onChange={(e) => setTimeScale(Math.max(0.1, parseFloat(e.target.value) || 1))} />
+        <label title="Time factor of the simulation: 1 real time, 0.5 twice as fast, 0 as fast as possible">
+          ×<input type="number" className="short" min={0} step={0.25} value={timeScale} data-testid="time-scale" onChange={(e) => setTimeScale(Math.max(0, parseFloat(e.target.value) || 0))} />
         </label>
         <button data-testid="run" className="primary" disabled={running} onClick={startRun}>▶ Run</button>
         <button data-testid="pause" disabled={run.status !== "running"} onClick={() => control("pause")}>❚❚</button>

@@ -221,7 +221,7 @@ export interface RunRequest {
   scene: string | null;
   /** Seed of the simulation. */
   seed: number;
-  /** Simulated time factor: 2 runs the robot twice as fast. */
+  /** Multiplies every simulated duration (robot motion, Wait): 1 is real time, 0.5 twice as fast, 0 as fast as possible. */
   time_scale: number;
   /** Plan the next plan-routine while the robot moves. */
   preplan: boolean;

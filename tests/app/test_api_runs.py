@@ -1,0 +1,128 @@
+"""Runs over HTTP: start, events over the WebSocket, pause / step / resume / stop, result."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from fastapi.testclient import TestClient
+
+from app.main import AppConfig, create_app
+from app.security import SecurityConfig
+
+
+def program(wait_s: float = 0.0, loops: int = 3) -> dict:
+    return {
+        "format": "kilobot.program/1", "name": "counter", "cell": "ur5_bin",
+        "variables": {"i": 0},
+        "routines": [{
+            "name": "main", "kind": "routine",
+            "nodes": [
+                {"id": "entry", "type": "RoutineEntry"},
+                {"id": "inc", "type": "IncreaseCounter", "params": {"counter_var": "i"}},
+                {"id": "wait", "type": "Wait", "params": {"seconds": wait_s}},
+                {"id": "check", "type": "Branch", "params": {"condition": f"i < {loops}"}},
+                {"id": "log", "type": "Log", "params": {"message": "done after {i}"}},
+                {"id": "end", "type": "RoutineExit"},
+            ],
+            "edges": [
+                {"from": "entry", "port": "next", "to": "inc"},
+                {"from": "inc", "port": "next", "to": "wait"},
+                {"from": "wait", "port": "next", "to": "check"},
+                {"from": "check", "port": "true", "to": "inc"},
+                {"from": "check", "port": "false", "to": "log"},
+                {"from": "log", "port": "next", "to": "end"},
+            ],
+        }],
+    }
+
+
+@pytest.fixture
+def client(tmp_path):
+    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False,
+                    security=SecurityConfig(extra_hosts={"testserver"}))
+    with TestClient(create_app(cfg)) as c:
+        yield c
+
+
+def wait_end(client, rid, limit_s=60):
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        info = client.get(f"/api/runs/{rid}").json()
+        if info["result"] is not None:
+            return info
+        time.sleep(0.05)
+    raise AssertionError(f"run {rid} did not end")
+
+
+def test_run_streams_events_in_order_and_finishes(client):
+    r = client.post("/api/runs", json={"program": program(), "time_scale": 0})
+    assert r.status_code == 201, r.text
+    rid = r.json()["run_id"]
+    with client.websocket_connect(f"/api/runs/{rid}/events") as ws:
+        hello = ws.receive_json()
+        assert hello == {"type": "hello", "protocol": 1, "stream": "run"}
+        events = []
+        while True:
+            ev = ws.receive_json()
+            events.append(ev)
+            if ev["type"] == "stream_end":
+                break
+    entered = [e["node"] for e in events if e["type"] == "node_entered"]
+    assert entered[:5] == ["entry", "inc", "wait", "check", "inc"]
+    assert entered[-2:] == ["log", "end"]
+    seqs = [e["seq"] for e in events if "seq" in e]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
+    ended = [e for e in events if e["type"] == "run_ended"]
+    assert ended and ended[0]["status"] == "finished"
+    assert events[-1] == {"type": "stream_end", "run_id": rid, "status": "finished"}
+    info = wait_end(client, rid)
+    assert info["status"] == "finished"
+    res = client.get(f"/api/runs/{rid}/result").json()
+    assert res["status"] == "finished" and res["variables"]["i"] == 3
+    # A late subscriber gets the whole history again.
+    with client.websocket_connect(f"/api/runs/{rid}/events") as ws:
+        ws.receive_json()
+        first = ws.receive_json()
+        assert first["type"] == "node_entered" and first["node"] == "entry"
+    assert client.get(f"/api/runs/{rid}/events?since=0").json()[0]["node"] == "entry"
+    assert rid in [x["run_id"] for x in client.get("/api/runs").json()["runs"]]
+    assert client.post(f"/api/runs/{rid}/pause").status_code == 409
+
+
+def test_stored_program_pause_step_resume_stop(client):
+    client.put("/api/programs/counter", json={"program": program(0.2, loops=1000), "revision": 0})
+    r = client.post("/api/runs", json={"program_name": "counter", "time_scale": 1})
+    assert r.status_code == 201, r.text
+    rid = r.json()["run_id"]
+    deadline = time.monotonic() + 20
+    while client.get(f"/api/runs/{rid}").json()["events"] == 0:  # the services are up
+        assert time.monotonic() < deadline, "the run did not start"
+        time.sleep(0.05)
+    assert client.post(f"/api/runs/{rid}/pause").status_code == 200
+    while client.get(f"/api/runs/{rid}").json()["status"] != "paused":
+        assert time.monotonic() < deadline, "the run did not pause"
+        time.sleep(0.05)
+    time.sleep(0.4)  # the node in progress may still leave
+    n = client.get(f"/api/runs/{rid}").json()["events"]
+    time.sleep(0.5)
+    assert client.get(f"/api/runs/{rid}").json()["events"] == n, "a paused run emits nothing"
+    assert client.post(f"/api/runs/{rid}/step").status_code == 200
+    assert client.post(f"/api/runs/{rid}/resume").status_code == 200
+    assert client.get(f"/api/runs/{rid}/result").status_code == 409
+    r = client.post(f"/api/runs/{rid}/stop")
+    assert r.status_code == 200
+    info = wait_end(client, rid)
+    assert info["status"] == "stopped"
+
+
+def test_failed_run_names_the_node(client):
+    p = program()
+    p["routines"][0]["nodes"][3]["params"]["condition"] = "i < missing_var"
+    p["variables"]["missing_var"] = None
+    r = client.post("/api/runs", json={"program": p, "time_scale": 0})
+    assert r.status_code == 201, r.text
+    info = wait_end(client, r.json()["run_id"])
+    assert info["status"] == "failed"
+    err = info["result"]["error"]
+    assert err["node"] == "check" and err["routine"] == "main" and err["message"]
