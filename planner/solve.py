@@ -1,0 +1,1222 @@
+"""The skeleton solver: fills in every online-parameter of a plan-routine at once.
+
+A specialisation of sampling-based task and motion planning (PDDLStream's
+constraint network) over a *given* skeleton: the user supplies the sequence of
+actions (:mod:`planner.actions`), the planner chooses the discrete parameters —
+object(s), grasp, grasp symmetry, tool, IK branch, slot of a pallet, object
+symmetry, PlannerSelect option — and a time-parameterised trajectory with its
+safety certificate for every movement.
+
+Search
+    Depth-first over the actions. Each action turns a search node (plan state,
+    collision world, previous target TCP pose) into a *lazy* stream of branches,
+    best first; the next action is expanded from a branch before the stream
+    produces another one, so later targets are computed only for choices that
+    survived. Within an action, cheap tests come first: batched IK for all
+    alternatives (reachability), then the collision check at the target
+    (including attached objects), then the path and its time parameterisation.
+    IK results and target checks are cached per target pose and world, so the
+    branches of an action share them.
+
+Limits and determinism
+    The same state, actions and seed give the same plan: the search is bounded
+    by candidate limits (:class:`SearchLimits`), never by the clock. The time
+    budget of :meth:`Planner.solve` is only a safety stop; hitting it is a
+    failure with ``constraint == "time_budget"``.
+
+Contacts
+    A pick leaves the object touching its support, a place leaves the tool
+    touching the placed object. The motion right after a pick or place ignores
+    the touching pairs over its first ``contact_distance`` of TCP travel; the
+    motion right before a place (the action followed by PlaceObject, and every
+    PalletizationMove) lets the held object touch what it is put on over its
+    last ``contact_distance``. Everywhere else the full world is checked.
+
+Certificates
+    During search every path is checked with the sphere model of
+    :mod:`planner.collision` (conservative: free there implies free on the
+    meshes); :attr:`StepPlan.certificate` says which model and resolution.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import time
+import zlib
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from planner import pallet as pallet_mod
+from planner.actions import (
+    Action,
+    ActionError,
+    MoveJoint,
+    MovePose,
+    MoveToObjectPose,
+    MoveToPick,
+    MoveTrajectoryByVariable,
+    PalletizationMove,
+    PlaceObject,
+    RelativeMove,
+    Select,
+    as_matrix,
+    validate_skeleton,
+)
+from planner.geometry import Pose, inverse, pose_matrix, rot_z
+from planner.grasps import PerceptionError, generate_candidates, half_extents, object_matrix
+
+# --------------------------------------------------------------------------- data model
+
+
+def _T_list(T) -> list[list[float]]:
+    return np.asarray(T, dtype=float).tolist()
+
+
+@dataclass
+class PlanState:
+    """What a plan reads and changes; maps 1:1 to the interpreter's variables.
+
+    ``picked`` entries are perception object dicts plus ``"tool"`` (index) and
+    ``"T_tcp_obj"`` (4x4 as nested lists); ``placed`` entries are object dicts
+    whose ``"pose"`` is their world pose; ``perception`` maps a service id to its
+    perception result (contract format; picked objects are removed from it);
+    ``pallets`` maps a pallet name to its palletisation state
+    (:mod:`planner.pallet`).
+    """
+
+    jps: np.ndarray
+    active_tool: int = 0
+    picked: list[dict] = field(default_factory=list)
+    placed: list[dict] = field(default_factory=list)
+    perception: dict[str, dict] = field(default_factory=dict)
+    pallets: dict[str, dict] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.jps = np.asarray(self.jps, dtype=float)
+
+    def copy(self) -> PlanState:
+        """A copy sharing nothing mutable with this state's lists and dicts at top level."""
+        return PlanState(self.jps.copy(), self.active_tool, list(self.picked), list(self.placed),
+                         dict(self.perception), dict(self.pallets))
+
+    def to_json(self) -> dict:
+        """JSON form: ``jps``, ``active_tool``, ``picked``, ``placed``, ``perception``, ``pallets``."""
+        return {
+            "jps": [float(v) for v in self.jps],
+            "active_tool": int(self.active_tool),
+            "picked": copy.deepcopy(self.picked),
+            "placed": copy.deepcopy(self.placed),
+            "perception": copy.deepcopy(self.perception),
+            "pallets": copy.deepcopy(self.pallets),
+        }
+
+    @classmethod
+    def from_json(cls, d: dict) -> PlanState:
+        """Inverse of :meth:`to_json`; ValueError naming the field when ``d`` is malformed."""
+        if not isinstance(d, dict) or "jps" not in d:
+            raise ValueError("plan state: expected a dict with at least 'jps'")
+        try:
+            jps = np.asarray(d["jps"], dtype=float)
+        except (TypeError, ValueError):
+            raise ValueError("plan state.jps: expected a list of numbers") from None
+        if jps.ndim != 1 or not np.all(np.isfinite(jps)):
+            raise ValueError("plan state.jps: expected a list of finite numbers")
+        for key in ("picked", "placed"):
+            if not isinstance(d.get(key, []), list):
+                raise ValueError(f"plan state.{key}: expected a list")
+        for key in ("perception", "pallets"):
+            if not isinstance(d.get(key, {}), dict):
+                raise ValueError(f"plan state.{key}: expected a dict")
+        return cls(
+            jps=jps,
+            active_tool=int(d.get("active_tool", 0)),
+            picked=copy.deepcopy(d.get("picked", [])),
+            placed=copy.deepcopy(d.get("placed", [])),
+            perception=copy.deepcopy(d.get("perception", {})),
+            pallets=copy.deepcopy(d.get("pallets", {})),
+        )
+
+
+@dataclass
+class StepPlan:
+    """The online-parameters of one action of the chosen path.
+
+    ``ik_branch`` is the rank of the chosen IK solution among the target's
+    solutions ordered by joint distance from the start (0 = nearest).
+    ``symmetry`` is the grasp symmetry k (MoveToPick) or the object symmetry k
+    (MoveToObjectPose, PalletizationMove: 0/1 for the box turned by π).
+    """
+
+    label: str
+    kind: str
+    trajectory: Any = None
+    """:class:`planner.timing.Trajectory` (time-parameterised) or None (no motion)."""
+    certificate: Any = None
+    """:class:`planner.collision.Certificate` of the trajectory, or None."""
+    ik_branch: int | None = None
+    objects: list[str] = field(default_factory=list)
+    grasp: str | None = None
+    tool: int | None = None
+    symmetry: int | None = None
+    slot: dict | None = None
+    option: str | None = None
+    target_tcp: np.ndarray | None = None
+    state_after: PlanState | None = None
+    target_q: np.ndarray | None = None
+    """Joint configuration at the end of the step."""
+    zones: list[str] = field(default_factory=list)
+    """Suction zones holding the picked objects (MoveToPick with a zoned tool)."""
+    outputs: list[int] = field(default_factory=list)
+    """Digital outputs that hold the picked objects (MoveToPick)."""
+
+    def to_json(self) -> dict:
+        """JSON form; the trajectory in the wire format, the state after as PlanState JSON."""
+        cert = self.certificate
+        if cert is not None and hasattr(cert, "__dataclass_fields__"):
+            from dataclasses import asdict
+
+            cert = asdict(cert)
+            cert["min_clearance"] = (None if not math.isfinite(cert["min_clearance"])
+                                     else cert["min_clearance"])
+        return {
+            "label": self.label,
+            "kind": self.kind,
+            "trajectory": self.trajectory.to_wire() if self.trajectory is not None else None,
+            "certificate": cert,
+            "ik_branch": self.ik_branch,
+            "objects": list(self.objects),
+            "grasp": self.grasp,
+            "tool": self.tool,
+            "symmetry": self.symmetry,
+            "slot": self.slot,
+            "option": self.option,
+            "target_tcp": None if self.target_tcp is None else _T_list(self.target_tcp),
+            "target_q": None if self.target_q is None else [float(v) for v in self.target_q],
+            "zones": list(self.zones),
+            "outputs": list(self.outputs),
+            "state_after": None if self.state_after is None else self.state_after.to_json(),
+        }
+
+
+@dataclass
+class Failure:
+    """Why planning failed: the action (label, kind), the constraint, and counts.
+
+    ``constraint`` is one of ``reachability``, ``collision``, ``path``,
+    ``joint_limits``, ``no_candidates``, ``no_slot``, ``bad_input``,
+    ``start_mismatch``, ``limits``, ``search_limit``, ``time_budget``.
+    """
+
+    label: str
+    kind: str
+    constraint: str
+    counts: dict[str, int]
+    message: str
+
+    def to_json(self) -> dict:
+        """JSON form."""
+        return {"label": self.label, "kind": self.kind, "constraint": self.constraint,
+                "counts": dict(self.counts), "message": self.message}
+
+
+@dataclass
+class PlanResult:
+    """The outcome of :meth:`Planner.solve`.
+
+    ``stats``: ``candidates`` (alternatives generated), ``ik_calls`` (poses
+    solved), ``collision_checks`` (target configurations checked), ``motions``
+    (paths planned), ``branches`` (partial plans the search went through),
+    ``backtracks``.
+    """
+
+    ok: bool
+    steps: list[StepPlan]
+    failure: Failure | None
+    planning_s: float
+    stats: dict
+
+    def to_json(self) -> dict:
+        """JSON form."""
+        return {"ok": self.ok, "steps": [s.to_json() for s in self.steps],
+                "failure": None if self.failure is None else self.failure.to_json(),
+                "planning_s": self.planning_s, "stats": dict(self.stats)}
+
+
+@dataclass(frozen=True)
+class SearchLimits:
+    """Deterministic bounds of the search (the time budget is only a safety stop)."""
+
+    branches_per_action: int = 16
+    """Feasible branches one expansion of an action may offer before it gives up."""
+    targets_per_action: int = 400
+    """Alternatives (grasp candidates, slots × orientations…) evaluated per expansion."""
+    ik_per_target: int = 8
+    """IK solutions tried per target pose, nearest first."""
+    total_branches: int = 2000
+    """Branches over the whole search."""
+    ik_chunk: int = 64
+    """Alternatives solved per batched IK call."""
+
+
+# --------------------------------------------------------------------------- search internals
+
+
+class _Stop(Exception):
+    def __init__(self, constraint: str):
+        self.constraint = constraint
+
+
+@dataclass
+class _Node:
+    state: PlanState
+    world: Any
+    prev_T: np.ndarray
+    start_contact: Any = None  # world in which the touching pairs are ignored
+    derived: dict = field(default_factory=dict)  # worlds without some objects, by ids
+
+    def view(self, backend, ids: tuple[str, ...] = (), tool: int | None = None):
+        """This node's world without objects ``ids``, with tool ``tool`` mounted (cached)."""
+        w = self.world
+        if tool is not None and w.active_tool != tool:
+            key = ("tool", tool)
+            if key not in self.derived:
+                self.derived[key] = backend.with_tool(w, tool)
+            w = self.derived[key]
+        if not ids:
+            return w
+        key = (tool, ids)
+        if key not in self.derived:
+            self.derived[key] = backend.without(w, ids)
+        return self.derived[key]
+
+
+@dataclass
+class _Branch:
+    step: StepPlan
+    node: _Node
+
+
+@dataclass
+class _Alt:
+    """One target alternative of an action."""
+
+    T: np.ndarray | None  # TCP target (None when q is given)
+    q: np.ndarray | None = None
+    remove: tuple[str, ...] = ()  # objects touched at the target (a pick): out of the target
+    # check and of the end of the motion
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class _Reached:
+    alt: _Alt
+    q: np.ndarray
+    rank: int
+    motion: Any
+    end_ignore: dict
+
+
+class _Log:
+    """Failure counts of one action over the whole search."""
+
+    def __init__(self, action: Action, depth: int):
+        self.action = action
+        self.depth = depth
+        self.counts: dict[str, int] = {}
+        self.expansions = 0
+        self.dead = 0  # expansions that produced no branch
+        self.evaluated = 0  # alternatives evaluated in the current expansion
+        self.constraint: str | None = None
+        self.note: str | None = None
+
+    def add(self, key: str, n: int = 1) -> None:
+        self.counts[key] = self.counts.get(key, 0) + n
+
+
+def _seed_of(*parts) -> int:
+    return zlib.crc32(":".join(str(p) for p in parts).encode()) & 0x7FFFFFFF
+
+
+class Planner:
+    """Skeleton solver of one robot; owns its static collision world and caches.
+
+    One per worker thread or process (not thread-safe). ``backend`` replaces
+    the geometry layer (IK, collision, motion) — tests use scripted stand-ins;
+    the default is :class:`RealBackend` over :mod:`planner.ik`,
+    :mod:`planner.collision` and :mod:`planner.motion`. ``eager=True`` evaluates
+    every alternative of an action fully (IK, collision, path) before choosing
+    — the plain way, for comparison in benchmarks.
+    """
+
+    def __init__(self, robot, *, seed: int = 0, backend=None, limits: SearchLimits | None = None,
+                 eager: bool = False, contact_distance: float = 0.01):
+        self.robot = robot
+        self.seed = int(seed)
+        self.limits = limits or SearchLimits()
+        self.eager = bool(eager)
+        self.contact_distance = float(contact_distance)
+        self.backend = backend if backend is not None else RealBackend(robot)
+
+    # ------------------------------------------------------------------ entry point
+
+    def solve(self, state: PlanState, actions: list[Action], *,
+              time_budget_s: float = 5.0) -> PlanResult:
+        """Choose every online-parameter of ``actions`` from ``state``.
+
+        Returns a :class:`PlanResult`; on failure ``failure`` names the action
+        and the constraint that stopped the search. Malformed actions raise
+        :class:`planner.actions.ActionError`.
+        """
+        t0 = time.perf_counter()
+        validate_skeleton(actions)
+        if not isinstance(state, PlanState):
+            raise TypeError("state: expected a PlanState")
+        if state.jps.shape != (self.robot.dof,):
+            raise ValueError(f"state.jps: expected {self.robot.dof} joint values, "
+                             f"got {state.jps.size}")
+        self._deadline = t0 + float(time_budget_s)
+        self._stats = {"candidates": 0, "ik_calls": 0, "collision_checks": 0, "motions": 0,
+                       "branches": 0, "backtracks": 0}
+        self._logs: dict[int, _Log] = {}
+        self._ik_cache: dict[tuple, list[np.ndarray]] = {}
+        b = self.backend
+        b.begin()
+        try:
+            world = b.world_for(state)
+            prev_T = self.robot.fk_tcp(state.jps, state.active_tool)
+            node = _Node(state.copy(), world, prev_T)
+            steps = self._dfs(actions, 0, node, 0)
+            stop = None
+        except _Stop as e:
+            steps, stop = None, e.constraint
+        dt = time.perf_counter() - t0
+        stats = dict(self._stats)
+        if steps is not None:
+            return PlanResult(True, steps, None, dt, stats)
+        return PlanResult(False, [], self._failure(stop), dt, stats)
+
+    # ------------------------------------------------------------------ depth-first search
+
+    def _log(self, action: Action, depth: int) -> _Log:
+        key = id(action)
+        lg = self._logs.get(key)
+        if lg is None:
+            lg = self._logs[key] = _Log(action, depth)
+        return lg
+
+    def _check_time(self) -> None:
+        if time.perf_counter() > self._deadline:
+            raise _Stop("time_budget")
+
+    def _dfs(self, actions: list[Action], i: int, node: _Node, depth: int) -> list[StepPlan] | None:
+        if i == len(actions):
+            return []
+        a = actions[i]
+        self._check_time()
+        if isinstance(a, Select):
+            for name, rest in a.options.items():
+                sub = self._dfs(rest, 0, node, depth + 1)
+                if sub is not None:
+                    return [StepPlan(a.label, a.kind, option=name, state_after=node.state,
+                                     target_q=node.state.jps)] + sub
+            lg = self._log(a, depth)
+            lg.expansions += 1
+            lg.dead += 1
+            lg.constraint = lg.constraint or "no_option"
+            return None
+        lg = self._log(a, depth)
+        lg.expansions += 1
+        lg.evaluated = 0
+        nxt = actions[i + 1] if i + 1 < len(actions) else None
+        produced = 0
+        try:
+            stream = self._expand(a, node, nxt, lg)
+            if self.eager:
+                stream = iter(list(stream))
+            for br in stream:
+                produced += 1
+                self._stats["branches"] += 1
+                if self._stats["branches"] > self.limits.total_branches:
+                    raise _Stop("search_limit")
+                sub = self._dfs(actions, i + 1, br.node, depth + 1)
+                if sub is not None:
+                    return [br.step] + sub
+                self._stats["backtracks"] += 1
+                if produced >= self.limits.branches_per_action:
+                    lg.add("branch_limit")
+                    break
+        except (ActionError, PerceptionError, pallet_mod.PalletError) as e:
+            lg.constraint = "bad_input"
+            lg.note = str(e)
+            lg.dead += 1
+            return None
+        if produced == 0:
+            lg.dead += 1
+        return None
+
+    def _failure(self, stop: str | None) -> Failure:
+        logs = sorted(self._logs.values(), key=lambda g: g.depth)
+        if stop is not None:
+            last = logs[-1] if logs else None
+            label = last.action.label if last else ""
+            kind = last.action.kind if last else ""
+            what = ("time budget" if stop == "time_budget" else "search limit")
+            return Failure(label, kind, stop, dict(self._stats),
+                           f"planning stopped by the {what} while at {kind} {label!r}")
+        bad = [g for g in logs if g.constraint == "bad_input"]
+        if bad:
+            g = bad[0]
+            return Failure(g.action.label, g.action.kind, "bad_input", g.counts,
+                           f"{g.action.kind} {g.action.label!r}: {g.note}")
+        dead = [g for g in logs if g.dead]
+        g = max(dead, key=lambda g: g.depth) if dead else (logs[-1] if logs else None)
+        if g is None:
+            return Failure("", "", "no_candidates", {}, "nothing to plan")
+        upstream = [u for u in logs if u.depth < g.depth and u.action.moves]
+        note = ""
+        if upstream:
+            u = upstream[-1]
+            note = (f" (after {g.expansions} choice(s) of {u.action.kind} {u.action.label!r})"
+                    if g.expansions > 1 else "")
+        constraint = g.constraint or _dominant(g.counts)
+        return Failure(g.action.label, g.action.kind, constraint, dict(g.counts),
+                       f"{g.action.kind} {g.action.label!r}: {_describe(g, constraint)}{note}")
+
+    # ------------------------------------------------------------------ expansion per action
+
+    def _expand(self, a: Action, node: _Node, nxt: Action | None, lg: _Log) -> Iterator[_Branch]:
+        place_next = isinstance(nxt, PlaceObject)
+        if isinstance(a, MoveJoint):
+            return self._move_joint(a, node, place_next, lg)
+        if isinstance(a, MovePose):
+            return self._move_pose(a, node, place_next, lg)
+        if isinstance(a, RelativeMove):
+            return self._relative(a, node, place_next, lg)
+        if isinstance(a, MoveToObjectPose):
+            return self._object_pose(a, node, place_next, lg)
+        if isinstance(a, MoveToPick):
+            return self._pick(a, node, lg)
+        if isinstance(a, PlaceObject):
+            return self._place(a, node, lg)
+        if isinstance(a, PalletizationMove):
+            return self._palletize(a, node, lg)
+        if isinstance(a, MoveTrajectoryByVariable):
+            return self._by_variable(a, node, lg)
+        raise ActionError(f"{a.label}: no planner support for action kind {a.kind}")
+
+    # -- shared: reach one of several targets ------------------------------------------------
+
+    def _ik(self, Ts: list[np.ndarray], tool: int, seed: np.ndarray) -> list[list[np.ndarray]]:
+        """Ranked IK solutions per pose; cached per (pose, tool, seed)."""
+        out: list[list[np.ndarray] | None] = [None] * len(Ts)
+        todo, keys = [], []
+        sk = np.round(seed, 9).tobytes()
+        for i, T in enumerate(Ts):
+            k = (np.round(T, 9).tobytes(), tool, sk)
+            hit = self._ik_cache.get(k)
+            if hit is not None:
+                out[i] = hit
+            else:
+                todo.append(i)
+                keys.append(k)
+        if todo:
+            self._stats["ik_calls"] += len(todo)
+            sols = self.backend.ik_batch([Ts[i] for i in todo], tool, seed,
+                                         self.limits.ik_per_target)
+            for i, k, s in zip(todo, keys, sols, strict=True):
+                self._ik_cache[k] = s
+                out[i] = s
+        return out  # type: ignore[return-value]
+
+    def _cfg(self, cfg):
+        return cfg if cfg is not None else self.backend.default_cfg()
+
+    def _reach(self, a: Action, node: _Node, alts: Iterator[_Alt], tool: int, cfg,
+               place_end: bool, lg: _Log) -> Iterator[_Reached]:
+        """Targets of ``alts`` that pass reachability → target collision → path, in order."""
+        b = self.backend
+        cfg = self._cfg(cfg)
+        linear = b.cfg_kind(cfg) == "linear"
+        q0 = node.state.jps
+        alts = iter(alts)
+        chunk = self.limits.ik_chunk
+        while True:
+            block: list[_Alt] = []
+            for alt in alts:
+                block.append(alt)
+                if len(block) >= chunk and not self.eager:
+                    break
+            if not block:
+                return
+            need = [x for x in block if x.q is None]
+            sols = self._ik([x.T for x in need], tool, q0) if need else []
+            by_id = {id(x): s for x, s in zip(need, sols, strict=True)}
+            for alt in block:
+                self._check_time()
+                lg.evaluated += 1
+                if lg.evaluated > self.limits.targets_per_action:
+                    lg.add("target_limit")
+                    return
+                self._stats["candidates"] += 1
+                lg.add("candidates")
+                if alt.q is not None:
+                    qs = [np.asarray(alt.q, dtype=float)]
+                else:
+                    qs = by_id[id(alt)]
+                if not qs:
+                    lg.add("out_of_reach")
+                    continue
+                world = node.view(b, alt.remove, tool)
+                if linear:
+                    qs = qs[:1]
+                first_block: list[str] | None = None
+                any_free = False
+                for rank, q in enumerate(qs):
+                    self._stats["collision_checks"] += 1
+                    free, names, end_ignore = b.target_check(world, q, place_end)
+                    if not free:
+                        if first_block is None:
+                            first_block = names
+                        continue
+                    any_free = True
+                    self._stats["motions"] += 1
+                    m = b.motion(
+                        node.view(b, (), tool), q0, alt.T if linear else q, cfg, tool,
+                        seed=_seed_of(self.seed, a.label, self._stats["motions"]),
+                        linear=linear, start_world=node.start_contact, end_remove=alt.remove,
+                        end_ignore=end_ignore if place_end else None,
+                        contact_distance=self.contact_distance,
+                    )
+                    if not m.ok:
+                        lg.add("path")
+                        if m.blocking:
+                            lg.add(f"path:{m.blocking}")
+                        continue
+                    yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+                if not any_free:
+                    lg.add("in_collision")
+                    for n in sorted(set(first_block or ["unknown"])):
+                        lg.add(f"collision:{n}")
+
+    def _moved_node(self, node: _Node, r: _Reached, tool: int, state: PlanState | None = None,
+                    world=None) -> _Node:
+        st = state if state is not None else node.state.copy()
+        st.jps = r.q
+        T = self.robot.fk_tcp(r.q, tool) if r.alt.T is None else r.alt.T
+        return _Node(st, world if world is not None else node.world, T)
+
+    def _step(self, a: Action, r: _Reached, tool: int | None, node_after: _Node, **kw) -> StepPlan:
+        return StepPlan(
+            label=a.label, kind=a.kind, trajectory=r.motion.trajectory,
+            certificate=r.motion.certificate, ik_branch=r.rank, tool=tool,
+            target_tcp=node_after.prev_T, state_after=node_after.state, target_q=r.q, **kw,
+        )
+
+    # -- movement actions --------------------------------------------------------------------
+
+    def _move_joint(self, a: MoveJoint, node: _Node, place_end: bool, lg: _Log):
+        q = np.asarray(a.target, dtype=float)
+        if q.shape != (self.robot.dof,) or not np.all(np.isfinite(q)):
+            raise ActionError(f"{a.label}.target: expected {self.robot.dof} finite joint values")
+        if not self.robot.within_limits(q):
+            lg.constraint = "joint_limits"
+            lg.add("outside_limits")
+            return
+        tool = node.state.active_tool
+        for r in self._reach(a, node, iter([_Alt(None, q)]), tool, a.cfg, place_end, lg):
+            n2 = self._moved_node(node, r, tool)
+            yield _Branch(self._step(a, r, tool, n2), n2)
+
+    def _move_pose(self, a: MovePose, node: _Node, place_end: bool, lg: _Log):
+        T = as_matrix(a.target, f"{a.label}.target")
+        tool = node.state.active_tool if a.tool is None else int(a.tool)
+        if not 0 <= tool < len(self.robot.tools):
+            raise ActionError(f"{a.label}.tool: no tool {tool}")
+        for r in self._reach(a, node, iter([_Alt(T)]), tool, a.cfg, place_end, lg):
+            n2 = self._moved_node(node, r, tool)
+            yield _Branch(self._step(a, r, tool, n2), n2)
+
+    def _relative(self, a: RelativeMove, node: _Node, place_end: bool, lg: _Log):
+        off = as_matrix(a.offset, f"{a.label}.offset")
+        prev = node.prev_T
+        if a.frame == "tool":
+            T = prev @ off
+        else:
+            T = np.eye(4)
+            T[:3, :3] = off[:3, :3] @ prev[:3, :3]
+            T[:3, 3] = prev[:3, 3] + off[:3, 3]
+        tool = node.state.active_tool
+        for r in self._reach(a, node, iter([_Alt(T)]), tool, a.cfg, place_end, lg):
+            n2 = self._moved_node(node, r, tool)
+            yield _Branch(self._step(a, r, tool, n2), n2)
+
+    def _object_pose(self, a: MoveToObjectPose, node: _Node, place_end: bool, lg: _Log):
+        st = node.state
+        if not st.picked:
+            lg.constraint = "no_candidates"
+            lg.add("nothing_picked")
+            return
+        ref = st.picked[0]
+        target = a.target
+        if isinstance(target, dict) and "position" not in target:
+            if ref.get("type") not in target:
+                raise ActionError(
+                    f"{a.label}.target: no pose for object type {ref.get('type')!r} "
+                    f"(types given: {', '.join(map(str, target))})"
+                )
+            target = target[ref["type"]]
+        T_obj = as_matrix(target, f"{a.label}.target")
+        T_tcp_obj = np.asarray(ref["T_tcp_obj"], dtype=float)
+        T_obj_tcp = inverse(T_tcp_obj)
+        n = _symmetry_order(ref)
+        tool = st.active_tool
+        alts = (
+            _Alt(T_obj @ rot_z(2 * math.pi * k / n) @ T_obj_tcp, meta={"k": k}) for k in range(n)
+        )
+        for r in self._reach(a, node, alts, tool, a.cfg, place_end, lg):
+            n2 = self._moved_node(node, r, tool)
+            yield _Branch(self._step(a, r, tool, n2, symmetry=r.alt.meta["k"],
+                                     objects=[o["id"] for o in st.picked]), n2)
+
+    # -- picking ------------------------------------------------------------------------------
+
+    def _pick(self, a: MoveToPick, node: _Node, lg: _Log):
+        st = node.state
+        if st.picked:
+            lg.constraint = "no_candidates"
+            lg.add("already_holding")
+            return
+        result = st.perception.get(a.srv_id)
+        if result is None:
+            raise ActionError(f"{a.label}.srv_id: no perception result for {a.srv_id!r} "
+                              f"(have: {', '.join(st.perception) or 'none'})")
+        cands, fc = generate_candidates(
+            result, list(self.robot.tools), types=a.types, min_objects=a.min_objects,
+            max_objects=a.max_objects, tool=a.tool, max_tilt=a.max_tilt,
+            T_world_tcp_now=node.prev_T, where=f"{a.srv_id}_perception",
+        )
+        for k, v in fc.filtered.items():
+            lg.add(f"filtered:{k}", v)
+        if not cands:
+            lg.constraint = "no_candidates"
+            lg.add("objects", fc.total_objects)
+            return
+        chunk = len(cands) if self.eager else self.limits.ik_chunk
+        for start in range(0, len(cands), chunk):
+            block = cands[start:start + chunk]
+            # batched IK per tool for the block; _reach then finds the solutions in the cache
+            for tool in sorted({c.tool for c in block}):
+                self._ik([c.T_world_tcp for c in block if c.tool == tool], tool, st.jps)
+            for c in block:
+                alt = _Alt(c.T_world_tcp, remove=tuple(c.ids), meta={"c": c})
+                for r in self._reach(a, node, iter([alt]), c.tool, a.cfg, False, lg):
+                    yield self._picked_branch(a, node, r, c)
+
+    def _picked_branch(self, a: MoveToPick, node: _Node, r: _Reached, c) -> _Branch:
+        st = node.state.copy()
+        ids = set(c.ids)
+        res = dict(st.perception[a.srv_id])
+        res["objects"] = [o for o in res["objects"] if o["id"] not in ids]
+        st.perception[a.srv_id] = res
+        picked = []
+        for o, T in zip(c.objects, c.T_tcp_obj, strict=True):
+            d = dict(o)
+            d["tool"] = c.tool
+            d["T_tcp_obj"] = _T_list(T)
+            d["srv_id"] = a.srv_id
+            d["outputs"] = list(c.outputs)
+            picked.append(d)
+        st.picked = picked
+        st.active_tool = c.tool
+        st.jps = r.q
+        w_pick = node.view(self.backend, r.alt.remove, c.tool)
+        world, contact = self.backend.attach(w_pick, picked, c.tool, r.q)
+        n2 = _Node(st, world, c.T_world_tcp, start_contact=contact)
+        step = self._step(a, r, c.tool, n2, objects=list(c.ids), grasp=c.grasp,
+                          symmetry=c.symmetry, zones=list(c.zones), outputs=list(c.outputs))
+        return _Branch(step, n2)
+
+    def _place(self, a: PlaceObject, node: _Node, lg: _Log):
+        st = node.state.copy()
+        if not st.picked:
+            lg.constraint = "no_candidates"
+            lg.add("nothing_picked")
+            return
+        lg.add("candidates")
+        placed = []
+        for o in st.picked:
+            T = self.robot.fk_tcp(st.jps, o["tool"]) @ np.asarray(o["T_tcp_obj"], dtype=float)
+            d = {k: v for k, v in o.items() if k not in ("T_tcp_obj", "tool", "outputs")}
+            d["pose"] = Pose.from_matrix(T).model_dump(mode="json")
+            placed.append(d)
+        st.placed = st.placed + placed
+        st.picked = []
+        world, contact = self.backend.detach(node.world, placed, st.jps)
+        n2 = _Node(st, world, node.prev_T, start_contact=contact)
+        step = StepPlan(a.label, a.kind, objects=[o["id"] for o in placed], state_after=st,
+                        target_q=st.jps, target_tcp=node.prev_T, tool=st.active_tool)
+        yield _Branch(step, n2)
+
+    # -- palletising --------------------------------------------------------------------------
+
+    def _palletize(self, a: PalletizationMove, node: _Node, lg: _Log):
+        st = node.state
+        if not st.picked:
+            lg.constraint = "no_candidates"
+            lg.add("nothing_picked")
+            return
+        pstate = st.pallets.get(a.pallet)
+        if pstate is None:
+            cell_pallets = {p.name: p for p in self.robot.cell.pallets}
+            if a.pallet not in cell_pallets:
+                raise ActionError(f"{a.label}.pallet: no pallet {a.pallet!r} in the plan state "
+                                  f"or the cell")
+            pstate = pallet_mod.new_state(cell_pallets[a.pallet])
+        pallet_mod.check_state(pstate, f"{a.pallet}_state")
+        dims, T_tcp_c = _compound(st.picked)
+        slots = pallet_mod.candidate_slots(pstate, dims)
+        if not slots:
+            lg.constraint = "no_slot"
+            lg.add("slots", 0)
+            return
+        lg.add("slots", len(slots))
+        T_c_tcp = inverse(T_tcp_c)
+        tool = st.active_tool
+
+        def alts():
+            for s in slots:
+                T_box = pallet_mod.slot_world_pose(pstate, s)
+                for k in (0, 1):
+                    Tb = T_box @ rot_z(math.pi) if k else T_box
+                    yield _Alt(Tb @ T_c_tcp, meta={"slot": s, "k": k})
+
+        T_wp_inv = inverse(pallet_mod.T_world_pallet(pstate))
+        for r in self._reach(a, node, alts(), tool, a.cfg, True, lg):
+            s = r.alt.meta["slot"]
+            new_p = copy.deepcopy(pstate)
+            for o in st.picked:
+                T_po = T_wp_inv @ r.alt.T @ np.asarray(o["T_tcp_obj"], dtype=float)
+                he = half_extents(o)
+                ext = np.abs(T_po[:3, :3]) @ (2 * he)
+                yaw = math.atan2(T_po[1, 0], T_po[0, 0])
+                box = pallet_mod.Slot(tuple(T_po[:3, 3] - ext / 2), tuple(ext), yaw, s.support)
+                new_p = pallet_mod.place_box(new_p, box, o["id"], o.get("type", ""))
+            st2 = st.copy()
+            st2.pallets[a.pallet] = new_p
+            n2 = self._moved_node(node, r, tool, state=st2)
+            yield _Branch(self._step(a, r, tool, n2, slot=s.to_json(pstate), symmetry=r.alt.meta["k"],
+                                     objects=[o["id"] for o in st.picked]), n2)
+
+    # -- given trajectory ---------------------------------------------------------------------
+
+    def _by_variable(self, a: MoveTrajectoryByVariable, node: _Node, lg: _Log):
+        from planner.timing import Trajectory, check_limits
+
+        try:
+            traj = Trajectory.from_wire(a.trajectory)
+        except ValueError as e:
+            raise ActionError(f"{a.label}.{e}") from None
+        if traj.joint_names != list(self.robot.joint_names):
+            raise ActionError(f"{a.label}.trajectory.joint_names: expected "
+                              f"{self.robot.joint_names}, got {traj.joint_names}")
+        lg.add("candidates")
+        if np.max(np.abs(traj.q[0] - node.state.jps)) > 1e-3:
+            lg.constraint = "start_mismatch"
+            lg.add("start_mismatch")
+            return
+        if not all(self.robot.within_limits(q) for q in traj.q):
+            lg.constraint = "joint_limits"
+            lg.add("outside_limits")
+            return
+        bad = check_limits(traj, self.robot.vmax, self.robot.amax, tol=1e-6)
+        if bad:
+            lg.constraint = "limits"
+            lg.add("limits")
+            lg.note = bad[0]
+            return
+        self._stats["motions"] += 1
+        ok, cert, blocking = self.backend.check_path(node.world, traj.q, node.start_contact,
+                                                     self.contact_distance, node.state.active_tool)
+        if not ok:
+            lg.add("path")
+            if blocking:
+                lg.add(f"path:{blocking}")
+            return
+        q = traj.q[-1].copy()
+        st = node.state.copy()
+        st.jps = q
+        tool = st.active_tool
+        n2 = _Node(st, node.world, self.robot.fk_tcp(q, tool))
+        yield _Branch(StepPlan(a.label, a.kind, trajectory=traj, certificate=cert, tool=tool,
+                               target_tcp=n2.prev_T, state_after=st, target_q=q), n2)
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _symmetry_order(obj: dict) -> int:
+    sym = obj.get("symmetry") or {}
+    if sym.get("axis", "z") != "z":
+        return 1
+    try:
+        n = int(sym.get("order", 1))
+    except (TypeError, ValueError):
+        return 1
+    return max(1, n)
+
+
+def _compound(picked: list[dict]) -> tuple[tuple[float, float, float], np.ndarray]:
+    """Bounding box of the picked boxes in the first box's frame: extents and T_tcp_compound."""
+    T_t0 = np.asarray(picked[0]["T_tcp_obj"], dtype=float)
+    T_0t = inverse(T_t0)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for o in picked:
+        T_0o = T_0t @ np.asarray(o["T_tcp_obj"], dtype=float)
+        ext = np.abs(T_0o[:3, :3]) @ half_extents(o)
+        lo = np.minimum(lo, T_0o[:3, 3] - ext)
+        hi = np.maximum(hi, T_0o[:3, 3] + ext)
+    dims = tuple(float(v) for v in hi - lo)
+    return dims, T_t0 @ pose_matrix((lo + hi) / 2)
+
+
+_CONSTRAINT_KEYS = (("out_of_reach", "reachability"), ("in_collision", "collision"),
+                    ("path", "path"), ("outside_limits", "joint_limits"))
+
+
+def _dominant(counts: dict[str, int]) -> str:
+    best, arg = 0, "no_candidates"
+    for key, name in _CONSTRAINT_KEYS:
+        if counts.get(key, 0) > best:
+            best, arg = counts[key], name
+    return arg
+
+
+def _describe(g: _Log, constraint: str) -> str:
+    c = g.counts
+    n = c.get("candidates", 0)
+    kind = g.action.kind
+    if constraint == "no_candidates":
+        filt = {k.split(":", 1)[1]: v for k, v in c.items() if k.startswith("filtered:")}
+        extra = "; ".join(f"{v} removed by {k.replace('_', ' ')}" for k, v in sorted(filt.items()))
+        if kind == "MoveToPick":
+            return ("no grasp candidates" + (f" among {c['objects']} objects" if "objects" in c
+                                             else "") + (f"; {extra}" if extra else ""))
+        if "nothing_picked" in c:
+            return "nothing is picked"
+        if "already_holding" in c:
+            return "the tool already holds objects"
+        return "no candidates"
+    if constraint == "no_slot":
+        return "no free slot on the pallet fits the picked box(es)"
+    if constraint == "joint_limits":
+        return "target outside the joint limits"
+    if constraint == "start_mismatch":
+        return "the trajectory does not start at the current joints"
+    if constraint == "limits":
+        return f"the trajectory breaks the velocity/acceleration limits: {g.note}"
+    if constraint == "no_option":
+        return "no option can be planned"
+    what = {"MoveToPick": "reachable grasp", "PalletizationMove": "reachable slot",
+            "MoveToObjectPose": "reachable object pose"}.get(kind, "feasible target")
+    parts = []
+    if c.get("in_collision"):
+        names = sorted(((v, k.split(":", 1)[1]) for k, v in c.items()
+                        if k.startswith("collision:")), key=lambda e: (-e[0], e[1]))
+        parts.append(f"{c['in_collision']} in collision with "
+                     + ", ".join(f"{nm} ({v})" if len(names) > 1 else nm for v, nm in names))
+    if c.get("out_of_reach"):
+        parts.append(f"{c['out_of_reach']} out of reach")
+    if c.get("path"):
+        names = sorted(((v, k.split(":", 1)[1]) for k, v in c.items() if k.startswith("path:")),
+                       key=lambda e: (-e[0], e[1]))
+        parts.append(f"{c['path']} without a collision-free path"
+                     + (" (blocked by " + ", ".join(nm for _, nm in names) + ")" if names else ""))
+    if c.get("branch_limit") or c.get("target_limit"):
+        parts.append("search limit reached")
+    plural = "candidates" if n != 1 else "candidate"
+    return f"no {what} among {n} {plural}" + ("; " + ", ".join(parts) if parts else "")
+
+
+# --------------------------------------------------------------------------- geometry backend
+
+
+@dataclass
+class MotionOutcome:
+    """A planned and time-parameterised motion, or why there is none."""
+
+    ok: bool
+    trajectory: Any = None
+    certificate: Any = None
+    end: Any = None
+    blocking: str | None = None
+    reason: str = ""
+
+
+class RealBackend:
+    """IK, collision and motion for the solver, from :mod:`planner.ik`,
+    :mod:`planner.collision`, :mod:`planner.motion` and :mod:`planner.timing`.
+
+    ``collision_model`` names the model used during search (``"spheres"``);
+    ``certify_model`` the model of the certificates (``"spheres"`` by default,
+    ``"mesh"`` for an independent check, much slower).
+    """
+
+    def __init__(self, robot, *, margin: float = 0.005, resolution: float = 0.02,
+                 certify_model: str = "spheres", simplify_max_s: float | None = None):
+        from planner.collision import CollisionWorld
+
+        self.robot = robot
+        self.margin = margin
+        self.resolution = resolution
+        self.certify_model = certify_model
+        self.simplify_max_s = simplify_max_s
+        self._static = CollisionWorld(robot, margin=margin)
+
+    # -- lifecycle
+    def begin(self) -> None:
+        """Called at the start of every solve."""
+
+    def default_cfg(self):
+        """The default trajectory config."""
+        from planner.motion import TrajectoryConfig
+
+        return TrajectoryConfig()
+
+    @staticmethod
+    def cfg_kind(cfg) -> str:
+        """``"joint"``, ``"linear"`` or ``"planned"``."""
+        return getattr(cfg, "kind", "joint")
+
+    # -- worlds
+    def world_for(self, state: PlanState):
+        """Collision world of a plan state: static + perceived + placed + attached objects."""
+        w = self._static.copy()
+        objs = []
+        for res in state.perception.values():
+            objs += list(res.get("objects", []))
+        objs += [o for o in state.placed]
+        w.set_objects(objs)
+        w.set_active_tool(state.active_tool)
+        for o in state.picked:
+            w.attach(o, int(o["tool"]), np.asarray(o["T_tcp_obj"], dtype=float))
+        return w
+
+    def with_tool(self, world, tool: int):
+        """A copy of ``world`` with tool ``tool`` mounted."""
+        w = world.copy()
+        w.set_active_tool(tool)
+        return w
+
+    def without(self, world, ids):
+        """A copy of ``world`` without the objects ``ids``."""
+        w = world.copy()
+        for i in ids:
+            if i in w.object_ids:
+                w.remove_object(i)
+        return w
+
+    def attach(self, world, picked: list[dict], tool: int, q):
+        """Attach picked objects; returns (world, contact world for the lift)."""
+        w = world.copy()
+        w.set_active_tool(tool)
+        for o in picked:
+            w.attach(o, tool, np.asarray(o["T_tcp_obj"], dtype=float))
+        touching = self._touching(w, q, {o["id"] for o in picked})
+        if not touching:
+            return w, None
+        c = world.copy()
+        c.set_active_tool(tool)
+        for o in picked:
+            c.attach(o, tool, np.asarray(o["T_tcp_obj"], dtype=float),
+                     ignore=touching.get(o["id"], set()))
+        return w, c
+
+    def detach(self, world, placed: list[dict], q):
+        """Detach placed objects at their poses; returns (world, contact world for the retreat)."""
+        w = world.copy()
+        for o in placed:
+            w.detach(o["id"], object_matrix(o))
+        if w.config_free(q):
+            return w, None
+        return w, self.without(w, [o["id"] for o in placed])
+
+    def _touching(self, w, q, ids: set[str]) -> dict[str, set[str]]:
+        out: dict[str, set[str]] = {}
+        if w.config_free(q):
+            return out
+        for a, b in w.collisions(q):
+            if a in ids and b not in ids:
+                out.setdefault(a, set()).add(b)
+            elif b in ids and a not in ids:
+                out.setdefault(b, set()).add(a)
+        return out
+
+    # -- kinematics
+    def ik_batch(self, Ts: list[np.ndarray], tool: int, seed, max_solutions: int
+                 ) -> list[list[np.ndarray]]:
+        """Ranked IK solutions (within limits) per pose."""
+        from planner.ik import ik, ik_batch
+
+        if self.robot.kind != "ur":
+            return [ik(self.robot, T, tool, seed, max_solutions) for T in Ts]
+        Q, V = ik_batch(self.robot, np.array(Ts), tool, seed)
+        out = []
+        for qs, vs in zip(Q, V, strict=True):
+            sols: list[np.ndarray] = []
+            for q in qs[vs]:
+                if all(np.abs(q - s).max() > 1e-6 for s in sols):
+                    sols.append(q)
+                    if len(sols) >= max_solutions:
+                        break
+            out.append(sols)
+        return out
+
+    # -- checks
+    def target_check(self, world, q, place_end: bool) -> tuple[bool, list[str], dict]:
+        """Whether ``q`` is free; the names blocking it; for a place, the held objects'
+        touching partners to ignore at the end of the motion."""
+        if world.config_free(q):
+            return True, [], {}
+        pairs = world.collisions(q)
+        held = set(world.attached_ids)
+        robot_names = _robot_body_names(world)
+        blocking, ignore = [], {}
+        for a, b in pairs:
+            if place_end and (a in held) != (b in held) and not ({a, b} & robot_names):
+                o, other = (a, b) if a in held else (b, a)
+                ignore.setdefault(o, set()).add(other)
+                continue
+            blocking.append(_obstacle_of(a, b, robot_names, held))
+        if blocking:
+            return False, sorted(set(blocking)), {}
+        return True, [], ignore
+
+    def _with_ignore(self, world, ignore: dict):
+        w = world.copy()
+        for oid, names in ignore.items():
+            a = w._attached[oid]
+            w.detach(oid)
+            w.attach(a.obj, a.tool, a.T_tcp_obj, ignore=set(names) | set(a.ignore))
+        return w
+
+    def motion(self, world, q0, goal, cfg, tool: int, *, seed: int, linear: bool,
+               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.01
+               ) -> MotionOutcome:
+        """Plan and time-parameterise a motion from ``q0`` to ``goal`` (joints, or a TCP pose
+        when ``linear``) in ``world``, with contact windows.
+
+        ``start_world`` (touching pairs ignored) applies over the first
+        ``contact_distance`` of TCP travel; over the last, the objects ``end_remove``
+        are left out and the held objects may touch the names in ``end_ignore``.
+        The rest of the path is checked in ``world``.
+        """
+        from planner import motion as mo
+
+        plan_world = start_world if start_world is not None else world
+        if end_remove:
+            plan_world = self.without(plan_world, end_remove)
+        if end_ignore:
+            plan_world = self._with_ignore(plan_world, end_ignore)
+        if linear:
+            res = mo.plan_linear(plan_world, self.robot, np.asarray(q0), goal, cfg, tool=tool,
+                                 resolution=self.resolution)
+        else:
+            res = mo.plan_motion(plan_world, self.robot, np.asarray(q0), np.asarray(goal), cfg,
+                                 tool=tool, seed=seed, resolution=self.resolution)
+        if not res.ok:
+            return MotionOutcome(False, reason=res.reason or "", blocking=_blocking_of(res.reason))
+        path = np.asarray(res.path, dtype=float)
+        if plan_world is not world and getattr(cfg, "collision", True):
+            ok, blocking = self._outside_windows_free(
+                world, path, tool, start_world is not None, bool(end_remove or end_ignore),
+                contact_distance)
+            if not ok:
+                return MotionOutcome(False, reason="collision outside the contact window",
+                                     blocking=blocking)
+        return MotionOutcome(True, res.trajectory, res.certificate, path[-1])
+
+    def _windows(self, path: np.ndarray, tool: int, d: float) -> tuple[np.ndarray, np.ndarray]:
+        from planner.collision import _densify
+
+        Q, _ = _densify(path, self.resolution)
+        P = np.array([self.robot.fk_tcp(q, tool)[:3, 3] for q in Q])
+        near_start = np.linalg.norm(P - P[0], axis=1) < d
+        near_end = np.linalg.norm(P - P[-1], axis=1) < d
+        return Q, np.stack([near_start, near_end])
+
+    def _outside_windows_free(self, world, path, tool, start: bool, end: bool, d: float):
+        Q, win = self._windows(path, tool, d)
+        mask = np.ones(len(Q), dtype=bool)
+        if start:
+            mask &= ~_prefix(win[0])
+        if end:
+            mask &= ~_prefix(win[1][::-1])[::-1]
+        Qc = Q[mask]
+        if len(Qc) == 0:
+            return True, None
+        free = world.configs_free(Qc)
+        if free.all():
+            return True, None
+        q = Qc[int(np.argmin(free))]
+        names = [n for n in _pair_names(world, q)]
+        return False, names[0] if names else None
+
+    def check_path(self, world, Q, start_contact, contact_distance: float, tool: int):
+        """Check a given joint path; returns (ok, certificate, blocking name)."""
+        w = start_contact or world
+        if not w.path_free(np.asarray(Q), self.resolution):
+            return False, None, None
+        if start_contact is not None:
+            ok, blocking = self._outside_windows_free(world, np.asarray(Q), tool, True, False,
+                                                      contact_distance)
+            if not ok:
+                return False, None, blocking
+        cert = w.certify(np.asarray(Q)[:: max(1, len(Q) // 50)], self.resolution,
+                         model=self.certify_model)
+        return cert.ok, cert, None
+
+
+def _prefix(mask: np.ndarray) -> np.ndarray:
+    """True on the leading run of True values of ``mask``."""
+    out = np.zeros_like(mask)
+    for i, v in enumerate(mask):
+        if not v:
+            break
+        out[i] = True
+    return out
+
+
+def _robot_body_names(world) -> set[str]:
+    names = world.__dict__.get("_names")
+    if names is None:
+        world._packed()
+        names = world._names
+    held = set(world.attached_ids)
+    return {n for n in names[0] if n not in held}
+
+
+def _obstacle_of(a: str, b: str, robot_names: set[str], held: set[str]) -> str:
+    if b not in robot_names and b not in held:
+        return b
+    if a not in robot_names and a not in held:
+        return a
+    return "self" if not ({a, b} & held) else (a if a in held else b)
+
+
+def _pair_names(world, q) -> list[str]:
+    robot_names = _robot_body_names(world)
+    held = set(world.attached_ids)
+    return [_obstacle_of(a, b, robot_names, held) for a, b in world.collisions(q)]
+
+
+def _blocking_of(reason: str | None) -> str | None:
+    if not reason:
+        return None
+    if "↔" in reason:
+        return reason.split("↔", 1)[1].split(" at ")[0].strip()
+    return None
