@@ -529,8 +529,13 @@ class World:
         """
         tool = self.cell.tools[tool_i]
         load = sum(o.type.mass for o in self.objects.values() if o.attached and o.attached.tool == tool_i)
+        reach = float(np.linalg.norm(tool.size)) if isinstance(tool, SuctionTool) else tool.max_opening
+        reach += tool.finger_depth if isinstance(tool, ParallelJawTool) else 0.02
         out = []
         for o in self.free_objects():
+            lo, hi = _aabb(o.type.shape, o.T)
+            if np.any(T_tcp[:3, 3] < lo - reach) or np.any(T_tcp[:3, 3] > hi + reach):
+                continue
             if isinstance(tool, SuctionTool):
                 ok = self._suction_holds(tool, port, T_tcp, o)
             else:
@@ -563,31 +568,31 @@ class World:
             faces = [(ax, sg) for ax in range(3) for sg in (1, -1)]
         else:
             faces = [(2, 1), (2, -1)]
+        u = np.linspace(-0.5, 0.5, 11)
+        gu, gv = (a.ravel() for a in np.meshgrid(u, u))
         for (ox, oy), (sx, sy), need in zones:
-            grid = [(ox + sx * u, oy + sy * v) for u in np.linspace(-0.5, 0.5, 5) for v in np.linspace(-0.5, 0.5, 5)]
+            centre = (T_o_tcp @ np.array([ox, oy, 0, 1.0]))[:3]
             for ax, sg in faces:
                 n = np.zeros(3)
                 n[ax] = sg
-                if float(n @ d) > -math.cos(SUCTION_TILT):
+                dn = float(n @ d)
+                if dn > -math.cos(SUCTION_TILT):
                     continue
                 h = shape.half_extents[ax] if isinstance(shape, BoxShape) else shape.length / 2
-                centre = (T_o_tcp @ np.array([ox, oy, 0, 1.0]))[:3]
                 s = float(centre @ n) - h
                 if not (SUCTION_DISTANCE[0] <= s <= SUCTION_DISTANCE[1]):
                     continue
-                inside = 0
-                for gx, gy in grid:
-                    p = (T_o_tcp @ np.array([gx, gy, 0, 1.0]))[:3]
-                    # project along the TCP z onto the face plane
-                    t = (h - p @ n) / float(d @ n)
-                    p = p + t * d
-                    if isinstance(shape, BoxShape):
-                        others = [k for k in range(3) if k != ax]
-                        ok = all(abs(p[k]) <= shape.half_extents[k] + 0.002 for k in others)
-                    else:
-                        ok = math.hypot(p[0], p[1]) <= shape.radius + 0.002
-                    inside += ok
-                if inside >= need * len(grid) - 1e-9:
+                # sample points of the cup / zone in the object frame, projected along
+                # the TCP z onto the face plane
+                pts = np.stack([ox + sx * gu, oy + sy * gv, np.zeros_like(gu), np.ones_like(gu)])
+                pts = (T_o_tcp @ pts)[:3].T
+                p = pts + ((h - pts @ n) / dn)[:, None] * d
+                if isinstance(shape, BoxShape):
+                    others = [k for k in range(3) if k != ax]
+                    ok = np.all(np.abs(p[:, others]) <= np.asarray(shape.half_extents)[others] + 0.002, axis=1)
+                else:
+                    ok = np.hypot(p[:, 0], p[:, 1]) <= shape.radius + 0.002
+                if ok.mean() >= need - 1e-9:
                     return True
         return False
 
