@@ -26,9 +26,16 @@ def _web_types() -> str:
     return web_types()
 
 
+def _scene_docs() -> str:
+    from app.sim.scene import _docs
+
+    return _docs()
+
+
 # Each generated file: path relative to the repository, and the function producing its text.
 GENERATED: dict[str, Callable[[], str]] = {
     "docs/cells.md": _cell_docs,
+    "docs/scenes.md": _scene_docs,
     "web/src/generated/api.ts": _web_types,
 }
 

@@ -8,6 +8,7 @@ by ``scripts/generate.py``). See :func:`load_scene`.
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -75,7 +76,7 @@ class Count(_Strict):
 class BinSpawn(_Strict):
     """Objects dropped at random into a bin: flat, not overlapping, stacked where they land."""
 
-    kind: Literal["bin"] = "bin"
+    kind: Literal["bin"] = Field("bin", description="Spawn kind: `bin`.")
     bin: str = Field(..., description="Name of a bin of the cell.")
     objects: list[Count] = Field(..., min_length=1, description="What to drop, in this order.")
     leaning: int = Field(
@@ -89,7 +90,7 @@ class BinSpawn(_Strict):
 class PalletSpawn(_Strict):
     """Equal boxes stacked on a pallet in rows × cols × layers, centred on the pallet."""
 
-    kind: Literal["pallet"] = "pallet"
+    kind: Literal["pallet"] = Field("pallet", description="Spawn kind: `pallet`.")
     pallet: str = Field(..., description="Name of a pallet of the cell.")
     type: str = Field(..., description="Object type (a box) to stack.")
     rows: int = Field(..., ge=1, description="Boxes along the pallet's x.")
@@ -101,7 +102,7 @@ class PalletSpawn(_Strict):
 class ConveyorSpawn(_Strict):
     """Boxes arriving one at a time at a conveyor's pick spot; `advance` brings the next."""
 
-    kind: Literal["conveyor"] = "conveyor"
+    kind: Literal["conveyor"] = Field("conveyor", description="Spawn kind: `conveyor`.")
     conveyor: str = Field(..., description="Name of a conveyor of the cell.")
     sequence: list[str] = Field(..., min_length=1, description="Object types in arrival order.")
     repeat: int = Field(1, ge=1, description="How many times the sequence is repeated.")
@@ -111,7 +112,7 @@ class ConveyorSpawn(_Strict):
 class SurfaceSpawn(_Strict):
     """Objects laid flat on the top of a static obstacle (a table, a station), in a grid."""
 
-    kind: Literal["surface"] = "surface"
+    kind: Literal["surface"] = Field("surface", description="Spawn kind: `surface`.")
     obstacle: str = Field(..., description="Name of a box obstacle of the cell (e.g. `station_a`).")
     objects: list[Count] = Field(..., min_length=1, description="What to lay out, in this order.")
     spacing: float = Field(0.02, ge=0, description="Gap between objects, metres.")
@@ -218,6 +219,18 @@ def default_scene(cell_name: str) -> Scene | None:
     return None
 
 
+def _type_name(ann) -> str:
+    """A short readable name of a field's type for the docs."""
+    import typing
+
+    if typing.get_origin(ann) is typing.Literal:
+        return " or ".join(f"`{json.dumps(a)}`" for a in typing.get_args(ann))
+    text = ann.__name__ if isinstance(ann, type) else str(ann)
+    text = re.sub(r"typing\.Annotated\[(.*), FieldInfo\(.*?\)\]", r"\1", text)
+    text = re.sub(r"\b(?:[a-z_]+\.)+([A-Za-z_]+)", r"\1", text)
+    return text.replace("NoneType", "null")
+
+
 def _docs() -> str:
     """Markdown reference of the scene format, generated from the models."""
     out = ["# Scene file reference", "",
@@ -238,12 +251,7 @@ def _docs() -> str:
         for fname, f in m.model_fields.items():
             if fname == "source":
                 continue
-            ann = getattr(f.annotation, "__name__", None) or str(f.annotation)
-            for junk in ("typing.", "planner.cell.", "planner.geometry.", "interpreter.protocol.",
-                         "app.sim.scene.", "Annotated[", ", FieldInfo(annotation=NoneType, "
-                         "required=True, discriminator='type')]", ", FieldInfo(annotation=NoneType, "
-                         "required=True, discriminator='kind')]"):
-                ann = ann.replace(junk, "")
+            ann = _type_name(f.annotation)
             ann = ann.replace("|", "or")
             default = "required" if f.is_required() else (
                 "—" if f.default_factory is not None else f"`{json.dumps(f.default)}`")
