@@ -82,7 +82,7 @@ class BackendProgram:
     routines: dict[str, BRoutine]
     #: Every built-in variable name of the cell.
     builtins: frozenset[str] = field(default_factory=frozenset)
-    #: The frontend program it was compiled from.
+    #: The JSON value of the frontend program it was compiled from.
     source: Any = None
 
     @property

@@ -16,10 +16,11 @@ one-node plan-routine.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field, ValidationError
+from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 
 from interpreter.backend import BackendProgram, BNode, BRoutine
 from interpreter.program import FORMAT, Edge, Node, Program, ProgramError, read_program_json
@@ -46,11 +47,20 @@ class Diagnostic(BaseModel):
 
 @dataclass
 class CompileResult:
-    """Diagnostics, the validated frontend program and (if no error) the backend program."""
+    """Diagnostics, the frontend program and (if no error) the backend program."""
 
     diagnostics: list[Diagnostic]
     program: BackendProgram | None = None
-    frontend: Program | None = None
+    #: The JSON value compiled.
+    source: Any = None
+
+    @property
+    def frontend(self) -> Program | None:
+        """The validated frontend program (None when the file is not shaped like one)."""
+        try:
+            return Program.model_validate(self.source)
+        except ValidationError:
+            return None
 
     @property
     def ok(self) -> bool:
@@ -119,6 +129,14 @@ class Lowering:
             self.entry = prim
         return prim
 
+    def add_prepared(self, impl: NodeType, suffix: str = "") -> Prim:
+        """Add a primitive instance that is already prepared (saves parsing twice)."""
+        prim = Prim(impl, suffix)
+        self.prims.append(prim)
+        if self.entry is None:
+            self.entry = prim
+        return prim
+
     def link(self, prim: Prim, port: str, target: Prim | str) -> None:
         """Connect ``prim``'s out-``port`` to another primitive or to a frontend out-port."""
         if port not in prim.impl.port_names():
@@ -167,8 +185,27 @@ class _FRoutine:
         return names
 
 
+_NODES = TypeAdapter(list[Node])
+_EDGES = TypeAdapter(list[Edge])
+
+
 def _loc(err: dict[str, Any]) -> str:
     return ".".join(str(x) for x in err.get("loc", ())) or "(value)"
+
+
+def _load_cell_cached(ref: str) -> Any:
+    """Load a cell, reusing the model while its file is unchanged (cells are not mutated)."""
+    from planner.cell import resolve_sample
+
+    path = resolve_sample(ref, "cells").resolve()
+    return _load_cell_at(str(path), path.stat().st_mtime_ns)
+
+
+@lru_cache(maxsize=32)
+def _load_cell_at(path: str, mtime_ns: int) -> Any:
+    from planner.cell import load_cell
+
+    return load_cell(path)
 
 
 class _Compiler:
@@ -259,19 +296,30 @@ class _Compiler:
         if not isinstance(edges, list):
             self.err("E_FORMAT", "`edges` must be a list", name)
             edges = []
+        try:
+            specs: list[Node | None] = _NODES.validate_python(nodes)
+        except ValidationError:
+            specs = [None] * len(nodes)
         for j, n in enumerate(nodes):
-            nid = n.get("id") if isinstance(n, dict) and isinstance(n.get("id"), str) else None
-            try:
-                spec = Node.model_validate(n)
-            except ValidationError as e:
-                for er in e.errors():
-                    self.err("E_FORMAT", f"nodes[{j}]: {_loc(er)}: {er['msg']}", name, nid)
-                continue
+            spec = specs[j]
+            if spec is None:
+                nid = n.get("id") if isinstance(n, dict) and isinstance(n.get("id"), str) else None
+                try:
+                    spec = Node.model_validate(n)
+                except ValidationError as e:
+                    for er in e.errors():
+                        self.err("E_FORMAT", f"nodes[{j}]: {_loc(er)}: {er['msg']}", name, nid)
+                    continue
             if spec.id in fr.nodes:
                 self.err("E_DUPLICATE_NODE_ID", f"node id {spec.id!r} is used twice", name,
                          spec.id)
                 continue
             fr.nodes[spec.id] = _FNode(spec.id, spec.type, spec, j)
+        try:
+            fr.edges = _EDGES.validate_python(edges)
+            return
+        except ValidationError:
+            pass
         for j, e in enumerate(edges):
             try:
                 fr.edges.append(Edge.model_validate(e))
@@ -285,7 +333,7 @@ class _Compiler:
 
     def load_cell(self) -> None:
         if self.cell is None and self.cell_name:
-            from planner.cell import CellError, load_cell
+            from planner.cell import CellError
 
             ref = self.cell_name
             if self.base_dir is not None and ("/" in ref or ref.endswith((".yaml", ".json"))):
@@ -293,7 +341,7 @@ class _Compiler:
                 if cand.exists():
                     ref = str(cand)
             try:
-                self.cell = load_cell(ref)
+                self.cell = _load_cell_cached(ref)
             except (CellError, OSError, ValueError) as e:
                 self.err("E_UNKNOWN_CELL", f"cannot load cell {self.cell_name!r}: {e}")
         self.builtins = builtin_names(self.cell)
@@ -806,14 +854,9 @@ class _Compiler:
         self.check_recursion()
         self.check_plan_routines()
         self.check_variables()
-        frontend = None
-        try:
-            frontend = Program.model_validate(data)
-        except ValidationError:
-            pass
         if any(d.severity == "error" for d in self.diags):
-            return CompileResult(self.diags, None, frontend)
-        return CompileResult(self.diags, self.build(), frontend)
+            return CompileResult(self.diags, None, data)
+        return CompileResult(self.diags, self.build(), data)
 
 
 def compile_program(source: Any, *, registry: Registry | None = None, cell: Any = None,
@@ -835,7 +878,7 @@ def compile_program(source: Any, *, registry: Registry | None = None, cell: Any 
         c.err("E_INTERNAL", f"compiler fault: {type(e).__name__}: {e}")
         return CompileResult(c.diags)
     if result.program is not None:
-        result.program.source = result.frontend
+        result.program.source = source
     return result
 
 

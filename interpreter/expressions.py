@@ -20,6 +20,7 @@ import ast
 import math
 import re
 from collections.abc import Callable, Mapping
+from functools import lru_cache
 from typing import Any
 
 MAX_LENGTH = 1000
@@ -343,19 +344,6 @@ def to_text(v: Any, budget: _Budget | None = None) -> str:
 # --------------------------------------------------------------------------- building closures
 
 
-def _depth(tree: ast.AST) -> int:
-    best = 0
-    stack = [(tree, 1)]
-    while stack:
-        node, d = stack.pop()
-        best = max(best, d)
-        if best > MAX_DEPTH:
-            return best
-        for child in ast.iter_child_nodes(node):
-            stack.append((child, d + 1))
-    return best
-
-
 def _refuse(what: str) -> ExpressionError:
     return ExpressionError(f"{what} is not allowed in expressions")
 
@@ -381,13 +369,20 @@ _REFUSED = {
 class _Builder:
     def __init__(self) -> None:
         self.names: set[str] = set()
+        self.depth = 0
 
     def build(self, node: ast.AST) -> Evaluator:
         m = getattr(self, "_" + type(node).__name__, None)
         if m is None:
             what = _REFUSED.get(type(node), f"`{type(node).__name__}`")
             raise _refuse(what)
-        return m(node)
+        self.depth += 1
+        if self.depth > MAX_DEPTH:
+            raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels")
+        try:
+            return m(node)
+        finally:
+            self.depth -= 1
 
     def _Constant(self, node: ast.Constant) -> Evaluator:
         v = node.value
@@ -605,9 +600,17 @@ class _Builder:
 
 
 def parse_expression(text: Any) -> Expression:
-    """Parse and check one expression; raises :class:`ExpressionError` naming the problem."""
+    """Parse and check one expression; raises :class:`ExpressionError` naming the problem.
+
+    Parsed expressions are immutable, so equal texts share one (cached) result.
+    """
     if not isinstance(text, str):
         raise ExpressionError(f"an expression must be text, got {_tname(text)}")
+    return _parse_cached(text)
+
+
+@lru_cache(maxsize=4096)
+def _parse_cached(text: str) -> Expression:
     if len(text) > MAX_LENGTH:
         raise ExpressionError(f"expression longer than {MAX_LENGTH} characters ({len(text)})")
     if not text.strip():
@@ -618,8 +621,6 @@ def parse_expression(text: Any) -> Expression:
         raise ExpressionError(f"syntax error: {e.msg}", text) from None
     except (RecursionError, MemoryError, ValueError) as e:
         raise ExpressionError(f"cannot parse: {type(e).__name__}", text) from None
-    if _depth(tree.body) > MAX_DEPTH:
-        raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels", text)
     b = _Builder()
     try:
         fn = b.build(tree.body)

@@ -271,7 +271,11 @@ class _Sugar(NodeType):
         return self.fn.writes() if hasattr(self, "fn") else set()
 
     def lower(self, b: Any) -> None:
-        n = b.add(FunctorVariableMutation, {"functor": self.functor, "args": self._args()})
+        params = FunctorVariableMutationParams.model_construct(functor=self.functor,
+                                                               args=self._args())
+        impl = FunctorVariableMutation(params, node=self.node, routine=self.routine)
+        impl.fn = self.fn
+        n = b.add_prepared(impl)
         b.link(n, "next", "next")
 
 
