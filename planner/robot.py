@@ -8,6 +8,7 @@ loading; functions that need scratch space take or create their own
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import pinocchio as pin
@@ -77,6 +78,14 @@ class Robot:
             if f.type == pin.FrameType.BODY:
                 out[f.name] = self.T_world_base @ data.oMf[i].homogeneous
         return out
+
+    @cached_property
+    def collision_spheres(self):
+        """The simplified collision model (:class:`planner.spheres.RobotSpheres`), fitted on
+        first use (about 2 s for a UR5) and kept for the robot's lifetime."""
+        from planner.spheres import fit_robot
+
+        return fit_robot(self)
 
     def within_limits(self, q, tol: float = 1e-9) -> bool:
         """Whether ``q`` respects the joint position limits."""
