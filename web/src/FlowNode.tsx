@@ -33,7 +33,7 @@ function FlowNodeView({ id, data, selected }: NodeProps<KiloNode>) {
   ].join(" ");
   return (
     <div className={cls} data-testid={`node-${id}`} data-node-id={id} data-state={data.state} data-diagnostics={data.diagnostics.length} title={data.diagnostics.map((d) => d.message).join("\n")}>
-      {!data.entry && <Handle type="target" position={Position.Top} id="in" className="in-handle" />}
+      {!data.entry && <Handle type="target" position={Position.Top} id="in" className="in-handle" data-testid={`in-${id}`} />}
       <div className="kilo-node-head">
         <span className="kilo-node-title">{data.label || data.title}</span>
         {data.state === "preplan" && <span className="badge preplan">pre-plan</span>}

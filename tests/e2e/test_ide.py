@@ -1,0 +1,230 @@
+"""The IDE in a real headless Chromium against a real `kilobot serve`."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+LONG = 60_000  # ms; SwiftShader WebGL and the simulated cell are slow on 2 cores
+
+
+def counter_program(name: str) -> dict:
+    """Small program: count to 4 with a short Wait, then log and exit."""
+    return {
+        "format": "kilobot.program/1", "name": name, "cell": "ur5_bin", "variables": {"i": 0},
+        "routines": [{
+            "name": "main", "kind": "routine",
+            "nodes": [
+                {"id": "entry", "type": "RoutineEntry", "position": [0, 0]},
+                {"id": "inc", "type": "IncreaseCounter", "params": {"counter_var": "i"},
+                 "position": [0, 120]},
+                {"id": "wait", "type": "Wait", "params": {"seconds": 0.25}, "position": [0, 240]},
+                {"id": "check", "type": "Branch", "params": {"condition": "i < 4"},
+                 "position": [0, 360]},
+                {"id": "log", "type": "Log", "params": {"message": "counted to {i}"},
+                 "position": [200, 480]},
+                {"id": "end", "type": "RoutineExit", "position": [200, 600]},
+            ],
+            "edges": [
+                {"from": "entry", "port": "next", "to": "inc"},
+                {"from": "inc", "port": "next", "to": "wait"},
+                {"from": "wait", "port": "next", "to": "check"},
+                {"from": "check", "port": "true", "to": "inc"},
+                {"from": "check", "port": "false", "to": "log"},
+                {"from": "log", "port": "next", "to": "end"},
+            ],
+        }],
+    }
+
+
+def open_ide(page, server, program: str | None = None):
+    page.goto(server.url + (f"?program={program}" if program else ""))
+    page.wait_for_selector("[data-testid=palette-Wait]", timeout=LONG)
+    if program:
+        page.wait_for_function(
+            "n => document.querySelector('[data-testid=program-name]').value === n", arg=program)
+    page.wait_for_selector("[data-testid=node-entry]")
+
+
+def drag_handle(page, src: str, dst: str):
+    """Drag from one React Flow handle to another with the mouse, as a person would."""
+    a = page.locator(src).bounding_box()
+    b = page.locator(dst).bounding_box()
+    page.mouse.move(a["x"] + a["width"] / 2, a["y"] + a["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(b["x"] + b["width"] / 2, b["y"] + b["height"] / 2, steps=12)
+    page.mouse.up()
+
+
+def problems(page) -> list[dict]:
+    return page.eval_on_selector_all(
+        "[data-testid=problem]",
+        "els => els.map(e => ({code: e.dataset.code, node: e.dataset.node}))")
+
+
+def wait_compiled(page):
+    page.wait_for_function(
+        "() => ['ok', 'errors'].includes("
+        "document.querySelector('[data-testid=compile-state]').textContent)", timeout=LONG)
+
+
+def test_build_program_by_dragging_diagnostics_save_and_reload(page, server):
+    open_ide(page, server)
+    page.click("[data-testid=new]")
+    page.fill("[data-testid=program-name]", "dragged")
+    page.wait_for_selector("[data-testid=node-end]")
+    page.click("[data-testid=fit]")
+    # Drag a Wait node from the palette onto an empty part of the canvas.
+    canvas = page.locator("[data-testid=canvas]").bounding_box()
+    page.drag_and_drop("[data-testid=palette-Wait]", "[data-testid=canvas]",
+                       target_position={"x": canvas["width"] * 0.2, "y": canvas["height"] * 0.3})
+    page.wait_for_selector("[data-testid=node-wait_1]")
+    # The new node lacks its required parameter: a diagnostic appears on it.
+    page.wait_for_function(
+        "() => [...document.querySelectorAll('[data-testid=problem]')]"
+        ".some(e => e.dataset.node === 'wait_1')", timeout=LONG)
+    assert page.locator("[data-testid=node-wait_1]").get_attribute("class").find("has-error") >= 0
+    # Fill the parameter from the generated form.
+    page.click("[data-testid=node-wait_1]")
+    page.fill("[data-testid=param-seconds]", "0.1")
+    # Wire entry → wait_1 → end (the entry's old edge to end is replaced).
+    drag_handle(page, "[data-testid=handle-entry-next]", "[data-testid=in-wait_1]")
+    drag_handle(page, "[data-testid=handle-wait_1-next]", "[data-testid=in-end]")
+    page.wait_for_function(
+        "() => !document.querySelectorAll('[data-testid=problem]').length && "
+        "document.querySelector('[data-testid=compile-state]').textContent === 'ok'",
+        timeout=LONG)
+    assert "has-error" not in page.locator("[data-testid=node-wait_1]").get_attribute("class")
+    # Undo brings the diagnostic back, redo removes it again.
+    page.locator("[data-testid=canvas]").click(position={"x": 5, "y": 5})
+    page.keyboard.press("Control+z")
+    page.wait_for_function(
+        "() => document.querySelectorAll('[data-testid=problem]').length > 0", timeout=LONG)
+    page.keyboard.press("Control+Shift+z")
+    page.wait_for_function(
+        "() => document.querySelectorAll('[data-testid=problem]').length === 0 && "
+        "document.querySelector('[data-testid=compile-state]').textContent === 'ok'",
+        timeout=LONG)
+    # Save, then reload the page and find the program as saved.
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=message]:has-text('saved dragged')")
+    stored = server.api("GET", "api/programs/dragged")
+    assert stored["revision"] == 1
+    main = stored["program"]["routines"][0]
+    assert {"from": "entry", "port": "next", "to": "wait_1"} in main["edges"]
+    assert {"from": "wait_1", "port": "next", "to": "end"} in main["edges"]
+    assert [n for n in main["nodes"] if n["id"] == "wait_1"][0]["params"] == {"seconds": 0.1}
+    open_ide(page, server, "dragged")
+    page.wait_for_selector("[data-testid=node-wait_1]")
+    assert page.locator("[data-testid=revision]").inner_text().startswith("rev 1")
+    # A save from a stale revision is refused and offers to reload.
+    server.api("PUT", "api/programs/dragged", {"program": stored["program"], "revision": 1})
+    page.click("[data-testid=node-wait_1]")
+    page.fill("[data-testid=param-seconds]", "0.2")
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=conflict-reload]")
+    assert "changed elsewhere" in page.locator("[data-testid=message]").inner_text()
+
+
+def shipped_sample() -> str | None:
+    d = ROOT / "samples" / "programs"
+    names = sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
+    return "bin_picking" if "bin_picking" in names else (names[0] if names else None)
+
+
+def test_run_highlights_nodes_in_order_and_finishes(page, server):
+    server.api("PUT", "api/programs/counter", {"program": counter_program("counter"),
+                                               "revision": 0})
+    open_ide(page, server, "counter")
+    wait_compiled(page)
+    page.click("[data-testid=run]")
+    # While running, the executing node is highlighted on the canvas.
+    page.wait_for_selector("[data-testid^=node-][data-state=active]", timeout=LONG)
+    page.wait_for_function(
+        "() => ['finished', 'failed', 'stopped'].includes("
+        "document.querySelector('[data-testid=run-status]').textContent)", timeout=LONG)
+    assert page.locator("[data-testid=run-status]").inner_text() == "finished"
+    trace = page.locator("[data-testid=trace-item]").all_inner_texts()
+    assert trace[:5] == ["main/entry", "main/inc", "main/wait", "main/check", "main/inc"]
+    assert trace[-2:] == ["main/log", "main/end"]
+    assert trace.count("main/wait") == 4
+    # Nodes that ran are marked; the live variables show the counter.
+    assert page.locator("[data-testid=node-log][data-state=visited]").count() == 1
+    page.click("[data-testid=bottom-variables]")
+    assert "4" in page.locator("[data-testid=var-i]").inner_text()
+
+
+def test_shipped_sample_runs_to_the_end(page, server):
+    name = shipped_sample()
+    if name is None:
+        pytest.skip("no sample program is shipped in samples/programs yet")
+    open_ide(page, server, name)
+    wait_compiled(page)
+    assert page.locator("[data-testid=compile-state]").inner_text() == "ok", problems(page)
+    page.fill("[data-testid=time-scale]", "0")
+    page.click("[data-testid=run]")
+    page.wait_for_selector("[data-testid=trace-item]", timeout=LONG)
+    page.wait_for_function(
+        "() => ['finished', 'failed', 'stopped'].includes("
+        "document.querySelector('[data-testid=run-status]').textContent)", timeout=180_000)
+    status = page.locator("[data-testid=run-status]").inner_text()
+    assert status == "finished", page.locator(".bottom-body").all_inner_texts()
+
+
+def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
+    cat = server.api("GET", "api/catalog")
+    pose_type = None
+    for t in cat["node_types"]:
+        props = t["params_schema"].get("properties", {})
+        defs = t["params_schema"].get("$defs", {})
+        for pname, p in props.items():
+            ref = (p.get("$ref") or "").rsplit("/", 1)[-1]
+            for alt in p.get("anyOf", []):
+                ref = ref or (alt.get("$ref") or "").rsplit("/", 1)[-1]
+            if ref and "position" in defs.get(ref, {}).get("properties", {}):
+                pose_type, pose_param = t["type"], pname
+                break
+        if pose_type:
+            break
+    open_ide(page, server)
+    # The 3D view (viser, proxied by the app) connects and renders a canvas.
+    frame = page.frame_locator("[data-testid=viewer3d]")
+    frame.locator("canvas").first.wait_for(state="attached", timeout=LONG)
+    page.wait_for_function(
+        "() => !document.querySelector('.viewer-head').textContent.includes('connecting')",
+        timeout=LONG)
+    if pose_type is None:
+        pytest.skip("no node type with a pose parameter in the catalog yet")
+    prog = counter_program("posed")
+    main = prog["routines"][0]
+    main["nodes"].append({"id": "target", "type": pose_type, "position": [300, 200],
+                          "params": {pose_param: {"position": [0.4, 0.1, 0.3],
+                                                  "orientation": [0, 1, 0, 0]}}})
+    server.api("PUT", "api/programs/posed", {"program": prog, "revision": 0})
+    open_ide(page, server, "posed")
+    page.click("[data-testid=node-target]")
+    page.wait_for_selector(f"[data-testid=param-{pose_param}-x]")
+    # Move the gizmo (as a drag does): the node's parameter in the editor follows.
+    deadline_ok = False
+    for _ in range(60):
+        try:
+            server.api("POST", "api/scene/gizmo",
+                       {"position": [0.5, 0.2, 0.35], "orientation": [0, 1, 0, 0]})
+            deadline_ok = True
+            break
+        except Exception:
+            page.wait_for_timeout(500)
+    assert deadline_ok, "the 3D view never selected the node"
+    page.wait_for_function(
+        f"() => document.querySelector('[data-testid=param-{pose_param}-x]').value === '500'",
+        timeout=LONG)
+    assert page.locator(f"[data-testid=param-{pose_param}-y]").input_value() == "200"
+    assert re.match(r"rev \d+ •", page.locator("[data-testid=revision]").inner_text())
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=message]:has-text('saved posed')")
+    saved = server.api("GET", "api/programs/posed")["program"]
+    node = [n for n in saved["routines"][0]["nodes"] if n["id"] == "target"][0]
+    assert node["params"][pose_param]["position"] == [0.5, 0.2, 0.35]
