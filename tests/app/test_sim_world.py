@@ -213,3 +213,48 @@ def test_scene_for_another_cell_or_overfull_bin_is_refused():
         {"kind": "bin", "bin": "bin", "objects": [{"type": "slab", "count": 1}]}]})
     with pytest.raises(SpawnError, match="no free place"):
         World(load_cell("ur5_bin"), full, robot=_robots.get("ur5_bin"))
+
+
+def _joints_at(w, T_tcp, tool):
+    from planner.ik import ik
+
+    sols = ik(w.robot, T_tcp, tool, seed=w.joints)
+    return sols[0] if sols else None
+
+
+def test_jaw_pick_and_release_onto_the_tray():
+    w = world("bin_mixed")
+    jaw = 1
+    for o in w.free_objects():
+        if o.type.name != "peg":
+            continue
+        T = o.T @ o.type.grasps[0].pose.matrix()
+        q = _joints_at(w, T, jaw)
+        if q is not None:
+            break
+    else:
+        pytest.fail("no reachable peg")
+    w.joints = q
+    assert w.set_output(2, True)["attached"] == [o.id]
+    assert w.holding(2) and not w.holding(1)
+    tray = next(x for x in w.cell.obstacles if x.name == "tray")
+    top = tray.pose.position[2] + tray.shape.half_extents[2]
+    above_tray = translation(*tray.pose.position[:2], top + 0.2) @ np.diag([1.0, -1, -1, 1])
+    w.joints = _joints_at(w, above_tray, jaw)
+    held = w.object_pose(o)
+    assert held[2, 3] > top + 0.1
+    r = w.set_output(2, False)
+    assert r["released"] == [o.id] and not w.holding(2)
+    assert o.T[:2, 3] == pytest.approx(held[:2, 3], abs=1e-9)
+    assert o.T[2, 3] == pytest.approx(top + o.type.shape.length / 2 + 0.001, abs=1e-6)
+    assert abs(o.T[2, 2]) == pytest.approx(1.0, abs=1e-6) and o.placed
+
+
+def test_payload_limit_and_idle_ports():
+    w = world("bin_parts")
+    o = w.free_objects()[0]
+    o.type = o.type.model_copy(update={"mass": 5.0})  # ur5_bin's cup holds 3 kg
+    T = o.T @ o.type.grasps[0].pose.matrix()
+    assert w.would_hold(0, 1, T) == []
+    assert w.set_output(7, True) == {"port": 7, "value": True, "attached": [], "released": []}
+    assert w.holding(7) is False
