@@ -35,6 +35,20 @@ log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[dict[str, Any]], Any]
 
+HEARTBEAT_INTERVAL_S = 0.25
+"""Seconds between the client's WebSocket pings (its heartbeat)."""
+
+HEARTBEAT_TIMEOUT_S = 0.75
+"""A ping not answered within this many seconds declares the connection lost.
+
+A connection cut without a close (cable pulled, peer frozen) is thus noticed within
+``HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S`` = 1 s; a killed peer is noticed at once
+(its socket closes). Time the event loop itself was blocked is not counted, so a busy
+loop does not declare a healthy connection lost.
+"""
+
+_HEARTBEAT_STEP_S = 0.05
+
 
 class ServiceError(Exception):
     """A call that failed: the service's error, or ``timeout`` / ``disconnected`` from the client."""
@@ -68,7 +82,9 @@ class ServiceClient:
     to no known call, e.g. duplicates).
     """
 
-    def __init__(self, ws: ClientConnection, url: str):
+    def __init__(self, ws: ClientConnection, url: str, *,
+                 heartbeat_s: float | None = HEARTBEAT_INTERVAL_S,
+                 heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S):
         self._ws = ws
         self.url = url
         self._pending: dict[str, _Pending] = {}
@@ -81,10 +97,20 @@ class ServiceClient:
         self.late_responses = 0
         self.unmatched_responses = 0
         self._reader = asyncio.create_task(self._read_loop(), name=f"rpc-reader {url}")
+        self._heartbeat: asyncio.Task | None = None
+        if heartbeat_s:
+            self._heartbeat = asyncio.create_task(
+                self._beat(heartbeat_s, heartbeat_timeout_s), name=f"rpc-heartbeat {url}")
 
     @classmethod
-    async def connect(cls, url: str, *, open_timeout_s: float = 5.0) -> ServiceClient:
-        """Open a connection to the service endpoint ``url`` (``ws://host:port``)."""
+    async def connect(cls, url: str, *, open_timeout_s: float = 5.0,
+                      heartbeat_s: float | None = HEARTBEAT_INTERVAL_S,
+                      heartbeat_timeout_s: float = HEARTBEAT_TIMEOUT_S) -> ServiceClient:
+        """Open a connection to the service endpoint ``url`` (``ws://host:port``).
+
+        ``heartbeat_s``: seconds between pings (None: no heartbeat); a ping not answered
+        within ``heartbeat_timeout_s`` fails every call in flight with ``disconnected``.
+        """
         try:
             ws = await connect(
                 url,
@@ -98,7 +124,7 @@ class ServiceClient:
             raise ServiceError("disconnected", f"cannot connect to {url}: {e}") from None
         except Exception as e:  # handshake refused, bad URL…
             raise ServiceError("disconnected", f"cannot connect to {url}: {e}") from None
-        return cls(ws, url)
+        return cls(ws, url, heartbeat_s=heartbeat_s, heartbeat_timeout_s=heartbeat_timeout_s)
 
     @property
     def connected(self) -> bool:
@@ -157,6 +183,7 @@ class ServiceClient:
 
     async def close(self) -> None:
         """Close the connection; calls still in flight fail with ``disconnected``."""
+        self._stop_heartbeat()
         try:
             await self._ws.close()
         finally:
@@ -165,6 +192,8 @@ class ServiceClient:
             except (TimeoutError, asyncio.CancelledError):
                 self._reader.cancel()
             self._fail_all("connection closed by the client")
+            if self._heartbeat is not None:
+                await asyncio.gather(self._heartbeat, return_exceptions=True)
 
     # ------------------------------------------------------------------ internals
 
@@ -180,7 +209,36 @@ class ServiceClient:
             reason = f"reader failed: {e}"
         else:
             reason = f"connection to {self.url} closed by the server"
+        self._stop_heartbeat()
         self._fail_all(reason)
+
+    def _stop_heartbeat(self) -> None:
+        hb = self._heartbeat
+        if hb is not None and not hb.done() and hb is not asyncio.current_task():
+            hb.cancel()
+
+    async def _beat(self, interval: float, timeout: float) -> None:
+        """Ping every ``interval`` s; no pong within ``timeout`` s: the connection is lost."""
+        loop = asyncio.get_running_loop()
+        while self._closed_error is None:
+            await asyncio.sleep(interval)
+            try:
+                pong = await self._ws.ping()
+            except ConnectionClosed:
+                return
+            waited = 0.0
+            while not pong.done():
+                t = loop.time()
+                await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
+                # a step that took much longer means the loop was blocked: count it as one step
+                waited += min(loop.time() - t, 2 * _HEARTBEAT_STEP_S)
+                if waited >= timeout and not pong.done():
+                    self._fail_all(f"connection to {self.url} lost: no answer to the heartbeat "
+                                   f"within {timeout:g} s")
+                    self._ws.transport.abort()
+                    return
+            if not pong.cancelled() and pong.exception() is not None:
+                return
 
     def _handle(self, text: str | bytes) -> None:
         try:
@@ -192,10 +250,11 @@ class ServiceClient:
         rid = frame.id
         pending = self._pending.get(rid) if rid is not None else None
         if pending is None or pending.future.done():
-            if rid in self._timed_out:
+            if rid in self._timed_out and isinstance(frame, Progress):
+                log.debug("progress for timed-out call %s from %s dropped", rid, self.url)
+            elif rid in self._timed_out:
                 self.late_responses += 1
-                log.warning("late %s for timed-out call %s from %s dropped",
-                            "progress" if isinstance(frame, Progress) else "response", rid, self.url)
+                log.warning("late response for timed-out call %s from %s dropped", rid, self.url)
             elif isinstance(frame, Progress) or rid is not None:
                 self.unmatched_responses += 1
                 log.info("frame for no pending call (%s) from %s ignored", rid, self.url)

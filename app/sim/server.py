@@ -132,7 +132,11 @@ class ServiceHost:
         except Exception as e:  # noqa: BLE001 — a service bug is answered, not fatal
             log.exception("%s.%s failed", req.service, req.method)
             return error_response(req.id, "internal", f"{req.service}.{req.method}: {type(e).__name__}: {e}")
-        return Response(id=req.id, result=result)
+        try:
+            return Response(id=req.id, result=result)
+        except ValidationError as e:  # a service returned something that is not an object
+            log.error("%s.%s returned %r", req.service, req.method, type(result).__name__)
+            return error_response(req.id, "internal", f"{req.service}.{req.method}: bad result: {e}")
 
 
 def _select_subprotocol(connection, offered):

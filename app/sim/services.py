@@ -76,12 +76,16 @@ class Service:
 
     def methods(self) -> dict[str, MethodSpec]:
         """The protocol methods of this service by name."""
+        cached = self.__dict__.get("_methods")
+        if cached is not None:
+            return cached
         out = {}
         for name in dir(type(self)):
             fn = getattr(type(self), name)
             params = getattr(fn, "_rpc_params", None)
             if params is not None:
                 out[name] = MethodSpec(name, params, (fn.__doc__ or "").strip(), getattr(self, name))
+        self._methods = out
         return out
 
     async def sleep(self, seconds: float) -> None:

@@ -258,3 +258,14 @@ def test_payload_limit_and_idle_ports():
     assert w.would_hold(0, 1, T) == []
     assert w.set_output(7, True) == {"port": 7, "value": True, "attached": [], "released": []}
     assert w.holding(7) is False
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_captures_are_what_the_planner_reads(name):
+    from planner.grasps import check_perception, parse_perception
+
+    w = world(name)
+    cap = w.capture().model_dump(mode="json")
+    check_perception(cap)
+    parsed = parse_perception(cap)
+    assert len(parsed.objects) == len(cap["objects"])
