@@ -25,12 +25,30 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scene's)")
     p.add_argument("--time-scale", type=float, default=1.0,
                    help="wall seconds per simulated second; 0 = instantaneous (default: 1)")
+    p.add_argument("--list", action="store_true", help="list the shipped scenes and exit")
     p.set_defaults(func=run)
+
+
+def _list() -> int:
+    from app.sim import list_scenes, load_scene
+
+    status = 0
+    for path in list_scenes():
+        try:
+            s = load_scene(path)
+        except CellError as e:
+            print(e, file=sys.stderr)
+            status = 1
+            continue
+        print(f"{s.name:<16} {s.cell:<20} {s.description}")
+    return status
 
 
 def run(args) -> int:
     from app.sim import SpawnError, default_scene, load_scene, start_sim
 
+    if args.list:
+        return _list()
     try:
         cell = load_cell(args.cell)
         if args.scene is None:

@@ -85,3 +85,9 @@ def test_sim_with_a_bad_cell_or_scene_fails_clearly(capsys):
 @pytest.mark.parametrize("bad", [["--time-scale", "-1"]])
 def test_sim_rejects_a_negative_time_scale(bad, capsys):
     assert main(["sim", "--port", "0", *bad]) == 2
+
+
+def test_sim_lists_the_shipped_scenes(capsys):
+    assert main(["sim", "--list"]) == 0
+    out = capsys.readouterr().out
+    assert "bin_parts" in out and "ur10_depalletizing" in out
