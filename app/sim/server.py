@@ -204,6 +204,9 @@ async def start_sim(
     server = await serve(
         svc_host.handle, host, port,
         select_subprotocol=_select_subprotocol,
+        # browsers always send Origin, programs do not: refuse web pages (cross-site
+        # WebSocket hijacking of a loopback robot); the browser reaches services via app/
+        origins=[None],
         max_size=MAX_FRAME_BYTES * 4,  # frames over MAX_FRAME_BYTES are answered with an error
         ping_interval=None,
         compression=None,

@@ -7,10 +7,12 @@ import time
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from websockets.asyncio.client import connect
 
 from app.sim import Scene, load_scene, start_sim
-from interpreter.protocol import MAX_FRAME_BYTES, PerceptionResult
+from interpreter.protocol import MAX_FRAME_BYTES, PerceptionResult, Trajectory
 from interpreter.rpc import ServiceError
 from planner.cell import load_cell
 from planner.geometry import Pose
@@ -363,3 +365,40 @@ async def test_vibrator_and_safe_state_after_stop(ur5):
     with pytest.raises(ServiceError) as e:
         await task
     assert e.value.code == "disconnected"
+
+
+async def test_browser_pages_cannot_connect(sim):
+    from websockets.exceptions import InvalidStatus
+
+    h, _ = sim
+    with pytest.raises(InvalidStatus) as e:
+        async with connect(h.url, origin="http://evil.example"):
+            pass
+    assert e.value.response.status_code == 403
+
+
+async def test_the_protocol_subprotocol_is_selected_when_offered(sim):
+    h, _ = sim
+    async with connect(h.url, subprotocols=["kilobot.services.1"]) as ws:
+        assert ws.subprotocol == "kilobot.services.1"
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.floats(0.2, 1.0))
+def test_planner_trajectories_are_accepted_and_faster_ones_refused(ur5, delta, slow):
+    from app.sim import World
+    from app.sim.services import Refused, RobotService
+
+    w = World(load_cell("ur5_bin"), None, robot=ur5)
+    svc = RobotService("robot", w, 0.0)
+    q1 = np.clip(w.joints + np.array(delta), ur5.lower, ur5.upper)
+    traj = Trajectory.model_validate(wire(ur5, w.joints.copy(), q1, slow=slow))
+    svc.check_trajectory(traj)  # a trajectory timed within the limits is accepted
+    if np.abs(q1 - w.joints).max() > 0.05:
+        fast = traj.model_copy(deep=True)
+        for p in fast.points:  # the same path in 40 % of the time breaks a limit
+            p.t *= 0.4 * slow
+            p.velocities = None
+            p.accelerations = None
+        with pytest.raises(Refused, match="velocity|acceleration"):
+            svc.check_trajectory(fast)
