@@ -35,6 +35,9 @@ from planner.robot import Robot
 
 log = logging.getLogger(__name__)
 
+MAX_IN_FLIGHT = 1024
+"""Most calls one connection may have running at once; more are refused."""
+
 
 def _params_message(err: ValidationError) -> str:
     parts = []
@@ -70,6 +73,10 @@ class ServiceHost:
                 except FrameError as e:
                     self.bad_frames += 1
                     await send(error_response(e.request_id, "bad_message", str(e)))
+                    continue
+                if len(tasks) >= MAX_IN_FLIGHT:
+                    await send(error_response(
+                        req.id, "refused", f"more than {MAX_IN_FLIGHT} calls in flight on this connection"))
                     continue
                 if req.id in tasks:
                     await send(error_response(req.id, "bad_message", f"id {req.id!r} is already in flight"))

@@ -402,3 +402,24 @@ def test_planner_trajectories_are_accepted_and_faster_ones_refused(ur5, delta, s
             p.accelerations = None
         with pytest.raises(Refused, match="velocity|acceleration"):
             svc.check_trajectory(fast)
+
+
+async def test_too_many_calls_in_flight_are_refused(sim, monkeypatch):
+    import app.sim.server as server
+
+    h, reg = sim
+    monkeypatch.setattr(server, "MAX_IN_FLIGHT", 2)
+    for svc in h.services.values():
+        svc.time_scale = 1.0
+    slow = [asyncio.create_task(reg.call("vibrator", "start", {"seconds": 30}, 60)),
+            asyncio.create_task(reg.call("robot", "execute_trajectory",
+                                         wire(h.world.robot, h.world.joints, h.world.joints + 0.5), 60))]
+    await asyncio.sleep(0.1)
+    with pytest.raises(ServiceError) as e:
+        await reg.call("robot", "get_joints", {}, 2)
+    assert e.value.code == "refused" and "in flight" in e.value.message
+    # the connection is full, so stop them in process
+    h.services["vibrator"]._stop.set()
+    h.services["robot"]._stop.set()
+    await asyncio.gather(*slow)
+    assert (await reg.call("robot", "get_joints", {}, 2))["positions"]
