@@ -40,8 +40,10 @@ def counter_program(name: str) -> dict:
     }
 
 
-def open_ide(page, server, program: str | None = None):
-    page.goto(server.url + (f"?program={program}" if program else ""))
+def open_ide(page, server, program: str | None = None, view3d: bool = False):
+    """Open the IDE (without the 3D view unless asked: SwiftShader WebGL costs CPU)."""
+    query = {"view3d": "1" if view3d else "0", **({"program": program} if program else {})}
+    page.goto(server.url + "?" + "&".join(f"{k}={v}" for k, v in query.items()))
     page.wait_for_selector("[data-testid=palette-Wait]", timeout=LONG)
     if program:
         page.wait_for_function(
@@ -189,7 +191,7 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
                 break
         if pose_type:
             break
-    open_ide(page, server)
+    open_ide(page, server, view3d=True)
     # The 3D view (viser, proxied by the app) connects and renders a canvas.
     frame = page.frame_locator("[data-testid=viewer3d]")
     frame.locator("canvas").first.wait_for(state="attached", timeout=LONG)
@@ -204,7 +206,7 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
                           "params": {pose_param: {"position": [0.4, 0.1, 0.3],
                                                   "orientation": [0, 1, 0, 0]}}})
     server.api("PUT", "api/programs/posed", {"program": prog, "revision": 0})
-    open_ide(page, server, "posed")
+    open_ide(page, server, "posed", view3d=True)
     page.click("[data-testid=node-target]")
     page.wait_for_selector(f"[data-testid=param-{pose_param}-x]")
     # Move the gizmo (as a drag does): the node's parameter in the editor follows.

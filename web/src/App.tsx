@@ -80,7 +80,7 @@ export default function App() {
   const [conflict, setConflict] = useState<number | null>(null);
   const [search, setSearch] = useState("");
   const [newRoutine, setNewRoutine] = useState("");
-  const [show3d, setShow3d] = useState(true);
+  const [show3d, setShow3d] = useState(() => new URLSearchParams(window.location.search).get("view3d") !== "0");
   const [sceneConnected, setSceneConnected] = useState(false);
   const past = useRef<ProgramDoc[]>([]);
   const future = useRef<ProgramDoc[]>([]);
