@@ -27,10 +27,13 @@ Limits and determinism
 Contacts
     A pick leaves the object touching its support, a place leaves the tool
     touching the placed object. The motion right after a pick or place ignores
-    the touching pairs over its first ``contact_distance`` of TCP travel; the
-    motion right before a place (the action followed by PlaceObject, and every
-    PalletizationMove) lets the held object touch what it is put on over its
-    last ``contact_distance``. Everywhere else the full world is checked.
+    the touching pairs until they separate, over at most ``contact_distance``
+    (5 cm) of TCP travel; the motion right before a place (the action followed
+    by PlaceObject, and every PalletizationMove) lets the held object touch
+    what it is put on in the same way at its end, and the approach of a pick
+    may touch the object to be picked. Everywhere else the full world is
+    checked. (The window is generous because the conservative sphere model of
+    a held object reaches beyond the object itself.)
 
 Certificates
     During search every path is checked with the sphere model of
@@ -260,6 +263,8 @@ class SearchLimits:
     """Branches over the whole search."""
     ik_chunk: int = 64
     """Alternatives solved per batched IK call."""
+    planned_per_action: int = 6
+    """Targets per expansion handed to the sampling-based planner (after direct lines)."""
 
 
 # --------------------------------------------------------------------------- search internals
@@ -308,6 +313,7 @@ class _Alt:
     q: np.ndarray | None = None
     remove: tuple[str, ...] = ()  # objects touched at the target (a pick): out of the target
     # check and of the end of the motion
+    tool: int | None = None  # tool of this alternative (default: the action's)
     meta: dict = field(default_factory=dict)
 
 
@@ -330,6 +336,7 @@ class _Log:
         self.expansions = 0
         self.dead = 0  # expansions that produced no branch
         self.evaluated = 0  # alternatives evaluated in the current expansion
+        self.blocked: list = []  # (world, q) of targets in collision, named on failure only
         self.constraint: str | None = None
         self.note: str | None = None
 
@@ -353,7 +360,7 @@ class Planner:
     """
 
     def __init__(self, robot, *, seed: int = 0, backend=None, limits: SearchLimits | None = None,
-                 eager: bool = False, contact_distance: float = 0.01):
+                 eager: bool = False, contact_distance: float = 0.05):
         self.robot = robot
         self.seed = int(seed)
         self.limits = limits or SearchLimits()
@@ -482,6 +489,10 @@ class Planner:
             u = upstream[-1]
             note = (f" (after {g.expansions} choice(s) of {u.action.kind} {u.action.label!r})"
                     if g.expansions > 1 else "")
+        for world, q in g.blocked:
+            for n in self.backend.blocking_names(world, q):
+                g.add(f"collision:{n}")
+        g.blocked = []
         constraint = g.constraint or _dominant(g.counts)
         return Failure(g.action.label, g.action.kind, constraint, dict(g.counts),
                        f"{g.action.kind} {g.action.label!r}: {_describe(g, constraint)}{note}")
@@ -537,13 +548,22 @@ class Planner:
 
     def _reach(self, a: Action, node: _Node, alts: Iterator[_Alt], tool: int, cfg,
                place_end: bool, lg: _Log) -> Iterator[_Reached]:
-        """Targets of ``alts`` that pass reachability → target collision → path, in order."""
+        """Targets of ``alts`` that pass reachability → target collision → path, in order.
+
+        IK is solved in batches of ``limits.ik_chunk`` alternatives. With a
+        ``planned`` config the direct joint line of every free target is tried
+        first (one batched check each); the sampling-based planner runs only
+        afterwards, for at most ``limits.planned_per_action`` targets.
+        """
         b = self.backend
         cfg = self._cfg(cfg)
-        linear = b.cfg_kind(cfg) == "linear"
+        kind = b.cfg_kind(cfg)
+        linear = kind == "linear"
+        direct_cfg = b.direct_cfg(cfg) if kind == "planned" else None
         q0 = node.state.jps
         alts = iter(alts)
         chunk = self.limits.ik_chunk
+        later: list[tuple[_Alt, int, np.ndarray, dict, int]] = []
         while True:
             block: list[_Alt] = []
             for alt in alts:
@@ -551,56 +571,79 @@ class Planner:
                 if len(block) >= chunk and not self.eager:
                     break
             if not block:
-                return
+                break
             need = [x for x in block if x.q is None]
-            sols = self._ik([x.T for x in need], tool, q0) if need else []
-            by_id = {id(x): s for x, s in zip(need, sols, strict=True)}
+            for t in sorted({tool if x.tool is None else x.tool for x in need}):
+                self._ik([x.T for x in need if (tool if x.tool is None else x.tool) == t], t, q0)
             for alt in block:
                 self._check_time()
                 lg.evaluated += 1
                 if lg.evaluated > self.limits.targets_per_action:
                     lg.add("target_limit")
-                    return
+                    break
                 self._stats["candidates"] += 1
                 lg.add("candidates")
-                if alt.q is not None:
-                    qs = [np.asarray(alt.q, dtype=float)]
-                else:
-                    qs = by_id[id(alt)]
+                t = tool if alt.tool is None else alt.tool
+                qs = [np.asarray(alt.q, dtype=float)] if alt.q is not None else \
+                    self._ik([alt.T], t, q0)[0]
                 if not qs:
                     lg.add("out_of_reach")
                     continue
-                world = node.view(b, alt.remove, tool)
+                world = node.view(b, alt.remove, t)
                 if linear:
                     qs = qs[:1]
-                first_block: list[str] | None = None
+                blocked = None
                 any_free = False
                 for rank, q in enumerate(qs):
                     self._stats["collision_checks"] += 1
-                    free, names, end_ignore = b.target_check(world, q, place_end)
+                    free, end_ignore = b.target_check(world, q, place_end)
                     if not free:
-                        if first_block is None:
-                            first_block = names
+                        blocked = blocked if blocked is not None else (world, q)
                         continue
                     any_free = True
-                    self._stats["motions"] += 1
-                    m = b.motion(
-                        node.view(b, (), tool), q0, alt.T if linear else q, cfg, tool,
-                        seed=_seed_of(self.seed, a.label, self._stats["motions"]),
-                        linear=linear, start_world=node.start_contact, end_remove=alt.remove,
-                        end_ignore=end_ignore if place_end else None,
-                        contact_distance=self.contact_distance,
-                    )
-                    if not m.ok:
-                        lg.add("path")
-                        if m.blocking:
-                            lg.add(f"path:{m.blocking}")
-                        continue
-                    yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+                    m = self._motion(a, node, alt, t, q, cfg if direct_cfg is None else direct_cfg,
+                                     linear, end_ignore, place_end)
+                    if m.ok:
+                        yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+                    elif direct_cfg is not None and m.reason != "outside_window":
+                        later.append((alt, t, q, end_ignore, rank))
+                    else:
+                        self._path_failed(lg, m)
                 if not any_free:
                     lg.add("in_collision")
-                    for n in sorted(set(first_block or ["unknown"])):
-                        lg.add(f"collision:{n}")
+                    lg.blocked.append(blocked)
+            else:
+                continue
+            break
+        for n, (alt, t, q, end_ignore, rank) in enumerate(later):
+            if n >= self.limits.planned_per_action:
+                lg.add("path", len(later) - n)
+                lg.add("planned_limit")
+                break
+            self._check_time()
+            m = self._motion(a, node, alt, t, q, cfg, False, end_ignore, place_end)
+            if m.ok:
+                yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+            else:
+                self._path_failed(lg, m)
+
+    def _motion(self, a, node: _Node, alt: _Alt, tool: int, q, cfg, linear: bool, end_ignore,
+                place_end: bool):
+        b = self.backend
+        self._stats["motions"] += 1
+        return b.motion(
+            node.view(b, (), tool), node.state.jps, alt.T if linear else q, cfg, tool,
+            seed=_seed_of(self.seed, a.label, self._stats["motions"]),
+            linear=linear, start_world=node.start_contact, end_remove=alt.remove,
+            end_ignore=end_ignore if place_end else None,
+            contact_distance=self.contact_distance,
+        )
+
+    @staticmethod
+    def _path_failed(lg: _Log, m) -> None:
+        lg.add("path")
+        if m.blocking:
+            lg.add(f"path:{m.blocking}")
 
     def _moved_node(self, node: _Node, r: _Reached, tool: int, state: PlanState | None = None,
                     world=None) -> _Node:
@@ -705,16 +748,10 @@ class Planner:
             lg.constraint = "no_candidates"
             lg.add("objects", fc.total_objects)
             return
-        chunk = len(cands) if self.eager else self.limits.ik_chunk
-        for start in range(0, len(cands), chunk):
-            block = cands[start:start + chunk]
-            # batched IK per tool for the block; _reach then finds the solutions in the cache
-            for tool in sorted({c.tool for c in block}):
-                self._ik([c.T_world_tcp for c in block if c.tool == tool], tool, st.jps)
-            for c in block:
-                alt = _Alt(c.T_world_tcp, remove=tuple(c.ids), meta={"c": c})
-                for r in self._reach(a, node, iter([alt]), c.tool, a.cfg, False, lg):
-                    yield self._picked_branch(a, node, r, c)
+        alts = (_Alt(c.T_world_tcp, remove=tuple(c.ids), tool=c.tool, meta={"c": c})
+                for c in cands)
+        for r in self._reach(a, node, alts, st.active_tool, a.cfg, False, lg):
+            yield self._picked_branch(a, node, r, r.alt.meta["c"])
 
     def _picked_branch(self, a: MoveToPick, node: _Node, r: _Reached, c) -> _Branch:
         st = node.state.copy()
@@ -966,16 +1003,15 @@ class RealBackend:
     ``"mesh"`` for an independent check, much slower).
     """
 
-    def __init__(self, robot, *, margin: float = 0.005, resolution: float = 0.02,
-                 certify_model: str = "spheres", simplify_max_s: float | None = None):
+    def __init__(self, robot, *, obstacles=None, margin: float = 0.005,
+                 resolution: float = 0.02, certify_model: str = "spheres"):
         from planner.collision import CollisionWorld
 
         self.robot = robot
         self.margin = margin
         self.resolution = resolution
         self.certify_model = certify_model
-        self.simplify_max_s = simplify_max_s
-        self._static = CollisionWorld(robot, margin=margin)
+        self._static = CollisionWorld(robot, obstacles=obstacles, margin=margin)
 
     # -- lifecycle
     def begin(self) -> None:
@@ -1026,6 +1062,7 @@ class RealBackend:
         w.set_active_tool(tool)
         for o in picked:
             w.attach(o, tool, np.asarray(o["T_tcp_obj"], dtype=float))
+        self._keep_spheres(w)
         touching = self._touching(w, q, {o["id"] for o in picked})
         if not touching:
             return w, None
@@ -1044,6 +1081,13 @@ class RealBackend:
         if w.config_free(q):
             return w, None
         return w, self.without(w, [o["id"] for o in placed])
+
+    def _keep_spheres(self, w) -> None:
+        # the sphere fit of an attached shape is cached per world; keep it on the template
+        # world so later solves (whose worlds are copies of it) do not fit it again
+        cache = getattr(w, "_sphere_cache", None)
+        if cache is not None and cache is not self._static._sphere_cache:
+            self._static._sphere_cache = {**self._static._sphere_cache, **cache}
 
     def _touching(self, w, q, ids: set[str]) -> dict[str, set[str]]:
         out: dict[str, set[str]] = {}
@@ -1077,24 +1121,31 @@ class RealBackend:
         return out
 
     # -- checks
-    def target_check(self, world, q, place_end: bool) -> tuple[bool, list[str], dict]:
-        """Whether ``q`` is free; the names blocking it; for a place, the held objects'
-        touching partners to ignore at the end of the motion."""
+    def target_check(self, world, q, place_end: bool) -> tuple[bool, dict]:
+        """Whether ``q`` is free; for a place (``place_end``), the held objects may touch
+        what they are put on: returns those partners, to ignore at the end of the motion."""
         if world.config_free(q):
-            return True, [], {}
-        pairs = world.collisions(q)
+            return True, {}
+        if not place_end:
+            return False, {}
         held = set(world.attached_ids)
         robot_names = _robot_body_names(world)
-        blocking, ignore = [], {}
-        for a, b in pairs:
-            if place_end and (a in held) != (b in held) and not ({a, b} & robot_names):
+        ignore: dict[str, set[str]] = {}
+        for a, b in world.collisions(q):
+            if (a in held) != (b in held) and not ({a, b} & robot_names):
                 o, other = (a, b) if a in held else (b, a)
                 ignore.setdefault(o, set()).add(other)
                 continue
-            blocking.append(_obstacle_of(a, b, robot_names, held))
-        if blocking:
-            return False, sorted(set(blocking)), {}
-        return True, [], ignore
+            return False, {}
+        return True, ignore
+
+    def blocking_names(self, world, q) -> list[str]:
+        """Names of what a configuration collides with (obstacles, objects, or ``self``)."""
+        return sorted(set(_pair_names(world, q))) or ["unknown"]
+
+    def direct_cfg(self, cfg):
+        """The config of the direct joint line tried before planning (same speed)."""
+        return cfg.model_copy(update={"kind": "joint"})
 
     def _with_ignore(self, world, ignore: dict):
         w = world.copy()
@@ -1105,7 +1156,7 @@ class RealBackend:
         return w
 
     def motion(self, world, q0, goal, cfg, tool: int, *, seed: int, linear: bool,
-               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.01
+               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.05
                ) -> MotionOutcome:
         """Plan and time-parameterise a motion from ``q0`` to ``goal`` (joints, or a TCP pose
         when ``linear``) in ``world``, with contact windows.
@@ -1136,35 +1187,45 @@ class RealBackend:
                 world, path, tool, start_world is not None, bool(end_remove or end_ignore),
                 contact_distance)
             if not ok:
-                return MotionOutcome(False, reason="collision outside the contact window",
-                                     blocking=blocking)
+                return MotionOutcome(False, reason="outside_window", blocking=blocking)
         return MotionOutcome(True, res.trajectory, res.certificate, path[-1])
 
-    def _windows(self, path: np.ndarray, tool: int, d: float) -> tuple[np.ndarray, np.ndarray]:
+    def _outside_windows_free(self, world, path, tool, start: bool, end: bool, d: float):
+        """Whether ``path`` is free in ``world`` once out of its start/end contacts.
+
+        The contact at the start may last until the first free configuration, the one
+        at the end from the last free one, each over at most ``d`` of TCP travel.
+        """
         from planner.collision import _densify
 
-        Q, _ = _densify(path, self.resolution)
-        P = np.array([self.robot.fk_tcp(q, tool)[:3, 3] for q in Q])
-        near_start = np.linalg.norm(P - P[0], axis=1) < d
-        near_end = np.linalg.norm(P - P[-1], axis=1) < d
-        return Q, np.stack([near_start, near_end])
-
-    def _outside_windows_free(self, world, path, tool, start: bool, end: bool, d: float):
-        Q, win = self._windows(path, tool, d)
-        mask = np.ones(len(Q), dtype=bool)
-        if start:
-            mask &= ~_prefix(win[0])
-        if end:
-            mask &= ~_prefix(win[1][::-1])[::-1]
-        Qc = Q[mask]
-        if len(Qc) == 0:
-            return True, None
-        free = world.configs_free(Qc)
+        Q, _ = _densify(np.asarray(path, dtype=float), self.resolution)
+        free = world.configs_free(Q)
         if free.all():
             return True, None
-        q = Qc[int(np.argmin(free))]
-        names = [n for n in _pair_names(world, q)]
-        return False, names[0] if names else None
+        lo, hi = 0, len(Q)
+        data = self.robot.model.createData()
+
+        def travel(i: int, j: int) -> float:
+            return float(np.linalg.norm(self.robot.fk_tcp(Q[i], tool, data)[:3, 3]
+                                        - self.robot.fk_tcp(Q[j], tool, data)[:3, 3]))
+
+        if start and not free[0]:
+            lo = int(np.argmax(free)) if free.any() else len(Q)
+            if lo == len(Q) or travel(0, lo - 1) > d:
+                return False, self._first_name(world, Q[min(lo, len(Q) - 1)])
+        if end and not free[-1]:
+            hi = len(Q) - int(np.argmax(free[::-1])) if free.any() else 0
+            if hi == 0 or travel(len(Q) - 1, hi) > d:
+                return False, self._first_name(world, Q[max(hi - 1, 0)])
+        bad = np.nonzero(~free[lo:hi])[0]
+        if len(bad) == 0:
+            return True, None
+        return False, self._first_name(world, Q[lo + int(bad[0])])
+
+    @staticmethod
+    def _first_name(world, q) -> str | None:
+        names = _pair_names(world, q)
+        return names[0] if names else None
 
     def check_path(self, world, Q, start_contact, contact_distance: float, tool: int):
         """Check a given joint path; returns (ok, certificate, blocking name)."""
@@ -1179,16 +1240,6 @@ class RealBackend:
         cert = w.certify(np.asarray(Q)[:: max(1, len(Q) // 50)], self.resolution,
                          model=self.certify_model)
         return cert.ok, cert, None
-
-
-def _prefix(mask: np.ndarray) -> np.ndarray:
-    """True on the leading run of True values of ``mask``."""
-    out = np.zeros_like(mask)
-    for i, v in enumerate(mask):
-        if not v:
-            break
-        out[i] = True
-    return out
 
 
 def _robot_body_names(world) -> set[str]:
