@@ -384,7 +384,7 @@ async def test_the_protocol_subprotocol_is_selected_when_offered(sim):
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.lists(st.floats(-1.0, 1.0), min_size=6, max_size=6), st.floats(0.2, 1.0))
+@given(st.lists(st.floats(-1.0, 1.0, allow_subnormal=False), min_size=6, max_size=6), st.floats(0.2, 1.0))
 def test_planner_trajectories_are_accepted_and_faster_ones_refused(ur5, delta, slow):
     from app.sim import World
     from app.sim.services import Refused, RobotService
