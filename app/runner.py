@@ -56,6 +56,7 @@ class Run:
         self._task: asyncio.Task | None = None
         self._result: dict[str, Any] | None = None
         self._stop_requested = False
+        self._pause_requested = False
         self._t0 = 0.0
 
     # -- state ---------------------------------------------------------------------------
@@ -104,12 +105,14 @@ class Run:
         self._task = asyncio.create_task(self._main(), name=f"run-{self.id}")
 
     def pause(self) -> None:
-        """Pause before the next node."""
+        """Pause before the next node (before the first one when called before start)."""
+        self._pause_requested = True
         if self.interpreter is not None:
             self.interpreter.pause()
 
     def resume(self) -> None:
         """Continue a paused run."""
+        self._pause_requested = False
         if self.interpreter is not None:
             self.interpreter.resume()
 
@@ -165,6 +168,8 @@ class Run:
             self.interpreter = Interpreter(
                 self.program, services, run_id=self.id, bus=self.bus, max_steps=self.max_steps,
                 time_scale=self.time_scale)
+            if self._pause_requested:
+                self.interpreter.pause()
             if self._stop_requested:
                 self.interpreter.stop()
             outcome = await self.interpreter.run()

@@ -1,0 +1,103 @@
+"""`kilobot check` and `kilobot run` behave as LANGUAGE.md §8 says."""
+
+import json
+
+import pytest
+
+from app.cli import main
+from planner.cell import samples_dir
+from tests.interpreter.progs import main as program
+
+SAMPLES = sorted((samples_dir() / "programs").glob("*.json"))
+
+
+def write(tmp_path, data, name="p.json"):
+    f = tmp_path / name
+    f.write_text(data if isinstance(data, str) else json.dumps(data))
+    return str(f)
+
+
+@pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
+def test_check_accepts_every_sample(path, capsys):
+    assert main(["check", str(path), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out == {"ok": True, "diagnostics": []}
+
+
+def test_check_exit_codes(tmp_path, capsys):
+    good = write(tmp_path, program(["e:RoutineEntry", "x:RoutineExit"], ["e.next>x"]))
+    assert main(["check", good]) == 0
+    assert "ok" in capsys.readouterr().out
+
+    bad = write(tmp_path, program(["e:RoutineEntry", ("b", "Branch", {"condition": "1 +"})],
+                                  ["e.next>b"]), "bad.json")
+    assert main(["check", bad, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["ok"] is False
+    got = {(d["code"], d["routine"], d["node"]) for d in out["diagnostics"]}
+    assert ("E_BAD_EXPRESSION", "main", "b") in got
+    assert all(set(d) == {"severity", "code", "routine", "node", "port", "message"}
+               for d in out["diagnostics"])
+    assert main(["check", bad]) == 1
+    assert "E_BAD_EXPRESSION" in capsys.readouterr().out
+
+    assert main(["check", write(tmp_path, "{nope", "nojson.json")]) == 2
+    assert main(["check", str(tmp_path / "missing.json")]) == 2
+    # JSON, but not a program: that is a diagnostic (E_FORMAT), exit 1
+    assert main(["check", write(tmp_path, "[1]", "list.json"), "--json"]) == 1
+    capsys.readouterr()
+
+
+def test_warnings_do_not_fail_check(tmp_path, capsys):
+    p = write(tmp_path, program(["e:RoutineEntry", ("l", "Log", {"message": "{ghost}"}),
+                                 "x:RoutineExit"], ["e.next>l", "l.next>x"]))
+    assert main(["check", p, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["ok"] and out["diagnostics"][0]["code"] == "W_READ_BEFORE_WRITE"
+
+
+def test_run_json_result(capsys):
+    path = samples_dir() / "programs" / "counter_loop.json"
+    assert main(["run", str(path), "--json", "--time-scale", "0", "--seed", "3"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "finished" and out["error"] is None
+    assert out["plans"] == [] and out["variables"] == {"count": 5, "limit": 5, "total": 15}
+    assert set(out["robot"]) == {"motion_s", "trajectories"}
+    assert set(out["objects"]) == {"picked", "placed"}
+
+
+def test_run_text_output(capsys):
+    path = samples_dir() / "programs" / "repeat_routines.json"
+    assert main(["run", str(path), "--time-scale", "0", "--no-preplan"]) == 0
+    assert "finished" in capsys.readouterr().out
+
+
+def test_run_failures_exit_1(tmp_path, capsys):
+    stop = write(tmp_path, program(["e:RoutineEntry", ("s", "Stop", {"status": "failed",
+                                                                     "message": "no"})],
+                                   ["e.next>s"]))
+    assert main(["run", stop, "--json", "--time-scale", "0"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "failed"
+    assert (out["error"]["code"], out["error"]["node"]) == ("E_STOP", "s")
+
+    loop = write(tmp_path, program(["e:RoutineEntry", ("i", "IncreaseCounter",
+                                                       {"counter_var": "n"})],
+                                   ["e.next>i", "i.next>i"], variables={"n": 0}), "loop.json")
+    assert main(["run", loop, "--json", "--time-scale", "0", "--max-steps", "20"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["error"]["code"] == "E_STEP_LIMIT" and out["steps"] == 20
+
+    broken = write(tmp_path, program(["e:RoutineEntry"], ["e.next>ghost"]), "broken.json")
+    assert main(["run", broken, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert out["status"] == "failed" and out["error"]["code"] == "E_COMPILE"
+    assert main(["run", write(tmp_path, "{", "x.json")]) == 2
+    capsys.readouterr()
+
+
+def test_run_rejects_bad_options(tmp_path):
+    path = str(samples_dir() / "programs" / "counter_loop.json")
+    for bad in (["--max-steps", "0"], ["--time-scale", "-1"], ["--seed", "x"]):
+        with pytest.raises(SystemExit):
+            main(["run", path, *bad])
