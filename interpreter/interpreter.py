@@ -33,6 +33,26 @@ from interpreter.variables import HIDDEN_PREFIX, initial_variables, user_view
 
 YIELD_EVERY = 1024
 
+OVERRUN_FACTOR = 1.2
+"""A trajectory must be confirmed within its duration (× time_scale) × this factor…"""
+
+OVERRUN_SLACK_S = 0.5
+"""…plus this many seconds, else it is stopped and reported as timed out (MoveIt's rule)."""
+
+
+def execution_budget(params: Any, time_scale: float) -> float | None:
+    """Wall seconds an ``execute_trajectory`` call may take: duration × time_scale × 1.2 + 0.5.
+
+    None when ``params`` is not a trajectory with a readable duration.
+    """
+    try:
+        duration = float(params["points"][-1]["t"])
+    except (KeyError, IndexError, TypeError, ValueError):
+        return None
+    if not duration >= 0 or duration == float("inf"):
+        return None
+    return duration * max(time_scale, 0.0) * OVERRUN_FACTOR + OVERRUN_SLACK_S
+
 
 @dataclass
 class RunError:
@@ -173,12 +193,41 @@ class Interpreter:
             from interpreter.rpc import ServiceError
 
             raise ServiceError("unknown_service", "no services are connected", srv_id, method)
-        result = await self.services.call(srv_id, method, params, timeout_s)
         if method == "execute_trajectory" and srv_id == "robot":
-            self.robot["trajectories"] += 1
-            if isinstance(result, dict) and isinstance(result.get("t"), (int, float)):
-                self.robot["motion_s"] += float(result["t"])
+            return await self._execute(params, timeout_s)
+        return await self.services.call(srv_id, method, params, timeout_s)
+
+    async def _execute(self, params: dict[str, Any], timeout_s: float) -> dict[str, Any]:
+        """Execute a trajectory; one not confirmed within its budget is stopped (timeout)."""
+        from interpreter.rpc import ServiceTimeout
+
+        budget = execution_budget(params, self.time_scale)
+        limit = timeout_s if budget is None else min(timeout_s, budget)
+        try:
+            result = await self.services.call("robot", "execute_trajectory", params, limit)
+        except ServiceTimeout:
+            await self.stop_robot()
+            why = (f"not confirmed within {limit:.3g} s (duration × time scale × "
+                   f"{OVERRUN_FACTOR:g} + {OVERRUN_SLACK_S:g} s)" if budget is not None
+                   and budget <= timeout_s else f"not confirmed within {limit:g} s")
+            raise ServiceTimeout("timeout", f"trajectory {why}: overrun, the robot was stopped",
+                                 "robot", "execute_trajectory") from None
+        except asyncio.CancelledError:
+            await asyncio.shield(self.stop_robot())
+            raise
+        self.robot["trajectories"] += 1
+        if isinstance(result, dict) and isinstance(result.get("t"), (int, float)):
+            self.robot["motion_s"] += float(result["t"])
         return result
+
+    async def stop_robot(self) -> None:
+        """Ask the robot to stop where it is (best effort, never raises)."""
+        if self.services is None:
+            return
+        try:
+            await asyncio.wait_for(self.services.call("robot", "stop", {}, 1.0), 1.5)
+        except Exception:  # noqa: BLE001 - the robot may be gone; the run reports that
+            pass
 
     # -- running -----------------------------------------------------------------------
 
