@@ -26,6 +26,12 @@ def _web_types() -> str:
     return web_types()
 
 
+def _node_docs() -> str:
+    from interpreter.registry import node_reference
+
+    return node_reference()
+
+
 def _scene_docs() -> str:
     from app.sim.scene import _docs
 
@@ -35,6 +41,7 @@ def _scene_docs() -> str:
 # Each generated file: path relative to the repository, and the function producing its text.
 GENERATED: dict[str, Callable[[], str]] = {
     "docs/cells.md": _cell_docs,
+    "docs/nodes.md": _node_docs,
     "docs/scenes.md": _scene_docs,
     "web/src/generated/api.ts": _web_types,
 }
