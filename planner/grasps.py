@@ -37,6 +37,10 @@ W_DISTANCE = 0.5
 """Score lost per metre between the current TCP and the grasp."""
 LEVEL_TOL = 0.005
 """Top faces closer than this in height count as level (multi-pick)."""
+ADJACENT_GAP = 0.02
+"""Largest gap between neighbouring objects of a multi-pick group, metres."""
+ZONE_COVER = 0.5
+"""Smallest fraction of a zone an object of a multi-pick group must cover."""
 
 
 class PerceptionError(ValueError):
@@ -373,7 +377,9 @@ def multi_candidates(objects: list[dict], tools: list, tool_filter: str | None,
     The TCP points straight down onto the level top faces; its x axis runs from
     the group's first object to its last (both directions are tried: symmetry
     0 and 1). The i-th object (sorted along that axis) must have its centre
-    inside the i-th chosen zone (zones sorted along the TCP x).
+    inside the i-th chosen zone (zones sorted along the TCP x) and cover at
+    least ``ZONE_COVER`` of it, and neighbours may be at most ``ADJACENT_GAP``
+    apart.
     """
     out = []
     flat = [o for o in objects if _vertical_box(o)]
@@ -428,6 +434,7 @@ def _group_grasps(group, zsel, tool, ti: int, top: float) -> list[GraspCandidate
         Ti = inverse(T)
         ok = True
         T_tos = []
+        prev_hi = None
         for zone, oi in zip(zsel, order, strict=True):
             T_to = Ti @ object_matrix(group[oi])
             lo, hi = _zone_rect(zone)
@@ -435,6 +442,16 @@ def _group_grasps(group, zsel, tool, ti: int, top: float) -> list[GraspCandidate
             if not (np.all(c >= lo - 1e-9) and np.all(c <= hi + 1e-9)):
                 ok = False
                 break
+            olo, ohi = _footprint_in(T_to, half_extents(group[oi]))
+            ov = np.clip(np.minimum(ohi, hi) - np.maximum(olo, lo), 0, None)
+            if ov[0] * ov[1] < ZONE_COVER * zone.size[0] * zone.size[1]:
+                ok = False
+                break
+            # neighbours along the zone axis (TCP x after the half turn keeps x)
+            if prev_hi is not None and olo[0] - prev_hi > ADJACENT_GAP:
+                ok = False
+                break
+            prev_hi = ohi[0]
             T_tos.append(T_to)
         if not ok:
             continue
