@@ -239,10 +239,15 @@ class Interpreter:
         if isinstance(r, dict) and isinstance(r.get("positions"), list):
             self.vars["jps"] = r["positions"]
 
-    async def invoke_plan_routine(self, node: BNode) -> BNode:
-        """Where a plan-routine invocation starts. Without a planner it runs node by node."""
-        callee = self.program.routines[node.impl.params.routine]
-        return callee.entry
+    async def invoke_plan_routine(self, node: BNode) -> str | None:
+        """Hook: a ``RoutineInvoke`` of a plan-routine is about to run.
+
+        Return None to run the plan-routine node by node (what happens without a
+        planner), or a port name (``PlanFailure``) to leave the invoking node
+        through it instead of entering the routine. A planner-aware subclass plans
+        here and keeps the plan for the motion nodes' ``execute``.
+        """
+        return None
 
     async def run(self) -> Outcome:
         """Run the program to its end; returns the :class:`Outcome` (never raises on faults)."""
@@ -318,14 +323,19 @@ class Interpreter:
                     else:
                         port = node.impl.execute(self)
                 elif op == 1:
-                    stack.append(node)
-                    left = True
                     callee = routines[node.impl.params.routine]
+                    port = None
                     if callee.kind == "plan":
-                        node = await self.invoke_plan_routine(node)
-                    else:
+                        self._in_await = True
+                        try:
+                            port = await self.invoke_plan_routine(node)
+                        finally:
+                            self._in_await = False
+                    if port is None:
+                        stack.append(node)
+                        left = True
                         node = callee.entry
-                    continue
+                        continue
                 elif op == 2:
                     port = node.impl.params.name
                     if not stack:
@@ -365,3 +375,101 @@ class Interpreter:
 
 
 _MISSING: Any = object()
+
+
+# --------------------------------------------------------------------------- shadow counter
+
+
+@dataclass
+class ShadowStop:
+    """Where and why a :class:`Shadow` stopped advancing."""
+
+    #: ``plan`` (at a plan-routine invocation), ``unknown`` (a node read an
+    #: AvailableUponExecution value), ``end`` (the program ends), ``limit`` (step budget).
+    reason: Literal["plan", "unknown", "end", "limit"]
+    node: BNode | None
+    #: For ``unknown``: the variable that is not known yet.
+    variable: str | None = None
+
+
+class Shadow:
+    """A second program counter and variable map advanced with ``simulate`` (paper §5.2).
+
+    Start it from the real interpreter's state (:meth:`from_interpreter`); :meth:`advance`
+    walks ahead without side effects until it reaches a plan-routine invocation, a node
+    that needs a value only execution produces, or the end. At a plan invocation the
+    pre-planner plans with :attr:`vars`, then calls :meth:`after_plan` with the exit the
+    plan takes and the variables after it, and advances again.
+    """
+
+    def __init__(self, program: BackendProgram, node: BNode | None, stack: list[BNode],
+                 variables: dict[str, Any]):
+        import copy
+
+        self.program = program
+        self.node = node
+        self.stack = list(stack)
+        self.vars = copy.deepcopy(variables)
+        self.steps = 0
+
+    @classmethod
+    def from_interpreter(cls, it: Interpreter) -> Shadow:
+        """A shadow at the real program counter, with a copy of the real variables."""
+        return cls(it.program, it.node, it.stack, it.vars)
+
+    def _take(self, node: BNode, port: str | None) -> BNode | None:
+        nxt = node.next.get(port) if port is not None else None
+        if nxt is None and port is not None:
+            # An unwired port (an exception) is not guessed: take the first wired one.
+            for p, n in node.next.items():
+                if n is not None and p not in node.exception_ports:
+                    return n
+        return nxt
+
+    def advance(self, max_steps: int = 10_000) -> ShadowStop:
+        """Walk ahead with ``simulate``; returns where it stopped (the node is not consumed)."""
+        from interpreter.variables import CannotSimulate
+
+        routines = self.program.routines
+        for _ in range(max_steps):
+            node = self.node
+            if node is None:
+                return ShadowStop("end", None)
+            op = node.op
+            if op == 1:
+                callee = routines[node.impl.params.routine]
+                if callee.kind == "plan":
+                    return ShadowStop("plan", node)
+                self.stack.append(node)
+                self.node = callee.entry
+                self.steps += 1
+                continue
+            if op == 2:
+                if not self.stack:
+                    self.node = None
+                    return ShadowStop("end", None)
+                inv = self.stack.pop()
+                self.node = self._take(inv, node.impl.params.name)
+                self.steps += 1
+                continue
+            if op == 3:
+                return ShadowStop("end", node)
+            try:
+                port = node.impl.simulate(self.vars)
+            except CannotSimulate as e:
+                return ShadowStop("unknown", node, e.variable)
+            except Exception:  # noqa: BLE001 - the real run will report it
+                return ShadowStop("unknown", node)
+            if port in node.exception_ports:
+                # exception branches are guessed not to happen
+                port = next((p for p in node.next if p not in node.exception_ports), port)
+            self.node = self._take(node, port)
+            self.steps += 1
+        return ShadowStop("limit", self.node)
+
+    def after_plan(self, exit_name: str, variables: dict[str, Any] | None = None) -> None:
+        """Continue after the plan-routine invocation at the node it stopped on."""
+        node = self.node
+        if variables is not None:
+            self.vars.update(variables)
+        self.node = self._take(node, exit_name)
