@@ -22,7 +22,7 @@ web:
 
 # Install everything, then start the main job.
 run: install web
-	$(BIN)/kilobot sim
+	$(BIN)/kilobot serve
 
 # Install what the tests need (Python packages, the browser for the UI tests), then run the suite.
 test: install web

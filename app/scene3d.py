@@ -63,7 +63,8 @@ class Scene3D:
 
         self.loop = loop
         self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
-        self.server.gui.configure_theme(show_share_button=False, control_layout="collapsible")
+        self.server.gui.configure_theme(show_share_button=False, show_logo=False,
+                                        control_layout="collapsible", control_width="small")
         self.server.scene.set_up_direction("+z")
         self.lock = threading.RLock()
         self.cell: Cell | None = None
@@ -128,7 +129,19 @@ class Scene3D:
                              position=cell.camera.pose.position,
                              wxyz=cell.camera.pose.orientation)
             self._add_robot()
+            self._aim_camera(cell)
         self._broadcast(SceneStatusMessage(cell=name, run_id=self.run_id).model_dump())
+
+    def _aim_camera(self, cell: Cell) -> None:
+        """Look at the middle of the cell's furniture from the front right, above."""
+        pts = [np.asarray(cell.robot.base_pose.position, dtype=float)]
+        pts += [np.asarray(x.pose.position, dtype=float)
+                for x in (*cell.bins, *cell.pallets, *cell.conveyors)]
+        centre = np.mean(pts, axis=0) + np.array([0.0, 0.0, 0.2])
+        span = max(1.0, float(np.max(np.ptp(np.array(pts), axis=0))) if len(pts) > 1 else 1.0)
+        cam = self.server.initial_camera
+        cam.look_at = tuple(centre)
+        cam.position = tuple(centre + span * np.array([1.4, -1.6, 1.1]))
 
     def _add_shape(self, name: str, shape, pose: Pose, colour, opacity=None):
         sc = self.server.scene

@@ -82,6 +82,7 @@ export default function App() {
   const [newRoutine, setNewRoutine] = useState("");
   const [show3d, setShow3d] = useState(() => new URLSearchParams(window.location.search).get("view3d") !== "0");
   const [sceneConnected, setSceneConnected] = useState(false);
+  const [big3d, setBig3d] = useState(false);
   const past = useRef<ProgramDoc[]>([]);
   const future = useRef<ProgramDoc[]>([]);
   const dragSnapshot = useRef<ProgramDoc | null>(null);
@@ -885,10 +886,13 @@ export default function App() {
             <ProgramPanel program={program} cells={cells} selectedCount={selected.size} onChange={commit} />
           )}
         </section>
-        <section className="viewer">
+        <section className={`viewer ${big3d && show3d ? "big" : ""}`}>
           <div className="viewer-head">
             3D view {sceneConnected ? "" : "(connecting…)"}
-            <button onClick={() => setShow3d(!show3d)}>{show3d ? "hide" : "show"}</button>
+            <span>
+              {show3d && <button data-testid="enlarge-3d" onClick={() => setBig3d(!big3d)}>{big3d ? "dock" : "enlarge"}</button>}{" "}
+              <button onClick={() => setShow3d(!show3d)}>{show3d ? "hide" : "show"}</button>
+            </span>
           </div>
           {show3d && <iframe title="3D view" data-testid="viewer3d" src="viser/" />}
         </section>
