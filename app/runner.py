@@ -31,11 +31,14 @@ class Run:
 
     def __init__(self, program: BackendProgram, *, scene: Any = None, seed: int | None = 0,
                  time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
-                 run_id: str | None = None, services: Any = None):
+                 run_id: str | None = None, services: Any = None,
+                 interpreter_cls: type[Interpreter] = Interpreter):
         """``scene``: a name, path or :class:`app.sim.Scene` (None: the cell's first scene).
 
         ``services``: a connected registry to use instead of starting the simulation.
-        ``preplan`` is recorded; pre-planning itself comes with plan-routines.
+        ``interpreter_cls``: the interpreter to run (a planning interpreter subclasses
+        :class:`Interpreter`; it finds ``preplan`` as its attribute, and its ``plans``
+        list becomes the result's ``plans``).
         """
         if time_scale < 0:
             raise ValueError("time_scale must be >= 0")
@@ -50,6 +53,7 @@ class Run:
         self.id = run_id or secrets.token_hex(6)
         self.bus = EventBus(self.id)
         self._given_services = services
+        self._interpreter_cls = interpreter_cls
         self._sim: Any = None
         self._registry: Any = None
         self.interpreter: Interpreter | None = None
@@ -155,7 +159,6 @@ class Run:
         return self._registry
 
     async def _main(self) -> None:
-        outcome: Outcome | None = None
         try:
             try:
                 services = await self._services()
@@ -163,20 +166,24 @@ class Run:
                 raise
             except Exception as e:  # noqa: BLE001 - reported in the result
                 err = RunError("E_SERVICE", None, None, f"cannot start the services: {e}")
-                self._finish(Outcome("failed", err, 0, time.monotonic() - self._t0, {}))
+                self._finish(Outcome("failed", err, 0, 0.0, {}), emit=True)
                 return
-            self.interpreter = Interpreter(
+            self.interpreter = self._interpreter_cls(
                 self.program, services, run_id=self.id, bus=self.bus, max_steps=self.max_steps,
                 time_scale=self.time_scale)
+            self.interpreter.preplan = self.preplan
             if self._pause_requested:
                 self.interpreter.pause()
             if self._stop_requested:
                 self.interpreter.stop()
-            outcome = await self.interpreter.run()
+            outcome = await self.interpreter.run()  # emits run_ended itself
             self._finish(outcome)
         except asyncio.CancelledError:
-            self._finish(Outcome("stopped", None, 0, time.monotonic() - self._t0, {}))
-            self.bus.emit(RunEnded, status="stopped", error=None)
+            self._finish(Outcome("stopped", None, 0, 0.0, {}), emit=True)
+        except Exception as e:  # noqa: BLE001 - a fault of the runner still ends the run
+            steps = self.interpreter.steps if self.interpreter is not None else 0
+            err = RunError("E_INTERNAL", None, None, f"runner fault: {type(e).__name__}: {e}")
+            self._finish(Outcome("failed", err, steps, 0.0, {}), emit=True)
         finally:
             if self._sim is not None:
                 try:
@@ -184,9 +191,9 @@ class Run:
                 except Exception:  # noqa: BLE001 - the result is already recorded
                     pass
 
-    def _finish(self, o: Outcome) -> None:
-        if o.error is not None and self.interpreter is None:
-            self.bus.emit(RunEnded, status=o.status, error=o.error.to_json())
+    def _finish(self, o: Outcome, emit: bool = False) -> None:
+        if emit:
+            self.bus.emit(RunEnded, status=o.status, error=o.error.to_json() if o.error else None)
         objects = {"picked": 0, "placed": 0}
         if self.interpreter is not None:
             objects["placed"] = len(self.interpreter.vars.get("placed_objects") or [])
@@ -196,7 +203,7 @@ class Run:
             "error": o.error.to_json() if o.error else None,
             "steps": o.steps,
             "wall_s": round(time.monotonic() - self._t0, 6),
-            "plans": [],
+            "plans": list(getattr(self.interpreter, "plans", None) or []),
             "robot": {"motion_s": round(o.robot.get("motion_s", 0.0), 6),
                       "trajectories": o.robot.get("trajectories", 0)},
             "objects": objects,

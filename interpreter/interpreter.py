@@ -111,6 +111,10 @@ class Interpreter:
         self.node: BNode | None = None
         self.stack: list[BNode] = []
         self.robot = {"motion_s": 0.0, "trajectories": 0}
+        #: Whether to plan ahead (used by planning subclasses).
+        self.preplan = True
+        #: Plan-routine invocation records (filled by planning subclasses; LANGUAGE.md §6).
+        self.plans: list[dict[str, Any]] = []
         self._ctl = False
         self._paused = False
         self._stop = False
