@@ -286,7 +286,7 @@ class _Node:
     def view(self, backend, ids: tuple[str, ...] = (), tool: int | None = None):
         """This node's world without objects ``ids``, with tool ``tool`` mounted (cached)."""
         w = self.world
-        if tool is not None and w.active_tool != tool:
+        if tool is not None and backend.active_tool(w) != tool:
             key = ("tool", tool)
             if key not in self.derived:
                 self.derived[key] = backend.with_tool(w, tool)
@@ -786,7 +786,8 @@ class Planner:
         lg.add("candidates")
         placed = []
         for o in st.picked:
-            T = self.robot.fk_tcp(st.jps, o["tool"]) @ np.asarray(o["T_tcp_obj"], dtype=float)
+            # the previous target is the TCP pose the robot reached (exact, unlike FK round-off)
+            T = node.prev_T @ np.asarray(o["T_tcp_obj"], dtype=float)
             d = {k: v for k, v in o.items() if k not in ("T_tcp_obj", "tool", "outputs")}
             d["pose"] = Pose.from_matrix(T).model_dump(mode="json")
             placed.append(d)
@@ -1041,6 +1042,11 @@ class RealBackend:
         for o in state.picked:
             w.attach(o, int(o["tool"]), np.asarray(o["T_tcp_obj"], dtype=float))
         return w
+
+    @staticmethod
+    def active_tool(world) -> int:
+        """The tool mounted in ``world``."""
+        return world.active_tool
 
     def with_tool(self, world, tool: int):
         """A copy of ``world`` with tool ``tool`` mounted."""
