@@ -354,9 +354,11 @@ class Planner:
     One per worker thread or process (not thread-safe). ``backend`` replaces
     the geometry layer (IK, collision, motion) — tests use scripted stand-ins;
     the default is :class:`RealBackend` over :mod:`planner.ik`,
-    :mod:`planner.collision` and :mod:`planner.motion`. ``eager=True`` evaluates
-    every alternative of an action fully (IK, collision, path) before choosing
-    — the plain way, for comparison in benchmarks.
+    :mod:`planner.collision` and :mod:`planner.motion`. ``eager=True`` checks
+    every alternative of an action (IK, collision at every IK solution) before
+    planning any path, and plans ``planned`` motions without trying the direct
+    line first — the plain way, for comparison in benchmarks; it finds the
+    same plan as the default lazy search.
     """
 
     def __init__(self, robot, *, seed: int = 0, backend=None, limits: SearchLimits | None = None,
@@ -441,10 +443,7 @@ class Planner:
         nxt = actions[i + 1] if i + 1 < len(actions) else None
         produced = 0
         try:
-            stream = self._expand(a, node, nxt, lg)
-            if self.eager:
-                stream = iter(list(stream))
-            for br in stream:
+            for br in self._expand(a, node, nxt, lg):
                 produced += 1
                 self._stats["branches"] += 1
                 if self._stats["branches"] > self.limits.total_branches:
@@ -553,17 +552,47 @@ class Planner:
         IK is solved in batches of ``limits.ik_chunk`` alternatives. With a
         ``planned`` config the direct joint line of every free target is tried
         first (one batched check each); the sampling-based planner runs only
-        afterwards, for at most ``limits.planned_per_action`` targets.
+        afterwards, for at most ``limits.planned_per_action`` targets. In eager
+        mode every alternative is checked (IK and target collision) before the
+        first path is planned, and the direct lines are not tried first.
         """
         b = self.backend
         cfg = self._cfg(cfg)
         kind = b.cfg_kind(cfg)
         linear = kind == "linear"
-        direct_cfg = b.direct_cfg(cfg) if kind == "planned" else None
+        direct_cfg = b.direct_cfg(cfg) if kind == "planned" and not self.eager else None
+        checked = self._checked(node, alts, tool, linear, place_end, lg)
+        if self.eager:
+            checked = iter(list(checked))
+        later: list[tuple[_Alt, int, np.ndarray, dict, int]] = []
+        for alt, t, rank, q, end_ignore in checked:
+            m = self._motion(a, node, alt, t, q, cfg if direct_cfg is None else direct_cfg,
+                             linear, end_ignore, place_end)
+            if m.ok:
+                yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+            elif direct_cfg is not None and m.reason != "outside_window":
+                later.append((alt, t, q, end_ignore, rank))
+            else:
+                self._path_failed(lg, m)
+        for n, (alt, t, q, end_ignore, rank) in enumerate(later):
+            if n >= self.limits.planned_per_action:
+                lg.add("path", len(later) - n)
+                lg.add("planned_limit")
+                break
+            self._check_time()
+            m = self._motion(a, node, alt, t, q, cfg, False, end_ignore, place_end)
+            if m.ok:
+                yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
+            else:
+                self._path_failed(lg, m)
+
+    def _checked(self, node: _Node, alts: Iterator[_Alt], tool: int, linear: bool,
+                 place_end: bool, lg: _Log):
+        """(alt, tool, IK rank, q, end_ignore) of every reachable, collision-free target."""
+        b = self.backend
         q0 = node.state.jps
         alts = iter(alts)
         chunk = self.limits.ik_chunk
-        later: list[tuple[_Alt, int, np.ndarray, dict, int]] = []
         while True:
             block: list[_Alt] = []
             for alt in alts:
@@ -571,7 +600,7 @@ class Planner:
                 if len(block) >= chunk and not self.eager:
                     break
             if not block:
-                break
+                return
             need = [x for x in block if x.q is None]
             for t in sorted({tool if x.tool is None else x.tool for x in need}):
                 self._ik([x.T for x in need if (tool if x.tool is None else x.tool) == t], t, q0)
@@ -580,7 +609,7 @@ class Planner:
                 lg.evaluated += 1
                 if lg.evaluated > self.limits.targets_per_action:
                     lg.add("target_limit")
-                    break
+                    return
                 self._stats["candidates"] += 1
                 lg.add("candidates")
                 t = tool if alt.tool is None else alt.tool
@@ -601,31 +630,10 @@ class Planner:
                         blocked = blocked if blocked is not None else (world, q)
                         continue
                     any_free = True
-                    m = self._motion(a, node, alt, t, q, cfg if direct_cfg is None else direct_cfg,
-                                     linear, end_ignore, place_end)
-                    if m.ok:
-                        yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
-                    elif direct_cfg is not None and m.reason != "outside_window":
-                        later.append((alt, t, q, end_ignore, rank))
-                    else:
-                        self._path_failed(lg, m)
+                    yield alt, t, rank, q, end_ignore
                 if not any_free:
                     lg.add("in_collision")
                     lg.blocked.append(blocked)
-            else:
-                continue
-            break
-        for n, (alt, t, q, end_ignore, rank) in enumerate(later):
-            if n >= self.limits.planned_per_action:
-                lg.add("path", len(later) - n)
-                lg.add("planned_limit")
-                break
-            self._check_time()
-            m = self._motion(a, node, alt, t, q, cfg, False, end_ignore, place_end)
-            if m.ok:
-                yield _Reached(alt, np.asarray(m.end, dtype=float), rank, m, end_ignore)
-            else:
-                self._path_failed(lg, m)
 
     def _motion(self, a, node: _Node, alt: _Alt, tool: int, q, cfg, linear: bool, end_ignore,
                 place_end: bool):

@@ -409,13 +409,14 @@ def test_same_inputs_same_plan_and_eager_agrees():
     assert a.to_json()["steps"] == b.to_json()["steps"]
 
 
-def test_lazy_search_evaluates_fewer_motions_than_eager():
+def test_lazy_search_checks_fewer_targets_than_eager():
     objs = [obj(f"o{i}", (0.05 * i, 0.0, 0.02), grasps=4) for i in range(10)]
     lazy, eager = Backend(), Backend()
     acts = [MoveToPick("pick", "camera", Cfg()), LIFT]
-    Planner(Gantry(), backend=lazy).solve(state_with(objs), acts)
-    Planner(Gantry(), backend=eager, eager=True).solve(state_with(objs), acts)
-    assert lazy.calls["motion"] < eager.calls["motion"]
+    a = Planner(Gantry(), backend=lazy).solve(state_with(objs), acts)
+    b = Planner(Gantry(), backend=eager, eager=True).solve(state_with(objs), acts)
+    assert a.stats["collision_checks"] < 40 <= b.stats["collision_checks"]
+    assert lazy.calls["ik"] < eager.calls["ik"] == 40
 
 
 def test_branch_limit_bounds_backtracking():
