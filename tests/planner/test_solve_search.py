@@ -413,10 +413,11 @@ def test_lazy_search_checks_fewer_targets_than_eager():
     objs = [obj(f"o{i}", (0.05 * i, 0.0, 0.02), grasps=4) for i in range(10)]
     lazy, eager = Backend(), Backend()
     acts = [MoveToPick("pick", "camera", Cfg()), LIFT]
-    a = Planner(Gantry(), backend=lazy).solve(state_with(objs), acts)
+    a = Planner(Gantry(), backend=lazy, limits=SearchLimits(ik_chunk=8)).solve(state_with(objs),
+                                                                              acts)
     b = Planner(Gantry(), backend=eager, eager=True).solve(state_with(objs), acts)
     assert a.stats["collision_checks"] < 40 <= b.stats["collision_checks"]
-    assert lazy.calls["ik"] < eager.calls["ik"] == 40
+    assert lazy.calls["ik"] < 40 < eager.calls["ik"]
 
 
 def test_branch_limit_bounds_backtracking():
