@@ -10,6 +10,15 @@ store keeps it beside the file, in ``<name>.rev``) that grows by one per save.
 A save naming a revision other than the current one is refused with
 :class:`StaleRevision` so two editors cannot overwrite each other silently.
 
+A save is committed when its ``.rev`` record (revision and a digest of the file)
+is written. When the server starts (:class:`ProgramStore` is opened) it finishes
+what a crash left: temporary files are removed, a program file whose digest does
+not match its record (a save cut short) is rolled back to the last committed
+version, and a file that is not valid JSON is moved to ``programs/.corrupt/``
+and its last good version restored as a new revision (listed in
+``ProgramStore.recovered``). Saves and deletes hold a file lock, so two editors
+(threads or processes) saving at once cannot both win.
+
 Names are validated (:func:`check_name`) so that nothing the client sends can
 reach outside the workspace: no separators, no ``..``, no leading dot, no
 control characters, and the resolved path must stay inside the folder.
@@ -17,14 +26,21 @@ control characters, and the resolved path must stay inside the folder.
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
+import hashlib
 import json
+import logging
 import os
 import re
 import tempfile
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 from planner.cell import samples_dir
+
+log = logging.getLogger(__name__)
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,63}$")
 """A program name: letters, digits, ``_`` and ``-``, starting with a letter or digit, ≤ 64."""
@@ -116,6 +132,11 @@ def atomic_write(path: Path, text: str) -> None:
         os.close(dfd)
 
 
+def _digest(data: bytes) -> str:
+    """Short digest of a program file, kept in its ``.rev`` record."""
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
 class ProgramStore:
     """Programs in a workspace folder (see the module doc)."""
 
@@ -123,6 +144,10 @@ class ProgramStore:
         self.root = Path(root).expanduser().resolve()
         self.dir = self.root / "programs"
         self.dir.mkdir(parents=True, exist_ok=True)
+        #: Programs repaired at start: ``{"name", "moved_to", "restored_from", "revision"}``.
+        self.recovered: list[dict] = []
+        with self._locked():
+            self._recover()
 
     # ------------------------------------------------------------------ paths
 
@@ -157,13 +182,24 @@ class ProgramStore:
 
     def revision(self, name: str) -> int:
         """Current revision of a stored program (0 when it does not exist)."""
+        if not self._file(name).exists():
+            return 0
         rf = self._rev_file(name)
         if not rf.exists():
-            return 1 if self._file(name).exists() else 0
-        try:
-            return int(rf.read_text(encoding="utf-8").strip() or "0")
-        except ValueError:
             return 1
+        return self._record(name)[0] or 1
+
+    def _record(self, name: str) -> tuple[int, str | None]:
+        """The ``.rev`` record: (revision, digest of the file or None); (0, None) if absent."""
+        try:
+            parts = self._rev_file(name).read_text(encoding="utf-8").split()
+            return int(parts[0]), (parts[1] if len(parts) > 1 else None)
+        except (FileNotFoundError, IndexError, ValueError):
+            return 0, None
+
+    def _last_kept(self, name: str) -> int:
+        d = self._history_dir(name)
+        return max((int(p.stem) for p in d.glob("*.json") if p.stem.isdigit()), default=0)
 
     def get(self, name: str) -> Stored:
         """The current version of a program; :class:`NotFound` if there is none."""
@@ -186,8 +222,9 @@ class ProgramStore:
         if not d.exists():
             return []
         out = []
+        current = self.revision(name)
         for p in d.glob("*.json"):
-            if p.stem.isdigit():
+            if p.stem.isdigit() and int(p.stem) != current:
                 out.append({"revision": int(p.stem), "saved_at": p.stat().st_mtime})
         return sorted(out, key=lambda r: -r["revision"])
 
@@ -209,6 +246,10 @@ class ProgramStore:
         to create a new program, the current revision to overwrite it. Anything
         else raises :class:`StaleRevision`.
         """
+        with self._locked():
+            return self._save(name, program, base_revision)
+
+    def _save(self, name: str, program: dict, base_revision: int | None) -> Stored:
         f = self._file(name)
         if f.is_symlink():
             raise BadName(f"program {name!r} is a symbolic link; refused")
@@ -226,9 +267,11 @@ class ProgramStore:
             hist = self._history_dir(name)
             atomic_write(hist / f"{current}.json", f.read_text(encoding="utf-8"))
             self._prune(hist)
-        new = current + 1
-        atomic_write(f, json.dumps(program, indent=2, ensure_ascii=False) + "\n")
-        atomic_write(self._rev_file(name), f"{new}\n")
+        # numbers go on after every version kept or recorded, so none is ever reused
+        new = max(current, self._last_kept(name), self._record(name)[0]) + 1
+        text = json.dumps(program, indent=2, ensure_ascii=False) + "\n"
+        atomic_write(f, text)
+        atomic_write(self._rev_file(name), f"{new} {_digest(text.encode('utf-8'))}\n")
         return Stored(name, new, program)
 
     def restore(self, name: str, revision: int, base_revision: int) -> Stored:
@@ -238,6 +281,10 @@ class ProgramStore:
 
     def delete(self, name: str) -> None:
         """Remove a program (its history is kept so a save of the same name can follow)."""
+        with self._locked():
+            self._delete(name)
+
+    def _delete(self, name: str) -> None:
         f = self._file(name)
         if not f.exists() and not f.is_symlink():
             raise NotFound(f"no program named {name!r}")
@@ -249,6 +296,72 @@ class ProgramStore:
         rf = self._rev_file(name)
         if rf.exists():
             rf.unlink()
+
+    @contextlib.contextmanager
+    def _locked(self):
+        """Hold the workspace's save lock (between threads and processes alike)."""
+        with open(self.dir / ".lock", "a") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                yield
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+    def _recover(self) -> None:
+        """Finish what a crash left (see the module doc)."""
+        for tmp in [*self.dir.glob(".*.tmp"), *self.dir.glob(".history/*/.*.tmp")]:
+            tmp.unlink(missing_ok=True)
+        for p in sorted(self.dir.glob("*.json")):
+            if not NAME_RE.match(p.stem) or p.is_symlink():
+                continue
+            name = p.stem
+            data = p.read_bytes()
+            try:
+                json.loads(data.decode("utf-8"))
+            except (UnicodeDecodeError, json.JSONDecodeError):
+                self._set_aside(name, p)
+                continue
+            rev, digest = self._record(name)
+            if digest is None or digest == _digest(data):
+                continue
+            kept = self._history_dir(name) / f"{rev}.json"
+            if rev and kept.exists():  # a save cut short: back to the committed version
+                log.warning("program %s: unfinished save rolled back to revision %d", name, rev)
+                atomic_write(p, kept.read_text(encoding="utf-8"))
+            else:  # the file is whole (written atomically): commit it
+                atomic_write(self._rev_file(name), f"{rev + 1} {_digest(data)}\n")
+        for rf in self.dir.glob("*.rev"):
+            if NAME_RE.match(rf.stem) and not (self.dir / f"{rf.stem}.json").exists():
+                rf.unlink(missing_ok=True)  # a delete cut short
+
+    def _set_aside(self, name: str, p: Path) -> None:
+        """Move a corrupted program file aside and restore its newest good version."""
+        aside_dir = self.dir / ".corrupt"
+        aside_dir.mkdir(exist_ok=True)
+        stamp = time.strftime("%Y%m%dT%H%M%S")
+        aside = aside_dir / f"{name}.{stamp}.json"
+        k = 1
+        while aside.exists():
+            k += 1
+            aside = aside_dir / f"{name}.{stamp}-{k}.json"
+        os.replace(p, aside)
+        good, program = None, None
+        hist = self._history_dir(name)
+        for r in sorted((int(q.stem) for q in hist.glob("*.json") if q.stem.isdigit()),
+                        reverse=True):
+            try:
+                program = json.loads((hist / f"{r}.json").read_text(encoding="utf-8"))
+            except (UnicodeDecodeError, json.JSONDecodeError):
+                continue
+            good = r
+            break
+        entry = {"name": name, "moved_to": str(aside), "restored_from": good, "revision": None}
+        if good is not None:
+            entry["revision"] = self._save(name, program, 0).revision
+        self.recovered.append(entry)
+        log.warning("program %s was corrupted: moved to %s; %s", name, aside,
+                    f"revision {good} restored as {entry['revision']}" if good is not None
+                    else "no earlier version to restore")
 
     def _prune(self, hist: Path) -> None:
         revs = sorted(int(p.stem) for p in hist.glob("*.json") if p.stem.isdigit())
