@@ -2,7 +2,7 @@ name: ur5_stations
 description: Geometric motion planning — a UR5 carries parts between two stations separated by a tall screen that a joint line would hit.
 robot:
   model: ur5
-  home: [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
+  home: [-0.9, -1.57, 1.57, -1.57, -1.57, 0.0]  # over station A, clear of the screen
 tools:
   - name: suction
     kind: suction
