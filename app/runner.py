@@ -32,13 +32,14 @@ class Run:
     def __init__(self, program: BackendProgram, *, scene: Any = None, seed: int | None = 0,
                  time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
                  run_id: str | None = None, services: Any = None,
-                 interpreter_cls: type[Interpreter] = Interpreter):
+                 interpreter_cls: type[Interpreter] | None = None):
         """``scene``: a name, path or :class:`app.sim.Scene` (None: the cell's first scene).
 
         ``services``: a connected registry to use instead of starting the simulation.
         ``interpreter_cls``: the interpreter to run (a planning interpreter subclasses
         :class:`Interpreter`; it finds ``preplan`` as its attribute, and its ``plans``
-        list becomes the result's ``plans``).
+        list becomes the result's ``plans``). None: the planning interpreter for
+        programs with plan-routines (when it is installed), else :class:`Interpreter`.
         """
         if time_scale < 0:
             raise ValueError("time_scale must be >= 0")
@@ -53,7 +54,7 @@ class Run:
         self.id = run_id or secrets.token_hex(6)
         self.bus = EventBus(self.id)
         self._given_services = services
-        self._interpreter_cls = interpreter_cls
+        self._interpreter_cls = interpreter_cls or _default_interpreter(program)
         self._sim: Any = None
         self._registry: Any = None
         self.interpreter: Interpreter | None = None
@@ -209,6 +210,16 @@ class Run:
             "objects": objects,
             "variables": o.variables,
         }
+
+
+def _default_interpreter(program: BackendProgram) -> type[Interpreter]:
+    if not any(r.kind == "plan" for r in program.routines.values()):
+        return Interpreter
+    try:
+        from interpreter.preplan import PlanningInterpreter
+    except ImportError:
+        return Interpreter
+    return PlanningInterpreter
 
 
 async def run_program(program: BackendProgram, **options: Any) -> dict[str, Any]:

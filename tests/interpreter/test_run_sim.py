@@ -13,7 +13,20 @@ from tests.interpreter.progs import compiled, main
 SAMPLES = sorted((samples_dir() / "programs").glob("*.json"))
 
 
-@pytest.mark.parametrize("path", SAMPLES, ids=lambda p: p.stem)
+def _without_motion(path):
+    r = compile_file(path)
+    return r.ok and not any(rt.kind == "plan" for rt in r.program.routines.values())
+
+
+# Programs with plan-routines need the planner; their runs are tested with it.
+PLAIN = [p for p in SAMPLES if _without_motion(p)]
+
+
+def test_there_are_plain_samples():
+    assert len(PLAIN) >= 5
+
+
+@pytest.mark.parametrize("path", PLAIN, ids=lambda p: p.stem)
 def test_sample_programs_check_and_run(path):
     r = compile_file(path)
     assert r.ok and not r.diagnostics, [str(d) for d in r.diagnostics]
