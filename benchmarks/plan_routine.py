@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import time
@@ -115,11 +116,13 @@ class PlainBackend(RealBackend):
 
 
 def run(planner: Planner, robot, scenes: list[dict], repeats: int) -> dict:
-    times, ok, stats, durations, problems = [], 0, [], [], []
+    times, cpu, ok, stats, durations, problems = [], [], 0, [], [], []
     for perception in scenes:
         for _ in range(repeats):
             state = PlanState(jps=robot.home.copy(), perception={"camera": perception})
+            c0 = time.process_time()
             res = planner.solve(state, skeleton(), time_budget_s=30.0)
+            cpu.append(time.process_time() - c0)
             times.append(res.planning_s)
             stats.append(res.stats)
             if not res.ok:
@@ -132,7 +135,8 @@ def run(planner: Planner, robot, scenes: list[dict], repeats: int) -> dict:
             durations.append(sum(s.trajectory.duration for s in res.steps
                                  if s.trajectory is not None))
     med = {k: statistics.median(s[k] for s in stats) for k in stats[0]}
-    return {"median_s": statistics.median(times), "solved": ok, "runs": len(times),
+    return {"median_s": statistics.median(times), "median_cpu_s": statistics.median(cpu),
+            "solved": ok, "runs": len(times),
             "median_stats": med, "median_motion_s": statistics.median(durations or [0.0]),
             "problems": problems[:5]}
 
@@ -156,9 +160,12 @@ def main(argv=None) -> int:
     a = run(ours, robot, scenes, args.repeats)
     b = run(plain, robot, scenes[: args.plain_scenes], 1)
     ratio = b["median_s"] / a["median_s"] if a["median_s"] > 0 else float("inf")
+    cpu_ratio = b["median_cpu_s"] / a["median_cpu_s"] if a["median_cpu_s"] > 0 else float("inf")
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else None
     doc = {"routine": "bin picking, ur5_bin, 20 objects x 16 grasps: pick, lift, transfer, "
                       "place, retreat", "setup_s": setup_s, "ours": a, "plain": b,
-           "ratio": ratio, "target_median_s": 0.050}
+           "ratio": ratio, "cpu_ratio": cpu_ratio, "target_median_s": 0.050,
+           "load_average": load}
     if args.json:
         print(json.dumps(doc, indent=2))
         return 0
@@ -166,13 +173,18 @@ def main(argv=None) -> int:
     print(f"setup (robot, sphere model, worlds): {setup_s:.2f} s")
     for name, r in (("ours", a), ("plain", b)):
         st = r["median_stats"]
-        print(f"  {name:5s}  median {r['median_s'] * 1e3:8.1f} ms   solved {r['solved']}/{r['runs']}"
+        print(f"  {name:5s}  median {r['median_s'] * 1e3:8.1f} ms (CPU {r['median_cpu_s'] * 1e3:.1f} ms)"
+              f"   solved {r['solved']}/{r['runs']}"
               f"   candidates {st['candidates']:.0f}, IK poses {st['ik_calls']:.0f}, "
               f"target checks {st['collision_checks']:.0f}, motions {st['motions']:.0f}"
               f"   robot motion {r['median_motion_s']:.2f} s")
         for p in r["problems"]:
             print(f"         problem: {p}")
-    print(f"  ratio plain / ours: {ratio:.1f}x   (target: ours <= 50 ms median)")
+    print(f"  ratio plain / ours: {ratio:.1f}x wall, {cpu_ratio:.1f}x CPU   "
+          "(target: ours <= 50 ms median)")
+    if load is not None and load > 1.5:
+        print(f"  note: load average {load:.1f} — other processes share the CPU; wall times "
+              "are inflated")
     return 0
 
 

@@ -175,6 +175,9 @@ class StepPlan:
     """Suction zones holding the picked objects (MoveToPick with a zoned tool)."""
     outputs: list[int] = field(default_factory=list)
     """Digital outputs that hold the picked objects (MoveToPick)."""
+    motion: dict = field(default_factory=dict)
+    """How the trajectory was made: ``method`` (``direct``/``rrtconnect``…), path length
+    before and after shortcutting (``length_before``/``length_after``, radians)…"""
 
     def to_json(self) -> dict:
         """JSON form; the trajectory in the wire format, the state after as PlanState JSON."""
@@ -201,6 +204,7 @@ class StepPlan:
             "target_q": None if self.target_q is None else [float(v) for v in self.target_q],
             "zones": list(self.zones),
             "outputs": list(self.outputs),
+            "motion": dict(self.motion),
             "state_after": None if self.state_after is None else self.state_after.to_json(),
         }
 
@@ -592,13 +596,14 @@ class Planner:
         b = self.backend
         q0 = node.state.jps
         alts = iter(alts)
-        chunk = self.limits.ik_chunk
+        chunk = min(8, self.limits.ik_chunk)  # grows: the first candidates usually suffice
         while True:
             block: list[_Alt] = []
             for alt in alts:
                 block.append(alt)
                 if len(block) >= chunk and not self.eager:
                     break
+            chunk = min(2 * chunk, self.limits.ik_chunk)
             if not block:
                 return
             need = [x for x in block if x.q is None]
@@ -643,6 +648,7 @@ class Planner:
             node.view(b, (), tool), node.state.jps, alt.T if linear else q, cfg, tool,
             seed=_seed_of(self.seed, a.label, self._stats["motions"]),
             linear=linear, start_world=node.start_contact, end_remove=alt.remove,
+            end_world=node.view(b, alt.remove, tool) if alt.remove else None,
             end_ignore=end_ignore if place_end else None,
             contact_distance=self.contact_distance,
         )
@@ -664,7 +670,8 @@ class Planner:
         return StepPlan(
             label=a.label, kind=a.kind, trajectory=r.motion.trajectory,
             certificate=r.motion.certificate, ik_branch=r.rank, tool=tool,
-            target_tcp=node_after.prev_T, state_after=node_after.state, target_q=r.q, **kw,
+            target_tcp=node_after.prev_T, state_after=node_after.state, target_q=r.q,
+            motion=dict(getattr(r.motion, "stats", None) or {}), **kw,
         )
 
     # -- movement actions --------------------------------------------------------------------
@@ -1001,6 +1008,8 @@ class MotionOutcome:
     end: Any = None
     blocking: str | None = None
     reason: str = ""
+    stats: dict = field(default_factory=dict)
+    """The motion planner's details (:attr:`planner.motion.MotionResult.stats`)."""
 
 
 class RealBackend:
@@ -1123,16 +1132,12 @@ class RealBackend:
         if self.robot.kind != "ur":
             return [ik(self.robot, T, tool, seed, max_solutions) for T in Ts]
         Q, V = ik_batch(self.robot, np.array(Ts), tool, seed)
-        out = []
-        for qs, vs in zip(Q, V, strict=True):
-            sols: list[np.ndarray] = []
-            for q in qs[vs]:
-                if all(np.abs(q - s).max() > 1e-6 for s in sols):
-                    sols.append(q)
-                    if len(sols) >= max_solutions:
-                        break
-            out.append(sols)
-        return out
+        # drop repeated solutions (a branch found twice), keeping the ranked order
+        with np.errstate(invalid="ignore"):
+            D = np.abs(Q[:, :, None, :] - Q[:, None, :, :]).max(axis=3)
+        same = (D <= 1e-6) & V[:, None, :] & np.tril(np.ones(V.shape[1:] * 2, dtype=bool), -1)
+        keep = V & ~same.any(axis=2)
+        return [list(q[k][:max_solutions]) for q, k in zip(Q, keep, strict=True)]
 
     # -- checks
     def target_check(self, world, q, place_end: bool) -> tuple[bool, dict]:
@@ -1170,8 +1175,8 @@ class RealBackend:
         return w
 
     def motion(self, world, q0, goal, cfg, tool: int, *, seed: int, linear: bool,
-               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.05
-               ) -> MotionOutcome:
+               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.05,
+               end_world=None) -> MotionOutcome:
         """Plan and time-parameterise a motion from ``q0`` to ``goal`` (joints, or a TCP pose
         when ``linear``) in ``world``, with contact windows.
 
@@ -1184,7 +1189,9 @@ class RealBackend:
 
         plan_world = start_world if start_world is not None else world
         if end_remove:
-            plan_world = self.without(plan_world, end_remove)
+            # ``end_world`` is ``world`` without ``end_remove`` when the caller has it
+            plan_world = (end_world if end_world is not None and start_world is None
+                          else self.without(plan_world, end_remove))
         if end_ignore:
             plan_world = self._with_ignore(plan_world, end_ignore)
         if linear:
@@ -1202,7 +1209,8 @@ class RealBackend:
                 contact_distance)
             if not ok:
                 return MotionOutcome(False, reason="outside_window", blocking=blocking)
-        return MotionOutcome(True, res.trajectory, res.certificate, path[-1])
+        return MotionOutcome(True, res.trajectory, res.certificate, path[-1],
+                             stats=dict(res.stats))
 
     def _outside_windows_free(self, world, path, tool, start: bool, end: bool, d: float):
         """Whether ``path`` is free in ``world`` once out of its start/end contacts.
@@ -1213,8 +1221,7 @@ class RealBackend:
         from planner.collision import _densify
 
         Q, _ = _densify(np.asarray(path, dtype=float), self.resolution)
-        free = world.configs_free(Q)
-        if free.all():
+        if world.path_free(Q, self.resolution):
             return True, None
         lo, hi = 0, len(Q)
         data = self.robot.model.createData()
@@ -1223,18 +1230,22 @@ class RealBackend:
             return float(np.linalg.norm(self.robot.fk_tcp(Q[i], tool, data)[:3, 3]
                                         - self.robot.fk_tcp(Q[j], tool, data)[:3, 3]))
 
-        if start and not free[0]:
-            lo = int(np.argmax(free)) if free.any() else len(Q)
-            if lo == len(Q) or travel(0, lo - 1) > d:
-                return False, self._first_name(world, Q[min(lo, len(Q) - 1)])
-        if end and not free[-1]:
-            hi = len(Q) - int(np.argmax(free[::-1])) if free.any() else 0
-            if hi == 0 or travel(len(Q) - 1, hi) > d:
-                return False, self._first_name(world, Q[max(hi - 1, 0)])
-        bad = np.nonzero(~free[lo:hi])[0]
-        if len(bad) == 0:
+        if start:
+            while lo < hi and not world.config_free(Q[lo]):
+                lo += 1
+            if lo > 0 and (lo == len(Q) or travel(0, lo - 1) > d):
+                return False, self._first_name(world, Q[lo - 1])
+        if end:
+            while hi > lo and not world.config_free(Q[hi - 1]):
+                hi -= 1
+            if hi < len(Q) and (hi == 0 or travel(len(Q) - 1, hi) > d):
+                return False, self._first_name(world, Q[hi])
+        if hi - lo < 1 or world.path_free(Q[lo:hi], self.resolution):
             return True, None
-        return False, self._first_name(world, Q[lo + int(bad[0])])
+        for q in Q[lo:hi]:
+            if not world.config_free(q):
+                return False, self._first_name(world, q)
+        return False, None
 
     @staticmethod
     def _first_name(world, q) -> str | None:

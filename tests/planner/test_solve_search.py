@@ -151,7 +151,7 @@ class Backend:
         return world.blocking(q) or ["unknown"]
 
     def motion(self, world, q0, goal, cfg, tool, *, seed, linear, start_world=None,
-               end_remove=(), end_ignore=None, contact_distance=0.05):
+               end_remove=(), end_ignore=None, contact_distance=0.05, end_world=None):
         self.calls["motion"] += 1
         q1 = np.asarray(goal)[:3, 3] if linear else np.asarray(goal, float)
         w = self.without(world, end_remove) if end_remove else world
