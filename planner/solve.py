@@ -401,7 +401,10 @@ class Planner:
         try:
             world = b.world_for(state)
             prev_T = self.robot.fk_tcp(state.jps, state.active_tool)
-            node = _Node(state.copy(), world, prev_T)
+            # a plan may start in contact (holding an object on its support, the tool on a
+            # placed object): those pairs may separate during the first motion
+            node = _Node(state.copy(), world, prev_T,
+                         start_contact=b.start_contact(world, state.jps))
             steps = self._dfs(actions, 0, node, 0)
             stop = None
         except _Stop as e:
@@ -974,6 +977,10 @@ def _describe(g: _Log, constraint: str) -> str:
         return f"the trajectory breaks the velocity/acceleration limits: {g.note}"
     if constraint == "no_option":
         return "no option can be planned"
+    if kind == "MoveTrajectoryByVariable" and constraint == "path":
+        names = [k.split(":", 1)[1] for k in c if k.startswith("path:")]
+        return "the given trajectory is not collision free" + (
+            f" (blocked by {', '.join(sorted(names))})" if names else "")
     what = {"MoveToPick": "reachable grasp", "PalletizationMove": "reachable slot",
             "MoveToObjectPose": "reachable object pose"}.get(kind, "feasible target")
     parts = []
@@ -1104,6 +1111,29 @@ class RealBackend:
         if w.config_free(q):
             return w, None
         return w, self.without(w, [o["id"] for o in placed])
+
+    def start_contact(self, world, q):
+        """World ignoring what touches at ``q`` — held objects and their supports, the robot
+        and objects — or None when ``q`` is free or collides with static geometry."""
+        if world.config_free(q):
+            return None
+        held = set(world.attached_ids)
+        objects = set(world.object_ids)
+        robot_names = _robot_body_names(world)
+        ignore: dict[str, set[str]] = {}
+        remove: set[str] = set()
+        for a, b in world.collisions(q):
+            if a in held or b in held:
+                o, other = (a, b) if a in held else (b, a)
+                if other in robot_names:
+                    return None
+                ignore.setdefault(o, set()).add(other)
+            elif a in objects or b in objects:
+                remove.add(a if a in objects else b)
+            else:
+                return None
+        w = self._with_ignore(world, ignore) if ignore else world
+        return self.without(w, sorted(remove)) if remove else (w if ignore else None)
 
     def _keep_spheres(self, w) -> None:
         # the sphere fit of an attached shape is cached per world; keep it on the template

@@ -121,6 +121,9 @@ class Backend:
     def active_tool(self, world):
         return 0
 
+    def start_contact(self, world, q):
+        return None
+
     def with_tool(self, world, tool):
         return world
 
