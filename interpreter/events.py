@@ -70,12 +70,89 @@ class RunEnded(EventBase):
         None, description="`{code, routine, node, message}` when it failed.")
 
 
-Event = Annotated[NodeEntered | NodeLeft | VariableChanged | LogEvent | RunEnded,
+class PlanningStarted(EventBase):
+    """The planner started on an invocation of a plan-routine."""
+
+    type: Literal["planning_started"] = "planning_started"
+    routine: str = Field(..., description="The plan-routine being planned.")
+    node: str | None = Field(None, description="The RoutineInvoke node invoking it.")
+    invocation: int = Field(..., description="Which invocation of the routine (from 1).")
+    preplanned: bool = Field(..., description=(
+        "True when planned ahead by the pre-planner, false when the program waits for it."))
+
+
+class PlanningFinished(EventBase):
+    """The planner finished an invocation: its choices, trajectories, or why it failed."""
+
+    type: Literal["planning_finished"] = "planning_finished"
+    routine: str = Field(..., description="The plan-routine.")
+    node: str | None = Field(None, description="The RoutineInvoke node invoking it.")
+    invocation: int = Field(..., description="Which invocation of the routine (from 1).")
+    preplanned: bool = Field(..., description="True when planned ahead by the pre-planner.")
+    ok: bool = Field(..., description="True when a plan was found.")
+    planning_s: float = Field(..., description="Planner time, seconds.")
+    steps: list[dict[str, Any]] = Field(default_factory=list, description=(
+        "Per planned node: `node`, `kind`, chosen `objects`, `grasp`, `tool`, `symmetry`, "
+        "`slot`, `option`, `ik_branch`, trajectory `duration`."))
+    trajectories: list[dict[str, Any]] = Field(default_factory=list, description=(
+        "`{node, trajectory}` per movement, the trajectory in the wire format."))
+    failure: dict[str, Any] | None = Field(None, description=(
+        "`{node, routine, constraint, message, counts}` when no plan was found."))
+
+
+class WaitingStarted(EventBase):
+    """The program stands still waiting for the plan of an invocation."""
+
+    type: Literal["waiting_started"] = "waiting_started"
+    routine: str = Field(..., description="The plan-routine.")
+    node: str | None = Field(None, description="The RoutineInvoke node waiting.")
+    invocation: int = Field(..., description="Which invocation of the routine (from 1).")
+
+
+class WaitingFinished(EventBase):
+    """The plan the program waited for is there."""
+
+    type: Literal["waiting_finished"] = "waiting_finished"
+    routine: str = Field(..., description="The plan-routine.")
+    node: str | None = Field(None, description="The RoutineInvoke node.")
+    invocation: int = Field(..., description="Which invocation of the routine (from 1).")
+    waiting_s: float = Field(..., description="How long the program stood still, seconds.")
+    hit: bool = Field(..., description="True when a pre-planned plan was used.")
+
+
+class RobotProgress(EventBase):
+    """Where the robot is along the trajectory it executes."""
+
+    type: Literal["robot_progress"] = "robot_progress"
+    routine: str = Field(..., description="Routine of the moving node.")
+    node: str = Field(..., description="The motion node being executed.")
+    elapsed: float = Field(..., description="Seconds since the start of the trajectory.")
+    fraction: float = Field(..., description="Fraction of the trajectory done, 0..1.")
+    positions: list[float] = Field(default_factory=list, description="Joint positions now.")
+
+
+class PreplanPosition(EventBase):
+    """Where the pre-planner's program counter is, and what it does there."""
+
+    type: Literal["preplan_position"] = "preplan_position"
+    routine: str | None = Field(None, description="Routine of the shadow program counter.")
+    node: str | None = Field(None, description="Node of the shadow program counter.")
+    state: Literal["advancing", "planning", "waiting", "reset"] = Field(..., description=(
+        "`planning` an invocation ahead, `waiting` (stopped: for a value known only upon "
+        "execution, the look-ahead limit, or the end), `reset` from the real state."))
+    reason: str = Field("", description="Why it waits or was reset.")
+
+
+Event = Annotated[NodeEntered | NodeLeft | VariableChanged | LogEvent | RunEnded
+                  | PlanningStarted | PlanningFinished | WaitingStarted | WaitingFinished
+                  | RobotProgress | PreplanPosition,
                   Field(discriminator="type")]
 #: Validates/parses any event (e.g. ``EVENT_ADAPTER.validate_python(d)``).
 EVENT_ADAPTER: TypeAdapter = TypeAdapter(Event)
 EVENT_TYPES: tuple[type[EventBase], ...] = (NodeEntered, NodeLeft, VariableChanged, LogEvent,
-                                            RunEnded)
+                                            RunEnded, PlanningStarted, PlanningFinished,
+                                            WaitingStarted, WaitingFinished, RobotProgress,
+                                            PreplanPosition)
 
 DEFAULT_QUEUE_SIZE = 10_000
 

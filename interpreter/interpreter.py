@@ -115,6 +115,9 @@ class Interpreter:
         self.preplan = True
         #: Plan-routine invocation records (filled by planning subclasses; LANGUAGE.md §6).
         self.plans: list[dict[str, Any]] = []
+        #: Called with every node the program enters, before it runs (the pre-planner's
+        #: view of the real program counter); None: nobody watches.
+        self.observer: Any = None
         self._ctl = False
         self._paused = False
         self._stop = False
@@ -190,25 +193,31 @@ class Interpreter:
         if seconds > 0 and self.time_scale > 0:
             await asyncio.sleep(seconds * self.time_scale)
 
-    async def call(self, srv_id: str, method: str, params: dict[str, Any], timeout_s: float
-                   ) -> dict[str, Any]:
-        """Call a service (errors: :class:`interpreter.rpc.ServiceError`)."""
+    async def call(self, srv_id: str, method: str, params: dict[str, Any], timeout_s: float,
+                   on_progress: Any = None) -> dict[str, Any]:
+        """Call a service (errors: :class:`interpreter.rpc.ServiceError`).
+
+        ``on_progress`` receives the service's progress notifications (robot motion).
+        """
         if self.services is None:
             from interpreter.rpc import ServiceError
 
             raise ServiceError("unknown_service", "no services are connected", srv_id, method)
         if method == "execute_trajectory" and srv_id == "robot":
-            return await self._execute(params, timeout_s)
+            return await self._execute(params, timeout_s, on_progress)
         return await self.services.call(srv_id, method, params, timeout_s)
 
-    async def _execute(self, params: dict[str, Any], timeout_s: float) -> dict[str, Any]:
+    async def _execute(self, params: dict[str, Any], timeout_s: float,
+                       on_progress: Any = None) -> dict[str, Any]:
         """Execute a trajectory; one not confirmed within its budget is stopped (timeout)."""
         from interpreter.rpc import ServiceTimeout
 
         budget = execution_budget(params, self.time_scale)
         limit = timeout_s if budget is None else min(timeout_s, budget)
         try:
-            result = await self.services.call("robot", "execute_trajectory", params, limit)
+            extra = {"on_progress": on_progress} if on_progress is not None else {}
+            result = await self.services.call("robot", "execute_trajectory", params, limit,
+                                              **extra)
         except ServiceTimeout:
             await self.stop_robot()
             why = (f"not confirmed within {limit:.3g} s (duration × time scale × "
@@ -312,6 +321,8 @@ class Interpreter:
             elif not steps % YIELD_EVERY:
                 await asyncio.sleep(0)
             self.node = node
+            if self.observer is not None:
+                self.observer(node)
             if left and node.first and bus.active:
                 bus.emit(NodeEntered, routine=node.routine, node=node.source, step=steps)
             op = node.op

@@ -150,6 +150,73 @@ export interface ParamEditedMessage {
   value: unknown;
 }
 
+/** The planner finished an invocation: its choices, trajectories, or why it failed. */
+export interface PlanningFinished {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "planning_finished";
+  /** The plan-routine. */
+  routine: string;
+  /** The RoutineInvoke node invoking it. */
+  node: string | null;
+  /** Which invocation of the routine (from 1). */
+  invocation: number;
+  /** True when planned ahead by the pre-planner. */
+  preplanned: boolean;
+  /** True when a plan was found. */
+  ok: boolean;
+  /** Planner time, seconds. */
+  planning_s: number;
+  /** Per planned node: `node`, `kind`, chosen `objects`, `grasp`, `tool`, `symmetry`, `slot`, `option`, `ik_branch`, trajectory `duration`. */
+  steps?: Record<string, unknown>[];
+  /** `{node, trajectory}` per movement, the trajectory in the wire format. */
+  trajectories?: Record<string, unknown>[];
+  /** `{node, routine, constraint, message, counts}` when no plan was found. */
+  failure: Record<string, unknown> | null;
+}
+
+/** The planner started on an invocation of a plan-routine. */
+export interface PlanningStarted {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "planning_started";
+  /** The plan-routine being planned. */
+  routine: string;
+  /** The RoutineInvoke node invoking it. */
+  node: string | null;
+  /** Which invocation of the routine (from 1). */
+  invocation: number;
+  /** True when planned ahead by the pre-planner, false when the program waits for it. */
+  preplanned: boolean;
+}
+
+/** Where the pre-planner's program counter is, and what it does there. */
+export interface PreplanPosition {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "preplan_position";
+  /** Routine of the shadow program counter. */
+  routine: string | null;
+  /** Node of the shadow program counter. */
+  node: string | null;
+  /** `planning` an invocation ahead, `waiting` (stopped: for a value known only upon execution, the look-ahead limit, or the end), `reset` from the real state. */
+  state: "advancing" | "planning" | "waiting" | "reset";
+  /** Why it waits or was reset. */
+  reason: string;
+}
+
 /** One entry of the program list. */
 export interface ProgramInfo {
   /** Program name (its file name in the workspace). */
@@ -172,6 +239,27 @@ export interface RestoreRequest {
   revision: number;
   /** The current revision the client knows. */
   base_revision: number;
+}
+
+/** Where the robot is along the trajectory it executes. */
+export interface RobotProgress {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "robot_progress";
+  /** Routine of the moving node. */
+  routine: string;
+  /** The motion node being executed. */
+  node: string;
+  /** Seconds since the start of the trajectory. */
+  elapsed: number;
+  /** Fraction of the trajectory done, 0..1. */
+  fraction: number;
+  /** Joint positions now. */
+  positions?: number[];
 }
 
 /** The run ended; the last event of a run. */
@@ -306,6 +394,44 @@ export interface VariableChanged {
   value: unknown;
 }
 
+/** The plan the program waited for is there. */
+export interface WaitingFinished {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "waiting_finished";
+  /** The plan-routine. */
+  routine: string;
+  /** The RoutineInvoke node. */
+  node: string | null;
+  /** Which invocation of the routine (from 1). */
+  invocation: number;
+  /** How long the program stood still, seconds. */
+  waiting_s: number;
+  /** True when a pre-planned plan was used. */
+  hit: boolean;
+}
+
+/** The program stands still waiting for the plan of an invocation. */
+export interface WaitingStarted {
+  /** The run this event belongs to. */
+  run_id: string;
+  /** Sequence number within the run, from 1, no repeats. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  type: "waiting_started";
+  /** The plan-routine. */
+  routine: string;
+  /** The RoutineInvoke node waiting. */
+  node: string | null;
+  /** Which invocation of the routine (from 1). */
+  invocation: number;
+}
+
 export type ServerMessage =
   | HelloMessage
   | ParamEditedMessage
@@ -316,8 +442,14 @@ export type RunEvent =
   | LogEvent
   | NodeEntered
   | NodeLeft
+  | PlanningFinished
+  | PlanningStarted
+  | PreplanPosition
+  | RobotProgress
   | RunEnded
-  | VariableChanged;
+  | VariableChanged
+  | WaitingFinished
+  | WaitingStarted;
 
 /** Compile-time exhaustiveness check for switches over a union's `type`. */
 export function assertNever(x: never): never {

@@ -1,0 +1,505 @@
+"""Invoking a plan-routine: skeleton, planner call, and the plan the execution walks.
+
+LANGUAGE.md §5. When a ``RoutineInvoke`` reaches a plan-routine:
+
+1. :func:`prepare` walks the routine's backend graph from its entry with a copy
+   of the variables: exception edges are ignored (an exception node takes its
+   first non-exception port), branches are evaluated as data flow with the
+   effects of the nodes before them (``simulate``), ordinary routines invoked
+   inside are inlined, motion nodes become :mod:`planner.actions` actions
+   (``to_action``), and each ``PlannerSelect`` becomes a
+   :class:`planner.actions.Select` over the rest of the path of each option.
+   The variables become a :class:`planner.solve.PlanState`.
+2. :meth:`planner.solve.Planner.solve` fills in every online-parameter (run off
+   the event loop by :class:`interpreter.preplan.PlannerPool`).
+3. :func:`finish` follows the chosen path once more, applying each step's
+   ``state_after``: the result is a :class:`Plan` — the steps in path order,
+   the backend nodes the execution will pass, the exit it leaves by and the
+   variables after it.
+
+Execution then walks the routine node by node; a motion node takes its step
+from the :class:`PlanCursor` (:func:`execute_step`). An exception that really
+happens leaves the path, and the rest of the plan is never used.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from typing import Any
+
+from interpreter.backend import BackendProgram, BNode
+from interpreter.registry import NodeError
+from interpreter.variables import (
+    AVAILABLE_UPON_EXECUTION,
+    CannotSimulate,
+    pallet_var,
+    perception_var,
+)
+from planner import actions as A
+from planner.solve import PlanResult, PlanState, StepPlan
+
+#: Hidden variable holding the :class:`PlanCursor` while a walk follows a plan.
+PLAN_VAR = "__plan"
+
+#: Steps a walk through one plan-routine may take before it is called a runaway.
+MAX_WALK = 100_000
+
+#: Built-ins a plan always reads (besides the perception and pallet variables).
+STATE_VARS = ("jps", "active_tool", "picked_objects", "placed_objects")
+
+
+class SkeletonError(Exception):
+    """The routine cannot be turned into a planning problem; names the node and why.
+
+    ``variable`` is set when a value only execution can produce was needed
+    (the pre-planner then waits instead of failing).
+    """
+
+    def __init__(self, node: BNode | None, message: str, variable: str | None = None,
+                 constraint: str = "skeleton"):
+        super().__init__(message)
+        self.node = node
+        self.message = message
+        self.variable = variable
+        self.constraint = constraint
+
+
+@dataclass
+class Prepared:
+    """A planning problem built from a plan-routine and the variables before it."""
+
+    routine: str
+    actions: list[A.Action]
+    state: PlanState
+    #: label → backend node (failures and steps name nodes through it).
+    labels: dict[str, BNode]
+    #: Variables the plan depends on, with their values at planning time.
+    inputs: dict[str, Any]
+    #: The variables the plan was made from (copy; the walk after planning starts here).
+    variables: dict[str, Any]
+
+
+@dataclass
+class Plan:
+    """The outcome of planning one invocation of a plan-routine."""
+
+    routine: str
+    invocation: int
+    ok: bool
+    planning_s: float
+    inputs: dict[str, Any]
+    #: (backend node, step) in path order, motion nodes and PlannerSelects.
+    pairs: list[tuple[BNode, StepPlan]] = field(default_factory=list)
+    #: Backend nodes an execution along the plan passes, entry to exit.
+    path: list[BNode] = field(default_factory=list)
+    #: Exit name the routine leaves by when everything goes as planned.
+    exit: str | None = None
+    #: Variables after the routine, when everything goes as planned.
+    vars_after: dict[str, Any] | None = None
+    #: ``{"node", "constraint", "message", "counts"}`` when planning failed.
+    failure: dict[str, Any] | None = None
+    result: PlanResult | None = None
+    preplanned: bool = False
+
+    @property
+    def message(self) -> str:
+        """``ok`` or ``failed: <reason>``."""
+        return "ok" if self.ok else f"failed: {self.failure['message']}"
+
+    def summary(self) -> dict[str, Any]:
+        """What the UI shows: chosen objects, grasp, tool, slot, options, trajectories."""
+        steps = []
+        for bn, s in self.pairs:
+            steps.append({
+                "node": bn.source, "routine": bn.routine, "kind": s.kind,
+                "objects": list(s.objects), "grasp": s.grasp, "tool": s.tool,
+                "symmetry": s.symmetry, "slot": s.slot, "option": s.option,
+                "ik_branch": s.ik_branch,
+                "duration": s.trajectory.duration if s.trajectory is not None else None,
+            })
+        return {"steps": steps}
+
+    def trajectories(self) -> list[dict[str, Any]]:
+        """``[{"node", "trajectory"}]`` with each trajectory in the wire format."""
+        return [{"node": bn.source, "trajectory": s.trajectory.to_wire()}
+                for bn, s in self.pairs if s.trajectory is not None]
+
+
+class PlanCursor:
+    """Hands out the steps of a plan in path order (one cursor per walk along it)."""
+
+    __slots__ = ("plan", "i")
+
+    def __init__(self, plan: Plan, i: int = 0):
+        self.plan = plan
+        self.i = i
+
+    def clone(self) -> PlanCursor:
+        """An independent cursor at the same position."""
+        return PlanCursor(self.plan, self.i)
+
+    def __deepcopy__(self, memo: dict) -> PlanCursor:
+        return self.clone()
+
+    def _next(self, impl: Any) -> StepPlan:
+        pairs = self.plan.pairs
+        if self.i >= len(pairs) or pairs[self.i][0].impl is not impl:
+            want = pairs[self.i][0].source if self.i < len(pairs) else "the routine's exit"
+            raise NodeError("E_PLAN_MISMATCH", f"the execution left the planned path: reached "
+                            f"{impl.type} {impl.node!r}, the plan expected {want!r}")
+        step = pairs[self.i][1]
+        self.i += 1
+        return step
+
+    def take(self, impl: Any) -> StepPlan:
+        """The step of motion node ``impl`` (the next one of the path)."""
+        return self._next(impl)
+
+    def choice(self, impl: Any) -> str:
+        """The option the planner chose at PlannerSelect ``impl``."""
+        return self._next(impl).option
+
+    @property
+    def done(self) -> bool:
+        """True when every step was handed out."""
+        return self.i >= len(self.plan.pairs)
+
+
+class PlanContext:
+    """What the motion nodes of a run consult: the plan being executed (``ctx.planning``)."""
+
+    def __init__(self) -> None:
+        #: Cursor over the plan of the plan-routine being executed (None before the first).
+        self.cursor: PlanCursor | None = None
+        #: Trajectories sent to the robot, in order: ``{"node", "routine", "trajectory"}``.
+        self.executed: list[dict[str, Any]] = []
+
+    def step(self, impl: Any) -> StepPlan:
+        """The planned step of motion node ``impl``."""
+        if self.cursor is None:
+            raise NodeError("E_NO_PLAN", f"{impl.type} {impl.node!r} runs outside a planned "
+                            "plan-routine")
+        return self.cursor.take(impl)
+
+    def choice(self, impl: Any) -> str:
+        """The option chosen at PlannerSelect ``impl``."""
+        if self.cursor is None:
+            raise NodeError("E_NO_PLAN", f"PlannerSelect {impl.node!r} runs outside a planned "
+                            "plan-routine")
+        return self.cursor.choice(impl)
+
+
+# -- variables ↔ plan state ------------------------------------------------------------------
+
+
+def _known(variables: dict[str, Any], name: str) -> Any:
+    v = variables.get(name)
+    if v is AVAILABLE_UPON_EXECUTION:
+        raise CannotSimulate(name)
+    return v
+
+
+def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str]) -> PlanState:
+    """The planner's state from the variables (CannotSimulate if one is not known yet)."""
+    jps = _known(variables, "jps")
+    if not isinstance(jps, list | tuple) or not jps:
+        raise SkeletonError(None, "the robot's joint positions (`jps`) are not known",
+                            constraint="bad_input")
+    perception = {}
+    for srv in sorted(srv_ids):
+        v = _known(variables, perception_var(srv))
+        if v is not None:
+            perception[srv] = v
+    pallets = {}
+    for p in getattr(cell, "pallets", []) or []:
+        v = _known(variables, pallet_var(p.name))
+        if isinstance(v, dict) and "boxes" in v:  # else the planner starts an empty pallet
+            pallets[p.name] = v
+    return PlanState(jps=list(jps), active_tool=int(_known(variables, "active_tool") or 0),
+                     picked=list(_known(variables, "picked_objects") or []),
+                     placed=list(_known(variables, "placed_objects") or []),
+                     perception=perception, pallets=pallets)
+
+
+def state_updates(state: PlanState) -> dict[str, Any]:
+    """The variables a plan state sets (JSON values)."""
+    d = state.to_json()
+    out = {"jps": d["jps"], "active_tool": d["active_tool"], "picked_objects": d["picked"],
+           "placed_objects": d["placed"]}
+    for srv, r in d["perception"].items():
+        out[perception_var(srv)] = r
+    for p, s in d["pallets"].items():
+        out[pallet_var(p)] = s
+    return out
+
+
+def apply_state(setter: Any, variables: dict[str, Any], state: PlanState | None) -> None:
+    """Set the variables to a step's ``state_after`` (only those that change)."""
+    if state is None:
+        return
+    for k, v in state_updates(state).items():
+        if variables.get(k) != v:
+            setter(k, v)
+
+
+def copy_variables(variables: dict[str, Any]) -> dict[str, Any]:
+    """A deep copy of a variable map (``static_env`` is read-only and shared)."""
+    return {k: (v if k == "static_env" else copy.deepcopy(v)) for k, v in variables.items()}
+
+
+# -- walking the routine ---------------------------------------------------------------------
+
+
+def _is_select(impl: Any) -> bool:
+    return impl.type == "PlannerSelect"
+
+
+def sim_port(node: BNode, variables: dict[str, Any]) -> str:
+    """The port ``simulate`` chooses at a plain node, guessing "no exception".
+
+    When the node reads a value only execution produces and it has exception
+    ports, the first non-exception port is taken (LANGUAGE.md §6); otherwise
+    :class:`CannotSimulate` propagates.
+    """
+    try:
+        port = node.impl.simulate(variables)
+    except CannotSimulate:
+        normal = [p for p in node.next if p not in node.exception_ports]
+        if node.exception_ports and normal:
+            return normal[0]
+        raise
+    if port is None and len(node.next) == 1:
+        port = next(iter(node.next))
+    if port in node.exception_ports:
+        normal = [p for p in node.next if p not in node.exception_ports]
+        if normal:
+            port = normal[0]
+    return port
+
+
+def _label(node: BNode, top: str, seen: set[str]) -> str:
+    base = node.source if node.routine == top else f"{node.routine}/{node.source}"
+    label, k = base, 1
+    while label in seen:
+        k += 1
+        label = f"{base}#{k}"
+    seen.add(label)
+    return label
+
+
+class _Walk:
+    def __init__(self, program: BackendProgram, top: str):
+        self.program = program
+        self.top = top
+        self.labels: dict[str, BNode] = {}
+        self.reads: set[str] = set()  # read before written along the path
+        self.written: set[str] = set()
+        self.srv_ids: set[str] = set()
+        self.planned_by: dict[str, BNode] = {}  # variable → motion node that changes it
+
+    def build(self, node: BNode | None, variables: dict, stack: list[BNode],
+              seen: set[str]) -> list[A.Action]:
+        actions: list[A.Action] = []
+        for _ in range(MAX_WALK):
+            if node is None:
+                raise SkeletonError(None, "the path ends at an unwired port")
+            impl = node.impl
+            if impl.motion:
+                label = _label(node, self.top, seen)
+                try:
+                    a = impl.to_action(variables, label)
+                except CannotSimulate as e:
+                    raise self._unknown(node, e) from None
+                except A.ActionError as e:
+                    raise SkeletonError(node, f"{impl.type} {node.source!r}: {e}",
+                                        constraint="bad_input") from None
+                self.labels[label] = node
+                self.reads |= impl.reads() - self.written
+                self.written |= impl.system_writes()
+                if isinstance(a, A.MoveToPick):
+                    self.srv_ids.add(a.srv_id)
+                actions.append(a)
+                for v in impl.system_writes():
+                    if variables.get(v) is not AVAILABLE_UPON_EXECUTION:
+                        variables[v] = AVAILABLE_UPON_EXECUTION
+                        self.planned_by[v] = node
+                node = node.next.get("next")
+                continue
+            if _is_select(impl):
+                label = _label(node, self.top, seen)
+                self.labels[label] = node
+                options = {}
+                for opt in impl.params.options:
+                    options[opt] = self.build(node.next.get(opt), copy_variables(variables),
+                                              list(stack), set(seen))
+                actions.append(A.Select(label, options=options))
+                return actions
+            if node.op == 1:
+                callee = self.program.routines[impl.params.routine]
+                if callee.kind == "plan":
+                    raise SkeletonError(node, f"plan-routine {self.top!r} invokes plan-routine "
+                                        f"{callee.name!r}")
+                stack.append(node)
+                node = callee.entry
+                continue
+            if node.op == 2:
+                if not stack:
+                    return actions
+                inv = stack.pop()
+                node = inv.next.get(impl.params.name)
+                continue
+            if node.op == 3:
+                return actions
+            self.reads |= impl.reads() - self.written
+            self.written |= impl.writes() | impl.system_writes()
+            try:
+                port = sim_port(node, variables)
+            except CannotSimulate as e:
+                raise self._unknown(node, e) from None
+            node = node.next.get(port)
+        raise SkeletonError(node, "the path through the plan-routine does not end (a loop?)")
+
+    def _unknown(self, node: BNode, e: CannotSimulate) -> SkeletonError:
+        by = self.planned_by.get(e.variable)
+        if by is not None:
+            return SkeletonError(node, f"{node.impl.type} {node.source!r} reads {e.variable!r}, "
+                                 f"which depends on what the planner chooses at "
+                                 f"{by.impl.type} {by.source!r}; decide it with a PlannerSelect",
+                                 constraint="undecidable_branch")
+        return SkeletonError(node, f"{node.impl.type} {node.source!r} needs {e.variable!r}, "
+                             "which is known only upon execution", variable=e.variable)
+
+
+def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
+            cell: Any) -> Prepared:
+    """Build the planning problem of invoking ``routine`` with ``variables``.
+
+    Raises :class:`SkeletonError` (with ``variable`` set when a value known only
+    upon execution is needed).
+    """
+    r = program.routines[routine]
+    w = _Walk(program, routine)
+    walk_vars = copy_variables(variables)
+    walk_vars.pop(PLAN_VAR, None)
+    actions = w.build(r.entry.next.get("next"), walk_vars, [], set())
+    try:
+        state = plan_state(variables, cell, w.srv_ids)
+    except CannotSimulate as e:
+        raise SkeletonError(None, f"the plan needs {e.variable!r}, which is known only upon "
+                            "execution", variable=e.variable) from None
+    names = set(STATE_VARS) | {perception_var(s) for s in w.srv_ids} | w.reads
+    names |= {pallet_var(p.name) for p in getattr(cell, "pallets", []) or []}
+    inputs = {n: copy.deepcopy(variables[n]) for n in sorted(names)
+              if n in variables and variables[n] is not AVAILABLE_UPON_EXECUTION}
+    base = copy_variables(variables)
+    base.pop(PLAN_VAR, None)
+    return Prepared(routine, actions, state, w.labels, inputs, base)
+
+
+def failed(routine: str, invocation: int, inputs: dict[str, Any], node: BNode | None,
+           constraint: str, message: str, planning_s: float = 0.0,
+           counts: dict | None = None) -> Plan:
+    """A failed :class:`Plan` (the invoking node leaves through PlanFailure)."""
+    return Plan(routine, invocation, False, planning_s, inputs, failure={
+        "node": node.source if node is not None else None,
+        "routine": node.routine if node is not None else routine,
+        "constraint": constraint, "message": message, "counts": dict(counts or {})})
+
+
+def finish(program: BackendProgram, prep: Prepared, invocation: int,
+           result: PlanResult) -> Plan:
+    """The :class:`Plan` of a planner result: steps by node, path, exit, variables after."""
+    if not result.ok:
+        f = result.failure
+        node = prep.labels.get(f.label) if f is not None else None
+        msg = f.message if f is not None else "the planner found no plan"
+        if node is not None and f is not None and f.label != node.source:
+            msg = msg.replace(repr(f.label), repr(node.source))
+        return failed(prep.routine, invocation, prep.inputs, node,
+                      f.constraint if f else "unknown", msg, result.planning_s,
+                      f.counts if f else None)
+    pairs = []
+    for s in result.steps:
+        bn = prep.labels.get(s.label)
+        if bn is None:
+            raise NodeError("E_INTERNAL", f"the planner returned a step for unknown label "
+                            f"{s.label!r}")
+        pairs.append((bn, s))
+    plan = Plan(prep.routine, invocation, True, result.planning_s, prep.inputs, pairs=pairs,
+                result=result)
+    cursor = PlanCursor(plan)
+    variables = prep.variables
+    variables[PLAN_VAR] = cursor
+    path, exit_name = follow(program, program.routines[prep.routine].entry, variables, [])
+    variables.pop(PLAN_VAR, None)
+    plan.path, plan.exit, plan.vars_after = path, exit_name, variables
+    return plan
+
+
+def follow(program: BackendProgram, node: BNode, variables: dict[str, Any],
+           stack: list[BNode]) -> tuple[list[BNode], str]:
+    """Walk a planned routine from ``node`` with ``simulate`` and the plan in ``PLAN_VAR``.
+
+    Returns the nodes passed (up to and including the routine's exit) and the
+    exit name. ``stack`` holds ordinary-routine invocations inlined so far.
+    """
+    cursor: PlanCursor = variables[PLAN_VAR]
+    path: list[BNode] = []
+    for _ in range(MAX_WALK):
+        path.append(node)
+        impl = node.impl
+        if node.op == 1:
+            stack.append(node)
+            node = program.routines[impl.params.routine].entry
+            continue
+        if node.op == 2:
+            if not stack:
+                return path, impl.params.name
+            node = stack.pop().next.get(impl.params.name)
+        elif node.op == 3:
+            return path, "__stop"
+        elif _is_select(impl):
+            node = node.next.get(cursor.choice(impl))
+        else:
+            node = node.next.get(sim_port(node, variables))
+        if node is None:
+            raise NodeError("E_INTERNAL", "the planned path ends at an unwired port")
+    raise NodeError("E_INTERNAL", "the planned path does not end")
+
+
+# -- execution -------------------------------------------------------------------------------
+
+
+async def execute_step(ctx: Any, impl: Any, step: StepPlan) -> None:
+    """Execute one planned step: send its trajectory to the robot, then apply its state."""
+    from interpreter.events import RobotProgress
+    from interpreter.rpc import ServiceError
+
+    traj = step.trajectory
+    if traj is not None:
+        wire = traj.to_wire()
+        bus = ctx.bus
+
+        def progress(p: dict) -> None:
+            if bus.active and isinstance(p, dict):
+                bus.emit(RobotProgress, routine=impl.routine, node=impl.node,
+                         elapsed=float(p.get("t", 0.0)), fraction=float(p.get("fraction", 0.0)),
+                         positions=list(p.get("positions") or []))
+
+        scale = ctx.time_scale if ctx.time_scale > 0 else 0.0
+        try:
+            res = await ctx.call("robot", "execute_trajectory", wire,
+                                 traj.duration * scale + 30.0, on_progress=progress)
+        except ServiceError as e:
+            raise NodeError("E_ROBOT", f"the robot did not execute the trajectory: {e.code}: "
+                            f"{e.message}") from None
+        planning = getattr(ctx, "planning", None)
+        if planning is not None:
+            planning.executed.append({"node": impl.node, "routine": impl.routine,
+                                      "trajectory": wire})
+        if isinstance(res, dict) and res.get("completed") is False:
+            raise NodeError("E_ROBOT", "the robot stopped before the end of the trajectory")
+    if impl.type == "MoveToPick":
+        ctx.picked_count = getattr(ctx, "picked_count", 0) + len(step.objects)
+    apply_state(ctx.set, ctx.vars, step.state_after)

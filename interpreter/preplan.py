@@ -1,0 +1,598 @@
+"""The pre-planning interpreter (LANGUAGE.md §6, paper §5.2).
+
+:class:`PlanningInterpreter` plans every plan-routine invocation
+(:mod:`interpreter.planning`) and, with ``preplan`` on (the default), keeps a
+second program counter and variable map — the *shadow* — that runs ahead of
+the real one with each node's ``simulate``:
+
+* a service call marks its response *AvailableUponExecution*; a node that
+  reads such a value stops the shadow until the real program has produced it;
+* exception branches are guessed not to happen;
+* at a plan-routine invocation the shadow starts planning it in the
+  background (:class:`PlannerPool`) and, once planned, continues with the
+  variables after the plan — up to :attr:`PlanningInterpreter.lookahead`
+  invocations ahead of the real program.
+
+The shadow records the nodes it predicts the real program will pass (its
+*trace*). The real program checks every node it enters against the trace: a
+different node is a misprediction (an exception that really happened, a
+branch decided otherwise) and the shadow is reset from the real state, like a
+CPU pipeline flush. When the real program reaches an invocation, a plan made
+ahead whose inputs equal the real variables is used at once (a *hit*);
+otherwise it is discarded and planned again (a *miss*).
+
+Planning runs in a worker process by default: :class:`PlannerPool` builds one
+:class:`planner.solve.Planner` per cell in it and keeps it across runs. A
+thread is available too (``mode="thread"``), but the planner holds the GIL for
+most of its time (Python search, numpy on small arrays) and stalls the event
+loop by several milliseconds at a time; ``benchmarks/preplanning.py`` measures
+both.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import multiprocessing
+import time
+from collections import deque
+from typing import Any, Literal
+
+from interpreter.backend import BNode
+from interpreter.events import (
+    PlanningFinished,
+    PlanningStarted,
+    PreplanPosition,
+    WaitingFinished,
+    WaitingStarted,
+)
+from interpreter.interpreter import Interpreter
+from interpreter.planning import (
+    PLAN_VAR,
+    Plan,
+    PlanContext,
+    PlanCursor,
+    Prepared,
+    SkeletonError,
+    copy_variables,
+    failed,
+    finish,
+    prepare,
+    sim_port,
+)
+from interpreter.registry import NodeError
+from interpreter.variables import AVAILABLE_UPON_EXECUTION, CannotSimulate
+
+#: Nodes the shadow walks past one invocation before it waits (a loop without planning).
+MAX_AHEAD_STEPS = 20_000
+
+#: Safety stop of one planner call, seconds (the planner's search is bounded otherwise).
+DEFAULT_TIME_BUDGET_S = 10.0
+
+
+# -- the planner worker ----------------------------------------------------------------------
+
+_WORKER_PLANNERS: dict[tuple, Any] = {}  # per worker process: (cell key, seed) → Planner
+
+
+def _cell_key(cell: Any) -> str:
+    return cell.model_dump_json(exclude={"source"}) if hasattr(cell, "model_dump_json") \
+        else repr(cell)
+
+
+def _build_planner(cell: Any, seed: int) -> Any:
+    from planner.robot import load_robot
+    from planner.solve import Planner
+
+    return Planner(load_robot(cell), seed=seed)
+
+
+def _planner_in(cache: dict, cell: Any, key: str, seed: int, factory: Any) -> Any:
+    k = (key, seed)
+    p = cache.get(k)
+    if p is None:
+        p = cache[k] = (factory or _build_planner)(cell, seed)
+    return p
+
+
+def _worker_warm(cell: Any, key: str, seed: int, factory: Any) -> float:
+    t0 = time.perf_counter()
+    _planner_in(_WORKER_PLANNERS, cell, key, seed, factory)
+    return time.perf_counter() - t0
+
+
+def _worker_solve(cell: Any, key: str, seed: int, factory: Any, state: Any, actions: list,
+                  budget: float) -> Any:
+    planner = _planner_in(_WORKER_PLANNERS, cell, key, seed, factory)
+    return planner.solve(state, actions, time_budget_s=budget)
+
+
+class PlannerPool:
+    """Runs :meth:`planner.solve.Planner.solve` off the event loop, one call at a time.
+
+    ``mode="process"`` (default): a worker process (spawned, so it shares no
+    state with the server) holding one Planner per cell and seed, built on first
+    use and kept while the pool lives — share one pool between runs to build it
+    once. ``mode="thread"``: the same in one worker thread of this process.
+    ``factory(cell, seed)`` replaces the Planner (tests use stand-ins; for a
+    process it must be a module-level function).
+    """
+
+    def __init__(self, mode: Literal["process", "thread"] = "process", *,
+                 factory: Any = None):
+        if mode not in ("process", "thread"):
+            raise ValueError(f"mode must be 'process' or 'thread', not {mode!r}")
+        self.mode = mode
+        self.factory = factory
+        self._planners: dict[tuple, Any] = {}
+        self._keys: dict[int, str] = {}
+        self._executor: concurrent.futures.Executor | None = None
+        self._closed = False
+
+    def _exec(self) -> concurrent.futures.Executor:
+        if self._closed:
+            raise RuntimeError("the planner pool is closed")
+        if self._executor is None:
+            if self.mode == "process":
+                self._executor = concurrent.futures.ProcessPoolExecutor(
+                    1, mp_context=multiprocessing.get_context("spawn"))
+            else:
+                self._executor = concurrent.futures.ThreadPoolExecutor(
+                    1, thread_name_prefix="kilobot-planner")
+        return self._executor
+
+    def _key(self, cell: Any) -> str:
+        k = self._keys.get(id(cell))
+        if k is None:
+            k = self._keys[id(cell)] = _cell_key(cell)
+        return k
+
+    async def warm(self, cell: Any, seed: int = 0) -> float:
+        """Build the planner of ``cell`` in the worker now; returns the seconds it took."""
+        loop = asyncio.get_running_loop()
+        if self.mode == "process":
+            return await loop.run_in_executor(self._exec(), _worker_warm, cell,
+                                              self._key(cell), seed, self.factory)
+        return await loop.run_in_executor(
+            self._exec(), lambda: _timed(_planner_in, self._planners, cell, self._key(cell),
+                                         seed, self.factory))
+
+    async def solve(self, cell: Any, state: Any, actions: list, *, seed: int = 0,
+                    time_budget_s: float = DEFAULT_TIME_BUDGET_S) -> Any:
+        """Plan ``actions`` from ``state`` for ``cell``; returns the PlanResult."""
+        loop = asyncio.get_running_loop()
+        key = self._key(cell)
+        if self.mode == "process":
+            return await loop.run_in_executor(self._exec(), _worker_solve, cell, key, seed,
+                                              self.factory, state, actions, time_budget_s)
+
+        def run() -> Any:
+            p = _planner_in(self._planners, cell, key, seed, self.factory)
+            return p.solve(state, actions, time_budget_s=time_budget_s)
+
+        return await loop.run_in_executor(self._exec(), run)
+
+    def close(self) -> None:
+        """Stop the worker: queued calls are cancelled, a worker process is terminated."""
+        self._closed = True
+        ex, self._executor = self._executor, None
+        if ex is None:
+            return
+        procs = list(getattr(ex, "_processes", {}).values()) if self.mode == "process" else []
+        ex.shutdown(wait=False, cancel_futures=True)
+        for p in procs:
+            if p.is_alive():
+                p.terminate()
+        for p in procs:
+            p.join(5)
+
+    def alive(self) -> bool:
+        """True while a worker (thread or process) is running."""
+        ex = self._executor
+        if ex is None:
+            return False
+        if self.mode == "process":
+            return any(p.is_alive() for p in getattr(ex, "_processes", {}).values())
+        return any(t.is_alive() for t in getattr(ex, "_threads", ()))
+
+
+def _timed(fn: Any, *args: Any) -> float:
+    t0 = time.perf_counter()
+    fn(*args)
+    return time.perf_counter() - t0
+
+
+# -- the shadow ------------------------------------------------------------------------------
+
+
+class _Shadow:
+    """The second program counter: walks ahead, plans ahead, records its trace."""
+
+    def __init__(self, it: PlanningInterpreter):
+        self.it = it
+        self.gen = 0
+        self.pc: BNode | None = None
+        self.stack: list[BNode] = []
+        self.vars: dict[str, Any] = {}
+        self.counts: dict[str, int] = {}
+        #: (routine, invocation) → task producing the Plan, for invocations ahead.
+        self.cache: dict[tuple[str, int], asyncio.Task] = {}
+        self.trace: deque[BNode] = deque()
+        self.appended = 0
+        self.consumed = 0
+        self.producer: int | None = None  # trace index of the node producing what we wait for
+        self.aue_at: dict[str, int] = {}
+        self.skip = False  # the first node walked after a reset is being entered already
+        self.parked: str | None = "start"
+        self.wake = asyncio.Event()
+        self.task: asyncio.Task | None = None
+        self.resets = 0
+
+    # -- control from the real program -------------------------------------------------
+
+    def observe(self, node: BNode) -> None:
+        """The real program enters ``node``: check the prediction."""
+        tr = self.trace
+        if tr and tr[0] is node:
+            tr.popleft()
+            self.consumed += 1
+            if self.producer is not None and self.consumed >= self.producer + 2:
+                self.reset(node, "produced")
+            return
+        self.reset(node, "mispredicted" if tr else "caught up")
+
+    def suspend(self, reason: str) -> None:
+        """Drop every prediction; wait for the next :meth:`reset`."""
+        self.gen += 1
+        for t in self.cache.values():
+            t.cancel()
+        self.cache.clear()
+        self.trace.clear()
+        self.appended = self.consumed = 0
+        self.producer = None
+        self.aue_at = {}
+        self.parked = reason
+
+    def reset(self, node: BNode, reason: str) -> None:
+        """Restart the shadow at the real program counter ``node`` with the real state."""
+        it = self.it
+        self.suspend(reason)
+        self.resets += 1
+        self.pc = node
+        self.skip = True
+        self.stack = list(it.stack)
+        self.vars = copy_variables(it.vars)
+        self.counts = dict(it.counts)
+        cur = it.planning.cursor
+        if cur is not None and any(it.program.routines[s.impl.params.routine].kind == "plan"
+                                   for s in self.stack):
+            self.vars[PLAN_VAR] = cur.clone()
+        self.parked = None
+        self.wake.set()
+        self._position(node, "reset", reason)
+
+    def _position(self, node: BNode | None, state: str, reason: str = "") -> None:
+        bus = self.it.bus
+        if bus.active:
+            bus.emit(PreplanPosition, routine=node.routine if node else None,
+                     node=node.source if node else None, state=state, reason=reason)
+
+    def _park(self, reason: str, node: BNode | None = None) -> None:
+        self.parked = reason
+        self._position(node, "waiting", reason)
+
+    def _append(self, node: BNode) -> None:
+        self.appended += 1
+        if self.skip:
+            self.skip = False
+            self.consumed += 1
+            return
+        self.trace.append(node)
+
+    # -- walking ahead -----------------------------------------------------------------
+
+    async def loop(self) -> None:
+        while True:
+            await self.wake.wait()
+            self.wake.clear()
+            if self.parked is not None and self.parked != "lookahead":
+                continue
+            self.parked = None
+            await self.advance(self.gen)
+
+    async def advance(self, gen: int) -> None:
+        it = self.it
+        routines = it.program.routines
+        walked = 0
+        while gen == self.gen:
+            node = self.pc
+            if node is None:
+                return self._park("end")
+            impl = node.impl
+            op = node.op
+            if op == 1:
+                callee = routines[impl.params.routine]
+                if callee.kind == "plan":
+                    if len(self.cache) >= it.lookahead:
+                        return self._park("lookahead", node)
+                    if not await self._plan_ahead(node, callee.name, gen):
+                        return
+                    walked = 0
+                    continue
+                self._append(node)
+                self.stack.append(node)
+                self.pc = callee.entry
+                continue
+            if op == 2:
+                self._append(node)
+                if not self.stack:
+                    self.pc = None
+                    return self._park("end")
+                inv = self.stack.pop()
+                if routines[inv.impl.params.routine].kind == "plan":
+                    self.vars.pop(PLAN_VAR, None)
+                self.pc = inv.next.get(impl.params.name)
+                continue
+            if op == 3:
+                return self._park("end", node)
+            try:
+                if impl.type == "PlannerSelect":
+                    cur = self.vars.get(PLAN_VAR)
+                    if cur is None:
+                        raise CannotSimulate(PLAN_VAR)
+                    port = cur.choice(impl)
+                else:
+                    port = sim_port(node, self.vars)
+            except CannotSimulate as e:
+                return self._unknown(node, e.variable)
+            except Exception as e:  # noqa: BLE001 - the real run reports the fault
+                return self._park(f"cannot simulate: {type(e).__name__}: {e}", node)
+            self._append(node)
+            for v in impl.writes() | impl.system_writes():
+                if self.vars.get(v) is AVAILABLE_UPON_EXECUTION:
+                    self.aue_at[v] = self.appended - 1
+            self.pc = node.next.get(port)
+            walked += 1
+            if walked >= MAX_AHEAD_STEPS:
+                return self._park("look-ahead step limit", self.pc)
+            if not walked % 256:
+                await asyncio.sleep(0)
+
+    def _unknown(self, node: BNode, variable: str | None) -> None:
+        at = self.aue_at.get(variable) if variable else None
+        self.producer = at
+        self._park(f"{variable!r} is available upon execution" if variable
+                   else "a value is available upon execution", node)
+
+    async def _plan_ahead(self, node: BNode, routine: str, gen: int) -> bool:
+        it = self.it
+        n = self.counts.get(routine, 0) + 1
+        try:
+            prep = prepare(it.program, routine, self.vars, it.cell)
+        except SkeletonError as e:
+            if e.variable is not None:
+                self._unknown(node, e.variable)
+            else:
+                self._park(f"cannot plan ahead: {e.message}", node)
+            return False
+        self.counts[routine] = n
+        self._append(node)
+        task = asyncio.ensure_future(it._solve(node, prep, n, preplanned=True))
+        it._tasks.add(task)
+        task.add_done_callback(it._tasks.discard)
+        self.cache[(routine, n)] = task
+        self._position(node, "planning", f"{routine} #{n}")
+        try:
+            plan: Plan = await asyncio.shield(task)
+        except asyncio.CancelledError:
+            cur = asyncio.current_task()
+            if cur is not None and cur.cancelling():
+                raise
+            return False
+        if gen != self.gen:
+            return False
+        if plan.ok:
+            self.vars = plan.vars_after
+            for nd in plan.path:
+                self._append(nd)
+            self.pc = node.next.get(plan.exit) if plan.exit != "__stop" else None
+        else:
+            self.pc = node.next.get("PlanFailure")
+        return True
+
+
+# -- the interpreter -------------------------------------------------------------------------
+
+
+def _inputs_match(inputs: dict[str, Any], variables: dict[str, Any]) -> bool:
+    return all(k in variables and variables[k] == v for k, v in inputs.items())
+
+
+class PlanningInterpreter(Interpreter):
+    """An :class:`Interpreter` that plans plan-routines, ahead of time when ``preplan``.
+
+    ``pool``: the :class:`PlannerPool` to plan in (None: one of its own, closed
+    at the end of the run). ``lookahead``: how many invocations the shadow may
+    plan ahead of the real program. ``seed``: the planner's seed (same seed,
+    same plans).
+    """
+
+    def __init__(self, program: Any, services: Any = None, *, pool: PlannerPool | None = None,
+                 lookahead: int = 2, seed: int = 0,
+                 time_budget_s: float = DEFAULT_TIME_BUDGET_S, **kw: Any):
+        super().__init__(program, services, **kw)
+        if lookahead < 1:
+            raise ValueError("lookahead must be >= 1")
+        self.pool = pool
+        self._own_pool = pool is None
+        self.lookahead = lookahead
+        self.seed = int(seed or 0)
+        self.time_budget_s = time_budget_s
+        #: Motion nodes find their planned steps here (``ctx.planning``).
+        self.planning = PlanContext()
+        #: Invocations so far per plan-routine.
+        self.counts: dict[str, int] = {}
+        #: Objects picked so far (MoveToPick).
+        self.picked_count = 0
+        #: Seconds spent building the planner before the run started.
+        self.planner_warm_s = 0.0
+        self._shadow: _Shadow | None = None
+        self._tasks: set[asyncio.Task] = set()
+        self.observer = None
+
+    @classmethod
+    def using(cls, pool: PlannerPool, **options: Any) -> type[PlanningInterpreter]:
+        """A subclass whose instances plan in ``pool`` (for ``Run(interpreter_cls=...)``)."""
+        opts = dict(options, pool=pool)
+
+        class _Bound(cls):  # type: ignore[misc, valid-type]
+            def __init__(self, *a: Any, **kw: Any):
+                super().__init__(*a, **{**opts, **kw})
+
+        _Bound.__name__ = cls.__name__
+        return _Bound
+
+    # -- ctx additions -------------------------------------------------------------------
+
+    def plan_choice(self, impl: Any) -> str:
+        """The option the planner chose at a PlannerSelect node."""
+        return self.planning.choice(impl)
+
+    # -- lifecycle -----------------------------------------------------------------------
+
+    def _has_plans(self) -> bool:
+        return any(r.kind == "plan" for r in self.program.routines.values())
+
+    async def read_builtins(self) -> None:
+        await super().read_builtins()
+        if not self._has_plans():
+            return
+        if self.pool is None:
+            self.pool = PlannerPool()
+        if self.cell is not None:
+            try:
+                self.planner_warm_s = await self.pool.warm(self.cell, self.seed)
+            except asyncio.CancelledError:
+                raise
+            except Exception as e:  # noqa: BLE001 - every invocation will report it
+                self.log("error", f"the planner cannot be built: {type(e).__name__}: {e}")
+        if self.preplan:
+            self._shadow = _Shadow(self)
+            self.observer = self._shadow.observe
+            self._shadow.task = asyncio.create_task(self._shadow.loop(), name="preplan")
+
+    async def run(self) -> Any:
+        try:
+            return await super().run()
+        finally:
+            await self.close()
+
+    async def close(self) -> None:
+        """Stop the shadow and every planning task; close the pool if it is the run's own."""
+        self.observer = None
+        sh, self._shadow = self._shadow, None
+        tasks = list(self._tasks)
+        if sh is not None and sh.task is not None:
+            tasks.append(sh.task)
+        for t in tasks:
+            t.cancel()
+        if tasks:
+            await asyncio.gather(*tasks, return_exceptions=True)
+        if self._own_pool and self.pool is not None:
+            self.pool.close()
+
+    # -- planning ------------------------------------------------------------------------
+
+    async def _solve(self, node: BNode, prep: Prepared, n: int, preplanned: bool) -> Plan:
+        bus = self.bus
+        if bus.active:
+            bus.emit(PlanningStarted, routine=prep.routine, node=node.source, invocation=n,
+                     preplanned=preplanned)
+        t0 = time.perf_counter()
+        try:
+            if self.pool is None:
+                raise RuntimeError("no planner pool")
+            result = await self.pool.solve(self.cell, prep.state, prep.actions, seed=self.seed,
+                                           time_budget_s=self.time_budget_s)
+            plan = finish(self.program, prep, n, result)
+        except asyncio.CancelledError:
+            raise
+        except (ValueError, NodeError) as e:
+            plan = failed(prep.routine, n, prep.inputs, None, "bad_input", str(e),
+                          time.perf_counter() - t0)
+        except Exception as e:  # noqa: BLE001 - a planner fault fails this plan, named
+            plan = failed(prep.routine, n, prep.inputs, None, "internal",
+                          f"planner fault: {type(e).__name__}: {e}", time.perf_counter() - t0)
+        plan.preplanned = preplanned
+        if bus.active:
+            bus.emit(PlanningFinished, routine=prep.routine, node=node.source, invocation=n,
+                     preplanned=preplanned, ok=plan.ok, planning_s=plan.planning_s,
+                     steps=plan.summary()["steps"], trajectories=plan.trajectories(),
+                     failure=plan.failure)
+        return plan
+
+    async def _plan_now(self, node: BNode, routine: str, n: int) -> Plan:
+        try:
+            prep = prepare(self.program, routine, self.vars, self.cell)
+        except SkeletonError as e:
+            plan = failed(routine, n, {}, e.node, e.constraint, e.message)
+            if self.bus.active:
+                self.bus.emit(PlanningFinished, routine=routine, node=node.source,
+                              invocation=n, preplanned=False, ok=False, planning_s=0.0,
+                              failure=plan.failure)
+            return plan
+        task = asyncio.ensure_future(self._solve(node, prep, n, preplanned=False))
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
+        return await task
+
+    async def invoke_plan_routine(self, node: BNode) -> str | None:
+        routine = node.impl.params.routine
+        n = self.counts.get(routine, 0) + 1
+        self.counts[routine] = n
+        bus = self.bus
+        t0 = time.perf_counter()
+        waited = False
+        plan: Plan | None = None
+        preplanned = hit = False
+        sh = self._shadow
+        if sh is not None:
+            task = sh.cache.pop((routine, n), None)
+            if task is not None:
+                preplanned = True
+                sh.wake.set()  # one invocation less ahead: the shadow may go on
+                if not task.done():
+                    waited = True
+                    if bus.active:
+                        bus.emit(WaitingStarted, routine=routine, node=node.source, invocation=n)
+                plan = await task
+                if _inputs_match(plan.inputs, self.vars):
+                    hit = True
+                else:
+                    plan = None
+            if not hit:
+                sh.suspend("miss")
+        if plan is None:
+            if not waited and bus.active:
+                bus.emit(WaitingStarted, routine=routine, node=node.source, invocation=n)
+            waited = True
+            plan = await self._plan_now(node, routine, n)
+        waiting = time.perf_counter() - t0
+        if waited and bus.active:
+            bus.emit(WaitingFinished, routine=routine, node=node.source, invocation=n,
+                     waiting_s=waiting, hit=hit)
+        self.plans.append({
+            "routine": routine, "invocation": n, "node": node.source,
+            "planning_s": round(plan.planning_s, 6), "waiting_s": round(waiting, 6),
+            "preplanned": preplanned, "hit": hit, "result": plan.message,
+            "failure": plan.failure,
+        })
+        if not plan.ok:
+            self.exception = plan.failure["message"] if plan.failure else "no plan"
+            self.planning.cursor = None
+            return "PlanFailure"
+        self.planning.cursor = PlanCursor(plan)
+        return None
+
+
+__all__ = ["PlannerPool", "PlanningInterpreter"]
