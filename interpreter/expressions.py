@@ -99,6 +99,27 @@ def _size_check(v: Any) -> Any:
     return v
 
 
+def _weight(v: Any, budget: _Budget) -> int:
+    """Items in a value, nested ones included and shared ones counted each time they appear.
+
+    Raises once past :data:`MAX_SIZE`: containers built by expressions stay small, so
+    printing or comparing them cannot blow up.
+    """
+    if not isinstance(v, (list, tuple, dict)):
+        return 1
+    total = 0
+    stack = [v]
+    while stack:
+        x = stack.pop()
+        items = x.values() if isinstance(x, dict) else x
+        total += len(x) + 1
+        if total > MAX_SIZE:
+            raise ExpressionError(f"value too large (more than {MAX_SIZE} items in all)")
+        budget.charge(len(x) // 32 + 1)
+        stack.extend(y for y in items if isinstance(y, (list, tuple, dict)))
+    return total
+
+
 def _is_num(v: Any) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) or isinstance(v, bool)
 
@@ -115,7 +136,11 @@ def _add(a: Any, b: Any, budget: _Budget) -> Any:
         if n > MAX_SIZE:
             raise ExpressionError(f"result too large ({n} items; at most {MAX_SIZE})")
         budget.charge(n // 64)
-        return a + b
+        if isinstance(a, str):
+            return a + b
+        r = a + b
+        _weight(r, budget)
+        return r
     if _is_num(a) and _is_num(b):
         return _size_check(a + b)
     raise ExpressionError(f"cannot add {_tname(a)} and {_tname(b)}")
@@ -129,6 +154,10 @@ def _mul(a: Any, b: Any, budget: _Budget) -> Any:
         if n > MAX_SIZE:
             raise ExpressionError(f"result too large ({n} items; at most {MAX_SIZE})")
         budget.charge(n // 64)
+        if not isinstance(a, str) and n:
+            w = _weight(a, budget) * b
+            if w > MAX_SIZE:
+                raise ExpressionError(f"value too large (more than {MAX_SIZE} items in all)")
         return a * b
     if _is_num(a) and _is_num(b):
         if isinstance(a, int) and isinstance(b, int) and _int_bits(a) + _int_bits(b) > MAX_INT_BITS:
@@ -423,7 +452,10 @@ class _Builder:
 
         def f(vars: Mapping[str, Any], budget: _Budget) -> Any:
             budget.charge(len(items))
-            return [g(vars, budget) for g in items]
+            r = [g(vars, budget) for g in items]
+            if any(isinstance(x, (list, tuple, dict)) for x in r):
+                _weight(r, budget)
+            return r
 
         return f
 
@@ -442,6 +474,8 @@ class _Builder:
                 if not isinstance(k, (str, int, float, bool)) and k is not None:
                     raise ExpressionError(f"dict key must be a string or number, got {_tname(k)}")
                 out[k] = vf(vars, budget)
+            if any(isinstance(x, (list, tuple, dict)) for x in out.values()):
+                _weight(out, budget)
             return out
 
         return f

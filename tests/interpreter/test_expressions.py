@@ -64,6 +64,20 @@ def test_blowups_are_refused_before_computing(src):
         parse_expression(src).evaluate(VARS)
 
 
+def test_nested_growth_is_bounded_across_assignments():
+    # Each value is built by one expression from the previous one, as a chain of
+    # SetVariable nodes could: sharing makes the printed size explode, so it is refused.
+    v = {"v1": list(range(1000))}
+    v["v2"] = parse_expression("[v1, v1, v1, v1, v1, v1, v1, v1, v1, v1]").evaluate(v)
+    with pytest.raises(ExpressionError, match="too large"):
+        parse_expression("[v2, v2, v2, v2, v2, v2, v2, v2, v2, v2, v2]").evaluate(v)
+    with pytest.raises(ExpressionError, match="too large"):
+        parse_expression("[v2] * 11").evaluate(v)
+    with pytest.raises(ExpressionError, match="too large"):
+        parse_expression("{'a': v2, 'b': v2, 'c': [v2, v2, v2, v2, v2, v2, v2, v2, v2]}"
+                         ).evaluate(v)
+
+
 def test_length_and_depth_limits():
     with pytest.raises(ExpressionError, match="longer than"):
         parse_expression("1+" * (MAX_LENGTH // 2) + "1")
