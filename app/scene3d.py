@@ -141,7 +141,7 @@ class Scene3D:
         span = max(1.0, float(np.max(np.ptp(np.array(pts), axis=0))) if len(pts) > 1 else 1.0)
         cam = self.server.initial_camera
         cam.look_at = tuple(centre)
-        cam.position = tuple(centre + span * np.array([1.4, -1.6, 1.1]))
+        cam.position = tuple(centre + span * np.array([0.9, -1.1, 0.8]))
 
     def _add_shape(self, name: str, shape, pose: Pose, colour, opacity=None):
         sc = self.server.scene

@@ -894,7 +894,11 @@ export default function App() {
               <button onClick={() => setShow3d(!show3d)}>{show3d ? "hide" : "show"}</button>
             </span>
           </div>
-          {show3d && <iframe title="3D view" data-testid="viewer3d" src="viser/" />}
+          {show3d && (
+            <div className="viewer-body">
+              <iframe title="3D view" data-testid="viewer3d" src="viser/" />
+            </div>
+          )}
         </section>
       </aside>
       <footer className="bottom">
