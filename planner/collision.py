@@ -344,6 +344,50 @@ class _Robot:
     tool_links: list[str]
     flange_joint: int
     T_joint_flange: np.ndarray
+    axial: dict[str, tuple[np.ndarray, float, float]]
+    """Links on the first joint: world axis, and the range of u·x over their mesh points."""
+
+
+def _axial_ranges(robot, ji) -> dict[str, tuple[np.ndarray, float, float]]:
+    """For links moved only by the first joint: the world range of ``u·x`` of their mesh.
+
+    Rotation about ``u`` keeps ``u·x`` of every point: the link stays in that slab
+    for any joint value, so an obstacle outside the slab (by more than the margin)
+    can never touch the mesh, and the pair need not be checked.
+    """
+    from planner.spheres import geometry_surface, link_name, transform_points
+
+    out: dict[str, tuple[np.ndarray, float, float]] = {}
+    m = robot.model
+    for g in robot.collision_model.geometryObjects:
+        j = g.parentJoint
+        if j == 0 or m.parents[j] != 0:
+            continue
+        V, _ = geometry_surface(g)
+        V = transform_points(g.placement.homogeneous, V)
+        T_wj = robot.T_world_base @ m.jointPlacements[j].homogeneous
+        u = T_wj[:3, ji[j, 1]]
+        proj = transform_points(T_wj, V) @ u
+        name = link_name(robot, g)
+        lo, hi = float(proj.min()), float(proj.max())
+        if name in out:
+            lo, hi = min(lo, out[name][1]), max(hi, out[name][2])
+        out[name] = (u, lo, hi)
+    return out
+
+
+def _projection(o: _Obstacle, u: np.ndarray) -> tuple[float, float]:
+    """Range of ``u·x`` over an obstacle."""
+    c = float(o.T[:3, 3] @ u)
+    R = o.T[:3, :3]
+    if o.kind == BOX:
+        e = sum(h * abs(float(u @ R[:, i])) for i, h in enumerate(o.params))
+    elif o.kind == CYLINDER:
+        a = abs(float(u @ R[:, 2]))
+        e = o.params[1] * a + o.params[0] * math.sqrt(max(0.0, 1 - a * a))
+    else:
+        e = o.params[0]
+    return c - e, c + e
 
 
 def _chain(robot) -> tuple[np.ndarray, np.ndarray]:
@@ -388,6 +432,7 @@ def robot_collision_data(robot) -> _Robot:
         tool_links=rs.tool_links,
         flange_joint=rs.flange_joint,
         T_joint_flange=f.placement.homogeneous.copy(),
+        axial=_axial_ranges(robot, ji),
     )
     robot.__dict__["_collision_data"] = data
     return data
@@ -647,8 +692,13 @@ class CollisionWorld:
             if b.joint == 0:
                 continue  # fixed to the base: never moves relative to the cell
             ignore = attached[i - (nb - len(attached))].ignore if role == "attached" else ()
+            ax = r.axial.get(b.name) if role == "link" else None
             for o, ob in enumerate(obstacles):
                 mk[o, i] = ob.name not in ignore
+                if ax is not None:
+                    lo, hi = _projection(ob, ax[0])
+                    if lo > ax[2] + self.margin or hi < ax[1] - self.margin:
+                        mk[o, i] = 0  # never reachable: see _axial_ranges
         index = {b.name: i for i, (b, role) in enumerate(bodies) if role == "link"}
         pairs: list[tuple[int, int]] = []
         for a, b in r.link_pairs:

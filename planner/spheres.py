@@ -17,10 +17,14 @@ pinocchio joint that carries the body (``joint`` 0 is the robot base frame).
 
 from __future__ import annotations
 
+import hashlib
 import math
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
+from numba import njit
 
 from planner.cell import BoxShape, CylinderShape, MeshShape, SphereShape
 
@@ -163,7 +167,7 @@ def fit_spheres(
                 C[j] = cent[lab == j].mean(axis=0)
 
     def far(C):  # (m, k): largest corner distance of each triangle from each centre
-        return np.sqrt(((tris[:, :, None, :] - C[None, None]) ** 2).sum(-1)).max(axis=1)
+        return _far(tris, np.ascontiguousarray(C))
 
     D = far(C)
     lab = np.argmin(D, axis=1)
@@ -190,6 +194,150 @@ def fit_spheres(
     return C[keep], R[keep] + 1e-9
 
 
+# --------------------------------------------------------------------------- interior cover
+#
+# Better than enclosing balls of surface patches (which bulge out by the patch
+# radius): spheres centred *inside* the body at depth d with radius ≤ d + tol
+# reach at most tol outside it. A greedy set cover picks such spheres until
+# every small surface triangle is inside one; radii are then shrunk to what
+# their triangles need (the containment proof above still holds).
+
+
+@njit(cache=True)
+def _winding(P, A, B, C):
+    """Generalised winding number of the triangle surface (A, B, C) at points P."""
+    out = np.zeros(P.shape[0])
+    for i in range(P.shape[0]):
+        w = 0.0
+        for t in range(A.shape[0]):
+            ax, ay, az = A[t, 0] - P[i, 0], A[t, 1] - P[i, 1], A[t, 2] - P[i, 2]
+            bx, by, bz = B[t, 0] - P[i, 0], B[t, 1] - P[i, 1], B[t, 2] - P[i, 2]
+            cx, cy, cz = C[t, 0] - P[i, 0], C[t, 1] - P[i, 1], C[t, 2] - P[i, 2]
+            la = math.sqrt(ax * ax + ay * ay + az * az)
+            lb = math.sqrt(bx * bx + by * by + bz * bz)
+            lc = math.sqrt(cx * cx + cy * cy + cz * cz)
+            det = ax * (by * cz - bz * cy) - ay * (bx * cz - bz * cx) + az * (bx * cy - by * cx)
+            den = (la * lb * lc + (ax * bx + ay * by + az * bz) * lc
+                   + (bx * cx + by * cy + bz * cz) * la + (cx * ax + cy * ay + cz * az) * lb)
+            w += 2.0 * math.atan2(det, den)
+        out[i] = w / (4.0 * math.pi)
+    return out
+
+
+@njit(cache=True)
+def _depth(P, S):
+    """Distance from each point of P to the nearest surface sample of S."""
+    out = np.empty(P.shape[0])
+    for i in range(P.shape[0]):
+        best = np.inf
+        for j in range(S.shape[0]):
+            dx = P[i, 0] - S[j, 0]
+            dy = P[i, 1] - S[j, 1]
+            dz = P[i, 2] - S[j, 2]
+            best = min(best, dx * dx + dy * dy + dz * dz)
+        out[i] = math.sqrt(best)
+    return out
+
+
+@njit(cache=True)
+def _far(tris, C):
+    """(m, k) largest distance from each centre to the corners of each triangle."""
+    out = np.empty((tris.shape[0], C.shape[0]))
+    for t in range(tris.shape[0]):
+        for j in range(C.shape[0]):
+            best = 0.0
+            for v in range(3):
+                dx = tris[t, v, 0] - C[j, 0]
+                dy = tris[t, v, 1] - C[j, 1]
+                dz = tris[t, v, 2] - C[j, 2]
+                best = max(best, dx * dx + dy * dy + dz * dz)
+            out[t, j] = math.sqrt(best)
+    return out
+
+
+@njit(cache=True)
+def _greedy_cover(tris, cand, rad, covered):
+    """Pick candidate spheres (centre cand[i], radius rad[i]) covering the triangles not
+    yet ``covered``; returns the picked indices (updates ``covered``)."""
+    m = tris.shape[0]
+    n = cand.shape[0]
+    # coverage lists in CSR form
+    counts = np.zeros(n, dtype=np.int64)
+    cov = np.zeros((n, m), dtype=np.bool_)
+    for i in range(n):
+        r2 = rad[i] * rad[i]
+        for t in range(m):
+            ok = True
+            for v in range(3):
+                dx = tris[t, v, 0] - cand[i, 0]
+                dy = tris[t, v, 1] - cand[i, 1]
+                dz = tris[t, v, 2] - cand[i, 2]
+                if dx * dx + dy * dy + dz * dz > r2:
+                    ok = False
+                    break
+            cov[i, t] = ok
+            if ok and not covered[t]:
+                counts[i] += 1
+    picked = []
+    while True:
+        best = -1
+        bc = 0
+        for i in range(n):
+            if counts[i] > bc:
+                bc = counts[i]
+                best = i
+        if best < 0:
+            break
+        picked.append(best)
+        for t in range(m):
+            if cov[best, t] and not covered[t]:
+                covered[t] = True
+                for i in range(n):
+                    if cov[i, t]:
+                        counts[i] -= 1
+    return np.array(picked, dtype=np.int64)
+
+
+def cover_spheres(
+    tris: np.ndarray, tol: float = 0.015, max_candidates: int = 3000, surface=None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Spheres centred inside a closed surface, each reaching at most about ``tol`` outside
+    it, that together contain every triangle of ``tris`` (m, 3, 3).
+
+    ``surface`` (the unsubdivided triangles, (n, 3, 3)) makes the inside test faster."""
+    F = np.arange(3 * len(tris)).reshape(-1, 3)
+    pts = tris.reshape(-1, 3)
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    ext = np.maximum(hi - lo, 1e-4)
+    step = max(float(np.prod(ext) / max_candidates) ** (1 / 3), 1e-3)
+    axes = [np.arange(lo[i] + step / 2, hi[i], step) if ext[i] > step else
+            np.array([0.5 * (lo[i] + hi[i])]) for i in range(3)]
+    G = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    G = np.concatenate([G, [0.5 * (lo + hi)], [pts.mean(axis=0)]])
+    big = tris if surface is None else surface
+    inside = np.abs(_winding(G, big[:, 0].copy(), big[:, 1].copy(), big[:, 2].copy())) > 0.5
+    if not inside.any():  # open or degenerate surface: centres anywhere in the box
+        inside[:] = True
+    G = G[inside]
+    S = np.unique(np.round(pts, 5), axis=0)
+    d = _depth(G, S)
+    covered = np.zeros(len(tris), dtype=np.bool_)
+    picked_c, budget, t = [], [], tol
+    while not covered.all():
+        idx = _greedy_cover(tris, G, d + t, covered)
+        picked_c += [G[i] for i in idx]
+        budget += [d[i] + t for i in idx]
+        t *= 1.5
+    del F
+    C = np.array(picked_c)
+    D = _far(tris, C)
+    # each triangle goes to the nearest sphere whose budget holds it (one always does)
+    lab = np.argmin(np.where(D <= np.array(budget)[None, :] + 1e-12, D, np.inf), axis=1)
+    R = np.array([D[lab == j, j].max() if np.any(lab == j) else -1.0 for j in range(len(C))])
+    keep = R >= 0
+    return C[keep], R[keep] + 1e-9
+
+
 def auto_count(points: np.ndarray, k_max: int = 12) -> int:
     """A sphere count for a body: about 2.5 spheres per thickness along its longest axis,
     at most one per 3 cm of length."""
@@ -211,35 +359,83 @@ def protrusion(points: np.ndarray, C: np.ndarray, R: np.ndarray) -> float:
     return worst
 
 
+FIT_VERSION = "4"
+"""Bumped whenever the fitting changes: cached fits of another version are ignored."""
+
+
+def cache_dir() -> Path:
+    """Folder of cached sphere fits (``KILOBOT_CACHE`` overrides ``~/.cache/kilobot``)."""
+    base = os.environ.get("KILOBOT_CACHE") or os.path.join(os.path.expanduser("~"), ".cache",
+                                                            "kilobot")
+    return Path(base) / "spheres"
+
+
+def _fit_key(surfaces, *params) -> str:
+    h = hashlib.sha1(FIT_VERSION.encode())
+    for V, F in surfaces:
+        h.update(np.ascontiguousarray(np.round(V, 9), dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(F, dtype=np.int64).tobytes())
+    h.update(repr(params).encode())
+    return h.hexdigest()
+
+
 def fit_surfaces(
     name: str,
     joint: int,
     surfaces: list[tuple[np.ndarray, np.ndarray]],
     k: int | None = None,
     h: float = 0.015,
-    tol: float = 0.015,
+    tol: float = 0.02,
     k_max: int = 8,
+    cover_max: int = 0,
+    cache: bool = True,
 ) -> BodySpheres:
     """Fit one body's spheres to surfaces ``[(vertices, faces)]`` already in the joint frame.
 
-    Without ``k``, starts from :func:`auto_count` and adds spheres until they reach at
-    most ``tol`` past the body's bounding box (or ``k_max`` spheres).
+    With ``k``: exactly ``k`` clustered spheres. Without: clustered fits from
+    :func:`auto_count` up to ``k_max`` spheres, stopping when they reach at most
+    ``tol`` past the body's bounding box; if none does, an interior cover
+    (:func:`cover_spheres`) when it needs at most ``cover_max`` spheres (0: never;
+    the cover is tighter but needs 3–10× more spheres). Fits are
+    cached on disk (:func:`cache_dir`), keyed by the surfaces and the parameters.
     """
+    key = _fit_key(surfaces, k, h, tol, k_max, cover_max)
+    path = cache_dir() / f"{key}.npz"
+    if cache and path.exists():
+        try:
+            with np.load(path) as z:
+                return BodySpheres(name=name, joint=joint, centres=z["c"], radii=z["r"])
+        except (OSError, ValueError, KeyError):
+            pass  # unreadable cache entry: refit
     tris = np.concatenate([subdivide(V, F, h) for V, F in surfaces])
     pts = tris.reshape(-1, 3)
     if k is not None:
         C, R = fit_spheres(tris, k)
-        return BodySpheres(name=name, joint=joint, centres=C, radii=R)
-    best = None
-    for k in range(min(auto_count(pts), k_max), k_max + 1):
-        for slices in (True, False):
-            C, R = fit_spheres(tris, k, slices=slices)
-            score = protrusion(pts, C, R)
-            if best is None or score < best[0] - 1e-3:
-                best = (score, C, R)
-        if best[0] <= tol:
-            break
-    return BodySpheres(name=name, joint=joint, centres=best[1], radii=best[2])
+    else:
+        best = None
+        for kk in range(min(auto_count(pts), k_max), k_max + 1):
+            for slices in (True, False):
+                C, R = fit_spheres(tris, kk, slices=slices)
+                score = protrusion(pts, C, R)
+                if best is None or score < best[0] - 1e-3:
+                    best = (score, C, R)
+            if best[0] <= tol:
+                break
+        if best[0] > tol and cover_max > 0:
+            orig = np.concatenate([V[F] for V, F in surfaces])
+            C2, R2 = cover_spheres(tris, tol, surface=orig)
+            if len(C2) <= cover_max and protrusion(pts, C2, R2) < best[0]:
+                best = (0.0, C2, R2)
+        C, R = best[1], best[2]
+    if cache:
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_suffix(f".{os.getpid()}.tmp.npz")
+            np.savez(tmp, c=C, r=R)
+            os.replace(tmp, path)
+        except OSError:
+            pass  # a read-only home only costs the refit next time
+    return BodySpheres(name=name, joint=joint, centres=C, radii=R)
 
 
 def fit_shape(name: str, joint: int, shape, T_joint_shape: np.ndarray, k: int | None = None):
