@@ -1,0 +1,168 @@
+"""Pre-planning: same outcome as without it, mispredictions recovered, clean stop."""
+
+import asyncio
+import copy
+import json
+import time
+
+import pytest
+
+from app.runner import Run
+from interpreter.compiler import compile_program
+from interpreter.preplan import PlannerPool, PlanningInterpreter
+from planner.cell import samples_dir
+
+SAMPLE = json.loads((samples_dir() / "programs" / "bin_picking.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def pool():
+    p = PlannerPool("process")
+    yield p
+    p.close()
+
+
+def _routine(prog, name):
+    return next(r for r in prog["routines"] if r["name"] == name)
+
+
+def _rewire(routine, frm, port, to):
+    for e in routine["edges"]:
+        if e["from"] == frm and e["port"] == port:
+            e["to"] = to
+            return
+    raise KeyError((frm, port))
+
+
+def limited(picks=4):
+    """bin_picking, ending after ``picks`` parts."""
+    p = copy.deepcopy(SAMPLE)
+    m = _routine(p, "main")
+    m["nodes"].append({"id": "enough", "type": "CounterBranch",
+                       "params": {"counter_var": "picked", "limit": picks}})
+    _rewire(m, "count", "next", "enough")
+    m["edges"] += [{"from": "enough", "port": "below", "to": "more"},
+                   {"from": "enough", "port": "reached", "to": "done"}]
+    return p
+
+
+def compiled(p):
+    r = compile_program(p)
+    assert r.ok, [str(d) for d in r.diagnostics]
+    return r.program
+
+
+def run(program, pool, preplan, time_scale=0.0, **kw):
+    async def go():
+        r = Run(program, scene="bin_parts", seed=3, time_scale=time_scale, preplan=preplan,
+                interpreter_cls=PlanningInterpreter.using(pool), **kw)
+        q = r.subscribe()
+        await r.start()
+        res = await r.wait()
+        events = []
+        while not q.empty():
+            events.append(q.get_nowait())
+        return res, events, r.interpreter
+    return asyncio.run(go())
+
+
+def same_outcome(a, b):
+    (ra, _, ia), (rb, _, ib) = a, b
+    for k in ("status", "error", "steps", "objects", "variables"):
+        assert ra[k] == rb[k], k
+    assert ra["robot"]["trajectories"] == rb["robot"]["trajectories"]
+    assert [p["result"] for p in ra["plans"]] == [p["result"] for p in rb["plans"]]
+    assert ia.vars["placed_objects"] == ib.vars["placed_objects"]
+    assert ia.planning.executed == ib.planning.executed  # the very same trajectories
+
+
+def resets(events, reason):
+    return [e for e in events if e.type == "preplan_position" and e.state == "reset"
+            and e.reason == reason]
+
+
+def test_same_outcome_and_trajectories_with_and_without_preplanning(pool):
+    prog = compiled(limited(4))
+    off = run(prog, pool, preplan=False)
+    on = run(prog, pool, preplan=True, time_scale=0.02)
+    assert off[0]["status"] == "finished" and off[0]["objects"]["placed"] == 4
+    same_outcome(on, off)
+    assert not any(p["preplanned"] for p in off[0]["plans"])
+    # with time to plan ahead, later invocations use plans made ahead of time
+    assert any(p["hit"] for p in on[0]["plans"][1:])
+    assert all(p["preplanned"] for p in on[0]["plans"] if p["hit"])
+
+
+def test_wrong_exception_guess_is_recovered(pool):
+    # no suction: every part falls off, but the shadow guesses it stays held
+    p = limited(4)
+    pp = _routine(p, "pick_place")
+    _rewire(pp, "grasp", "next", "lift")
+    pp["nodes"] = [n for n in pp["nodes"] if n["id"] != "suck"]
+    pp["edges"] = [e for e in pp["edges"] if e["from"] != "suck"]
+    prog = compiled(p)
+    off = run(prog, pool, preplan=False)
+    on = run(prog, pool, preplan=True, time_scale=0.02)
+    same_outcome(on, off)
+    assert on[0]["status"] == "finished"
+    assert on[0]["objects"]["placed"] == 0
+    assert resets(on[1], "mispredicted"), "the wrong guess was never noticed"
+
+
+def test_available_upon_execution_stops_the_shadow(pool):
+    # a fresh image before every pick: nothing can be planned before the image is taken
+    p = limited(3)
+    _rewire(_routine(p, "main"), "more", "true", "cap")
+    prog = compiled(p)
+    off = run(prog, pool, preplan=False)
+    on = run(prog, pool, preplan=True, time_scale=0.02)
+    same_outcome(on, off)
+    waits = [e for e in on[1] if e.type == "preplan_position" and e.state == "waiting"]
+    assert any("camera_perception" in e.reason for e in waits)
+    assert resets(on[1], "produced") or resets(on[1], "caught up")
+    assert not any(p["hit"] and p["waiting_s"] == 0 for p in on[0]["plans"])
+
+
+def test_stop_while_planning_and_moving_leaves_no_worker():
+    prog = compiled(limited(20))
+
+    async def go():
+        pool = PlannerPool("process")
+        r = Run(prog, scene="bin_parts", seed=3, time_scale=1.0, preplan=True,
+                interpreter_cls=PlanningInterpreter.using(pool))
+        q = r.subscribe()
+        await r.start()
+        seen = set()
+        deadline = time.monotonic() + 120
+        while not {"planning_started", "robot_progress"} <= seen:
+            e = await asyncio.wait_for(q.get(), max(0.1, deadline - time.monotonic()))
+            seen.add(e.type)
+        r.stop()
+        res = await asyncio.wait_for(r.wait(), 20)
+        it = r.interpreter
+        alive = [t for t in it._tasks if not t.done()]
+        pool.close()
+        return res, alive, pool.alive()
+
+    res, alive, worker = asyncio.run(go())
+    assert res["status"] == "stopped"
+    assert alive == [] and worker is False
+
+
+def test_a_run_owns_its_pool_when_given_none():
+    from tests.interpreter.progs import P, R
+
+    main = R("main", ["e:RoutineEntry", ("go", "MoveJoint", {
+        "target": [0.3, -1.57, 1.57, -1.57, -1.57, 0.0]}), "x:RoutineExit"],
+        ["e.next>go", "go.next>x"])
+    prog = compiled(P(main))
+
+    async def go():
+        r = Run(prog, time_scale=0.0)  # the default interpreter: the planning one
+        await r.start()
+        res = await r.wait()
+        return res, r.interpreter
+
+    res, it = asyncio.run(go())
+    assert isinstance(it, PlanningInterpreter) and res["status"] == "finished"
+    assert it.pool is not None and not it.pool.alive()
