@@ -41,6 +41,8 @@ ADJACENT_GAP = 0.02
 """Largest gap between neighbouring objects of a multi-pick group, metres."""
 ZONE_COVER = 0.5
 """Smallest fraction of a zone an object of a multi-pick group must cover."""
+ALIGN_TOL = 0.05
+"""Largest angle (radians) between a multi-picked box's edges and the zone axes."""
 
 
 class PerceptionError(ValueError):
@@ -437,6 +439,12 @@ def _group_grasps(group, zsel, tool, ti: int, top: float) -> list[GraspCandidate
         prev_hi = None
         for zone, oi in zip(zsel, order, strict=True):
             T_to = Ti @ object_matrix(group[oi])
+            if group[oi]["shape"]["type"] == "box":
+                # the box edges must run along the zones (a quarter turn either way is fine)
+                yaw = math.atan2(T_to[1, 0], T_to[0, 0]) % (math.pi / 2)
+                if min(yaw, math.pi / 2 - yaw) > ALIGN_TOL:
+                    ok = False
+                    break
             lo, hi = _zone_rect(zone)
             c = T_to[:2, 3]
             if not (np.all(c >= lo - 1e-9) and np.all(c <= hi + 1e-9)):

@@ -168,7 +168,7 @@ def _fits(state: dict, boxes, corner, dims, min_support: float) -> float | None:
     for b0, b1 in boxes:
         if abs(b1[2] - z) <= 1e-4:
             area += _overlap_1d(lo[0], hi[0], b0[0], b1[0]) * _overlap_1d(lo[1], hi[1], b0[1], b1[1])
-    support = area / (dx * dy)
+    support = float(area / (dx * dy))
     return support if support >= min_support - TOL else None
 
 

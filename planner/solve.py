@@ -28,12 +28,12 @@ Contacts
     A pick leaves the object touching its support, a place leaves the tool
     touching the placed object. The motion right after a pick or place ignores
     the touching pairs until they separate, over at most ``contact_distance``
-    (5 cm) of TCP travel; the motion right before a place (the action followed
+    (10 cm) of TCP travel; the motion right before a place (the action followed
     by PlaceObject, and every PalletizationMove) lets the held object touch
     what it is put on in the same way at its end, and the approach of a pick
     may touch the object to be picked. Everywhere else the full world is
     checked. (The window is generous because the conservative sphere model of
-    a held object reaches beyond the object itself.)
+    a held object reaches beyond the object itself: 4 cm below a 15 cm case.)
 
 Certificates
     During search every path is checked with the sphere model of
@@ -366,7 +366,7 @@ class Planner:
     """
 
     def __init__(self, robot, *, seed: int = 0, backend=None, limits: SearchLimits | None = None,
-                 eager: bool = False, contact_distance: float = 0.05):
+                 eager: bool = False, contact_distance: float = 0.1):
         self.robot = robot
         self.seed = int(seed)
         self.limits = limits or SearchLimits()
@@ -1205,7 +1205,7 @@ class RealBackend:
         return w
 
     def motion(self, world, q0, goal, cfg, tool: int, *, seed: int, linear: bool,
-               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.05,
+               start_world=None, end_remove=(), end_ignore=None, contact_distance: float = 0.1,
                end_world=None) -> MotionOutcome:
         """Plan and time-parameterise a motion from ``q0`` to ``goal`` (joints, or a TCP pose
         when ``linear``) in ``world``, with contact windows.
@@ -1236,11 +1236,28 @@ class RealBackend:
         if plan_world is not world and getattr(cfg, "collision", True):
             ok, blocking = self._outside_windows_free(
                 world, path, tool, start_world is not None, bool(end_remove or end_ignore),
-                contact_distance)
+                max(contact_distance, self._held_reach(world)))
             if not ok:
                 return MotionOutcome(False, reason="outside_window", blocking=blocking)
         return MotionOutcome(True, res.trajectory, res.certificate, path[-1],
                              stats=dict(res.stats))
+
+    @staticmethod
+    def _held_reach(world) -> float:
+        """How far the sphere model of the held objects reaches past the objects, metres.
+
+        A contact window must be at least this long: a large box's spheres stick out
+        several centimetres, so it touches what it leaves (or meets) for that long.
+        """
+        from planner.collision import _object_shape, _sphere_key
+
+        out = 0.0
+        for a in getattr(world, "_attached", {}).values():
+            base = world._sphere_cache.get(_sphere_key(_object_shape(a.obj, "attached")))
+            if base is not None and len(base.radii):
+                reach = np.abs(base.centres) + base.radii[:, None] - half_extents(a.obj)
+                out = max(out, float(reach.max()) + world.margin)
+        return out
 
     def _outside_windows_free(self, world, path, tool, start: bool, end: bool, d: float):
         """Whether ``path`` is free in ``world`` once out of its start/end contacts.

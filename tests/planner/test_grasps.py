@@ -137,6 +137,16 @@ def test_multi_pick_adjacent_level_boxes_under_zones():
     assert all(len(c.objects) == 2 for c in only_two) and only_two
 
 
+def test_multi_pick_needs_aligned_boxes():
+    cell = load_cell("ur10_depalletizing")
+    half = (0.12, 0.12, 0.1)
+    objs = [_box("box_0", "case", (0.72, 0.0, -0.22), half),
+            _box("box_1", "case", (0.965, 0.0, -0.22), half, yaw=0.4)]
+    cands, _ = generate_candidates({"frame": "world", "objects": objs}, cell.tools,
+                                   max_objects=2)
+    assert all(len(c.objects) == 1 for c in cands)
+
+
 def test_multi_pick_needs_boxes_close_enough():
     cell = load_cell("ur10_depalletizing")
     half = (0.12, 0.12, 0.1)
