@@ -70,7 +70,13 @@ from planner.actions import (
     validate_skeleton,
 )
 from planner.geometry import Pose, inverse, pose_matrix, rot_z
-from planner.grasps import PerceptionError, generate_candidates, half_extents, object_matrix
+from planner.grasps import (
+    PerceptionError,
+    check_perception,
+    generate_candidates,
+    half_extents,
+    object_matrix,
+)
 
 # --------------------------------------------------------------------------- data model
 
@@ -382,7 +388,9 @@ class Planner:
 
         Returns a :class:`PlanResult`; on failure ``failure`` names the action
         and the constraint that stopped the search. Malformed actions raise
-        :class:`planner.actions.ActionError`.
+        :class:`planner.actions.ActionError`, a malformed perception result
+        :class:`planner.grasps.PerceptionError`, a malformed pallet state
+        :class:`planner.pallet.PalletError` — each naming the field.
         """
         t0 = time.perf_counter()
         validate_skeleton(actions)
@@ -391,6 +399,10 @@ class Planner:
         if state.jps.shape != (self.robot.dof,):
             raise ValueError(f"state.jps: expected {self.robot.dof} joint values, "
                              f"got {state.jps.size}")
+        for srv_id, result in state.perception.items():
+            check_perception(result, f"{srv_id}_perception")
+        for name, pstate in state.pallets.items():
+            pallet_mod.check_state(pstate, f"{name}_state")
         self._deadline = t0 + float(time_budget_s)
         self._stats = {"candidates": 0, "ik_calls": 0, "collision_checks": 0, "motions": 0,
                        "branches": 0, "backtracks": 0}

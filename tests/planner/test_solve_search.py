@@ -352,6 +352,20 @@ def test_object_pose_by_type_needs_the_type():
     assert res.failure.label == "put" and "'gear'" in res.failure.message
 
 
+def test_malformed_inputs_raise_naming_the_field():
+    from planner.grasps import PerceptionError
+    from planner.pallet import PalletError
+
+    st = state_with([obj("a", (0.3, 0.0, 0.02))])
+    del st.perception["camera"]["objects"][0]["shape"]
+    with pytest.raises(PerceptionError, match=r"camera_perception\.objects\[0\]"):
+        planner().solve(st, [MoveToPick("pick", "camera", Cfg())])
+    st = state_with([])
+    st.pallets["pal"] = {"size": [1.0], "max_height": 1.0, "boxes": []}
+    with pytest.raises(PalletError, match=r"pal_state\.size"):
+        planner().solve(st, [MoveJoint("m", [0, 0, 0])])
+
+
 def test_missing_perception_is_bad_input_naming_the_action():
     res = planner().solve(state_with([]), [MoveToPick("pick", "cam2", Cfg())])
     assert res.failure.constraint == "bad_input" and "cam2" in res.failure.message
