@@ -483,13 +483,15 @@ def generate_candidates(
     max_tilt: float | None = None,
     T_world_tcp_now: np.ndarray | None = None,
     where: str = "perception",
+    parsed: ParsedPerception | None = None,
 ) -> tuple[list[GraspCandidate], CandidateCounts]:
     """All pick candidates passing the filters, best first, and what the filters removed.
 
     ``tools`` is the cell's tool list (:attr:`planner.cell.Cell.tools`). Raises
     :class:`PerceptionError` naming the field of a malformed perception result.
+    ``parsed`` is ``parse_perception(perception)`` when the caller has it already.
     """
-    parsed = parse_perception(perception, where)
+    parsed = parsed if parsed is not None else parse_perception(perception, where)
     if tool is not None and tool not in [t.name for t in tools]:
         raise PerceptionError(
             f"{where}: filter tool {tool!r} is not a tool of the cell "

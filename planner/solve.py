@@ -72,10 +72,10 @@ from planner.actions import (
 from planner.geometry import Pose, inverse, pose_matrix, rot_z
 from planner.grasps import (
     PerceptionError,
-    check_perception,
     generate_candidates,
     half_extents,
     object_matrix,
+    parse_perception,
 )
 
 # --------------------------------------------------------------------------- data model
@@ -399,8 +399,9 @@ class Planner:
         if state.jps.shape != (self.robot.dof,):
             raise ValueError(f"state.jps: expected {self.robot.dof} joint values, "
                              f"got {state.jps.size}")
+        self._parsed: dict[int, tuple[dict, Any]] = {}
         for srv_id, result in state.perception.items():
-            check_perception(result, f"{srv_id}_perception")
+            self._parsed[id(result)] = (result, parse_perception(result, f"{srv_id}_perception"))
         for name, pstate in state.pallets.items():
             pallet_mod.check_state(pstate, f"{name}_state")
         self._deadline = t0 + float(time_budget_s)
@@ -771,6 +772,7 @@ class Planner:
             result, list(self.robot.tools), types=a.types, min_objects=a.min_objects,
             max_objects=a.max_objects, tool=a.tool, max_tilt=a.max_tilt,
             T_world_tcp_now=node.prev_T, where=f"{a.srv_id}_perception",
+            parsed=self._parsed.get(id(result), (None, None))[1],
         )
         for k, v in fc.filtered.items():
             lg.add(f"filtered:{k}", v)
@@ -1052,7 +1054,8 @@ class RealBackend:
 
     # -- lifecycle
     def begin(self) -> None:
-        """Called at the start of every solve."""
+        """Called at the start of every solve (drops the per-solve caches)."""
+        self._ignore_cache: dict[tuple, tuple] = {}
 
     def default_cfg(self):
         """The default trajectory config."""
@@ -1209,6 +1212,16 @@ class RealBackend:
         return cfg.model_copy(update={"kind": "joint"})
 
     def _with_ignore(self, world, ignore: dict):
+        key = (id(world), tuple(sorted((k, tuple(sorted(v))) for k, v in ignore.items())))
+        hit = self._ignore_cache.get(key) if hasattr(self, "_ignore_cache") else None
+        if hit is not None and hit[0] is world:
+            return hit[1]
+        w = self._with_ignore_new(world, ignore)
+        if hasattr(self, "_ignore_cache"):
+            self._ignore_cache[key] = (world, w)
+        return w
+
+    def _with_ignore_new(self, world, ignore: dict):
         w = world.copy()
         for oid, names in ignore.items():
             a = w._attached[oid]
@@ -1248,7 +1261,7 @@ class RealBackend:
         if plan_world is not world and getattr(cfg, "collision", True):
             ok, blocking = self._outside_windows_free(
                 world, path, tool, start_world is not None, bool(end_remove or end_ignore),
-                max(contact_distance, self._held_reach(world)))
+                max(contact_distance, 2 * self._held_reach(world)))
             if not ok:
                 return MotionOutcome(False, reason="outside_window", blocking=blocking)
         return MotionOutcome(True, res.trajectory, res.certificate, path[-1],
@@ -1258,8 +1271,9 @@ class RealBackend:
     def _held_reach(world) -> float:
         """How far the sphere model of the held objects reaches past the objects, metres.
 
-        A contact window must be at least this long: a large box's spheres stick out
-        several centimetres, so it touches what it leaves (or meets) for that long.
+        A contact window must be longer than this: a large box's spheres stick out
+        several centimetres, so it touches what it leaves (or meets) for that long — twice
+        as long along a path that leaves or arrives at 30° from the surface.
         """
         from planner.collision import _object_shape, _sphere_key
 
