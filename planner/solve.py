@@ -519,7 +519,9 @@ class Planner:
     # ------------------------------------------------------------------ expansion per action
 
     def _expand(self, a: Action, node: _Node, nxt: Action | None, lg: _Log) -> Iterator[_Branch]:
-        place_next = isinstance(nxt, PlaceObject)
+        place_next = isinstance(nxt, PlaceObject) or (
+            isinstance(nxt, Select)
+            and all(r and isinstance(r[0], PlaceObject) for r in nxt.options.values()))
         if isinstance(a, MoveJoint):
             return self._move_joint(a, node, place_next, lg)
         if isinstance(a, MovePose):
@@ -581,7 +583,8 @@ class Planner:
         kind = b.cfg_kind(cfg)
         linear = kind == "linear"
         direct_cfg = b.direct_cfg(cfg) if kind == "planned" and not self.eager else None
-        checked = self._checked(node, alts, tool, linear, place_end, lg)
+        checked = self._checked(node, alts, tool, linear, place_end, lg,
+                                bool(getattr(cfg, "collision", True)))
         if self.eager:
             checked = iter(list(checked))
         later: list[tuple[_Alt, int, np.ndarray, dict, int]] = []
@@ -607,8 +610,9 @@ class Planner:
                 self._path_failed(lg, m)
 
     def _checked(self, node: _Node, alts: Iterator[_Alt], tool: int, linear: bool,
-                 place_end: bool, lg: _Log):
-        """(alt, tool, IK rank, q, end_ignore) of every reachable, collision-free target."""
+                 place_end: bool, lg: _Log, collision: bool = True):
+        """(alt, tool, IK rank, q, end_ignore) of every reachable, collision-free target
+        (``collision=False``: of every reachable one)."""
         b = self.backend
         q0 = node.state.jps
         alts = iter(alts)
@@ -645,6 +649,10 @@ class Planner:
                 blocked = None
                 any_free = False
                 for rank, q in enumerate(qs):
+                    if not collision:
+                        any_free = True
+                        yield alt, t, rank, q, {}
+                        continue
                     self._stats["collision_checks"] += 1
                     free, end_ignore = b.target_check(world, q, place_end)
                     if not free:

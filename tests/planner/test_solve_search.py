@@ -70,8 +70,9 @@ class Gantry:
 
 
 class Cfg:
-    def __init__(self, kind="joint"):
+    def __init__(self, kind="joint", collision=True):
         self.kind = kind
+        self.collision = collision
 
 
 class World:
@@ -158,7 +159,7 @@ class Backend:
         self.calls["motion"] += 1
         q1 = np.asarray(goal)[:3, 3] if linear else np.asarray(goal, float)
         w = self.without(world, end_remove) if end_remove else world
-        for s in np.linspace(0, 1, 51):
+        for s in np.linspace(0, 1, 51) if cfg.collision else []:
             names = w.blocking(q0 + s * (q1 - q0))
             if names:
                 return MotionOutcome(False, reason="blocked", blocking=names[0])
@@ -403,6 +404,14 @@ def test_trajectory_by_variable_is_checked():
     bad = dict(wire, points=wire["points"][1:])
     res = planner().solve(state_with([]), [MoveTrajectoryByVariable("ext", bad)])
     assert res.failure.constraint == "bad_input" and "points[0].t" in res.failure.message
+
+
+def test_collision_off_skips_the_checks():
+    box = {"box": (np.array([0.4, -0.1, -0.1]), np.array([0.6, 0.1, 0.1]))}
+    into = [MoveJoint("into", [0.5, 0.0, 0.0])]
+    assert not planner(box).solve(state_with([]), into).ok
+    into[0].cfg = Cfg(collision=False)
+    assert planner(box).solve(state_with([]), into).ok
 
 
 def test_move_joint_outside_limits():
