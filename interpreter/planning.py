@@ -255,18 +255,24 @@ def _is_select(impl: Any) -> bool:
     return impl.type == "PlannerSelect"
 
 
-def sim_port(node: BNode, variables: dict[str, Any]) -> str:
+def sim_port(node: BNode, variables: dict[str, Any], lenient: bool = False) -> str:
     """The port ``simulate`` chooses at a plain node, guessing "no exception".
 
     When the node reads a value only execution produces and it has exception
     ports, the first non-exception port is taken (LANGUAGE.md §6); otherwise
-    :class:`CannotSimulate` propagates.
+    :class:`CannotSimulate` propagates — unless ``lenient`` (planning walks) and
+    the node has a single non-exception port: then the path goes on and what the
+    node writes becomes unknown (only branches must be decidable to plan).
     """
     try:
         port = node.impl.simulate(variables)
     except CannotSimulate:
         normal = [p for p in node.next if p not in node.exception_ports]
         if node.exception_ports and normal:
+            return normal[0]
+        if lenient and len(normal) == 1:
+            for v in node.impl.writes() | node.impl.system_writes():
+                variables[v] = AVAILABLE_UPON_EXECUTION
             return normal[0]
         raise
     if port is None and len(node.next) == 1:
@@ -354,7 +360,7 @@ class _Walk:
             self.reads |= impl.reads() - self.written
             self.written |= impl.writes() | impl.system_writes()
             try:
-                port = sim_port(node, variables)
+                port = sim_port(node, variables, lenient=True)
             except CannotSimulate as e:
                 raise self._unknown(node, e) from None
             node = node.next.get(port)
@@ -462,7 +468,7 @@ def follow(program: BackendProgram, node: BNode, variables: dict[str, Any],
         elif _is_select(impl):
             node = node.next.get(cursor.choice(impl))
         else:
-            node = node.next.get(sim_port(node, variables))
+            node = node.next.get(sim_port(node, variables, lenient=True))
         if node is None:
             raise NodeError("E_INTERNAL", "the planned path ends at an unwired port")
     raise NodeError("E_INTERNAL", "the planned path does not end")
