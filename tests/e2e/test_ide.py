@@ -173,6 +173,7 @@ def test_shipped_sample_runs_to_the_end(page, server):
         "() => ['finished', 'failed', 'stopped'].includes("
         "document.querySelector('[data-testid=run-status]').textContent)", timeout=180_000)
     status = page.locator("[data-testid=run-status]").inner_text()
+    page.click("[data-testid=bottom-problems]")
     assert status == "finished", page.locator(".bottom-body").all_inner_texts()
 
 

@@ -13,7 +13,7 @@ import {
 import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import { api, ApiError, wsUrl } from "./api";
 import { FlowNode, type FlowNodeData, type KiloNode } from "./FlowNode";
-import type { CellInfo, Diagnostic, ProgramInfo, SceneInfo } from "./generated/api";
+import { assertNever, type CellInfo, type Diagnostic, type ProgramInfo, type RunEvent, type SceneInfo, type ServerMessage } from "./generated/api";
 import { freshId, nodePorts } from "./graph";
 import { ParamForm, targetParams } from "./ParamForm";
 import { Timeline, type PlanRow } from "./Timeline";
@@ -29,7 +29,8 @@ interface RunState {
   id: string | null;
   status: RunStatus;
   active: { routine: string; node: string } | null;
-  preplan: { routine: string; node: string } | null;
+  preplan: { routine: string; node: string; state: string; reason: string } | null;
+  robot: { node: string; fraction: number } | null;
   visited: Set<string>;
   trace: string[];
   variables: Record<string, unknown>;
@@ -39,7 +40,7 @@ interface RunState {
   error: { code?: string; routine?: string | null; node?: string | null; message?: string } | null;
   result: Record<string, unknown> | null;
 }
-const idleRun = (): RunState => ({ id: null, status: "idle", active: null, preplan: null, visited: new Set(), trace: [], variables: {}, log: [], plans: [], t: 0, error: null, result: null });
+const idleRun = (): RunState => ({ id: null, status: "idle", active: null, preplan: null, robot: null, visited: new Set(), trace: [], variables: {}, log: [], plans: [], t: 0, error: null, result: null });
 
 function summarize(node: ProgramNode): string {
   const p = node.params ?? {};
@@ -51,6 +52,98 @@ function summarize(node: ProgramNode): string {
   }
   const s = parts.join(", ");
   return s.length > 48 ? s.slice(0, 45) + "…" : s;
+}
+
+function planRow(rows: PlanRow[], routine: string, invocation: number): [PlanRow[], PlanRow] {
+  const key = `${routine}#${invocation}`;
+  const next = [...rows];
+  let i = next.findIndex((r) => r.key === key);
+  if (i < 0) {
+    next.push({ key, routine, invocation });
+    i = next.length - 1;
+  }
+  const row = { ...next[i] };
+  next[i] = row;
+  return [next, row];
+}
+
+/** The run state after one message of the run's event stream. */
+function reduceRun(s: RunState, ev: RunEvent | ServerMessage): RunState {
+  const n: RunState = { ...s, t: "t" in ev && typeof ev.t === "number" ? ev.t : s.t };
+  switch (ev.type) {
+    case "node_entered":
+      n.active = { routine: ev.routine, node: ev.node };
+      n.trace = [...s.trace, `${ev.routine}/${ev.node}`];
+      break;
+    case "node_left":
+      n.visited = new Set(s.visited);
+      n.visited.add(`${ev.routine}/${ev.node}`);
+      break;
+    case "variable_changed":
+      n.variables = { ...s.variables, [ev.name]: ev.value };
+      break;
+    case "log":
+      n.log = [...s.log, { t: ev.t, level: ev.level, text: ev.message, routine: ev.routine, node: ev.node }].slice(-500);
+      break;
+    case "preplan_position":
+      n.preplan = ev.node && ev.routine ? { routine: ev.routine, node: ev.node, state: ev.state, reason: ev.reason } : null;
+      break;
+    case "planning_started": {
+      const [rows, r] = planRow(s.plans, ev.routine, ev.invocation);
+      r.planStart = ev.t;
+      r.preplanned = ev.preplanned;
+      n.plans = rows;
+      break;
+    }
+    case "planning_finished": {
+      const [rows, r] = planRow(s.plans, ev.routine, ev.invocation);
+      r.planEnd = ev.t;
+      if (r.planStart === undefined) r.planStart = ev.t - ev.planning_s;
+      r.preplanned = ev.preplanned;
+      r.result = ev.ok ? "ok" : "failed";
+      r.failure = ev.failure ? String((ev.failure as Record<string, unknown>).message ?? "") : undefined;
+      n.plans = rows;
+      if (!ev.ok && ev.failure) {
+        const f = ev.failure as Record<string, unknown>;
+        n.log = [...s.log, { t: ev.t, level: "warning", text: `no plan for ${ev.routine} #${ev.invocation}: ${String(f.message ?? "")}`, routine: (f.routine as string) ?? ev.routine, node: (f.node as string) ?? ev.node }].slice(-500);
+      }
+      break;
+    }
+    case "waiting_started": {
+      const [rows, r] = planRow(s.plans, ev.routine, ev.invocation);
+      r.waitStart = ev.t;
+      n.plans = rows;
+      break;
+    }
+    case "waiting_finished": {
+      const [rows, r] = planRow(s.plans, ev.routine, ev.invocation);
+      r.waitEnd = ev.t;
+      if (r.waitStart === undefined) r.waitStart = ev.t - ev.waiting_s;
+      r.hit = ev.hit;
+      n.plans = rows;
+      break;
+    }
+    case "robot_progress":
+      n.robot = { node: ev.node, fraction: ev.fraction };
+      break;
+    case "run_ended":
+      n.status = ev.status;
+      n.error = (ev.error as RunState["error"]) ?? null;
+      n.active = ev.status === "failed" && n.error?.node ? { routine: String(n.error.routine), node: String(n.error.node) } : null;
+      n.preplan = null;
+      n.robot = null;
+      break;
+    case "stream_end":
+      if (s.status === "running" || s.status === "paused" || s.status === "starting") n.status = ev.status as RunStatus;
+      break;
+    case "hello":
+    case "param_edited":
+    case "scene_status":
+      break;
+    default:
+      assertNever(ev);
+  }
+  return n;
 }
 
 export default function App() {
@@ -605,69 +698,12 @@ export default function App() {
 
   // ------------------------------------------------------------------ runs
   const handleEvent = useCallback(
-    (ev: Record<string, any>) => {
-      setRun((s) => {
-        const n: RunState = { ...s, t: typeof ev.t === "number" ? ev.t : s.t };
-        switch (ev.type) {
-          case "node_entered":
-            n.active = { routine: ev.routine, node: ev.node };
-            n.trace = [...s.trace, `${ev.routine}/${ev.node}`];
-            break;
-          case "node_left": {
-            n.visited = new Set(s.visited);
-            n.visited.add(`${ev.routine}/${ev.node}`);
-            break;
-          }
-          case "variable_changed":
-            n.variables = { ...s.variables, [ev.name]: ev.value };
-            break;
-          case "log":
-            n.log = [...s.log, { t: ev.t, level: ev.level, text: ev.message, routine: ev.routine, node: ev.node }].slice(-500);
-            break;
-          case "preplan_position":
-            n.preplan = ev.node ? { routine: ev.routine, node: ev.node } : null;
-            break;
-          case "planning_started":
-          case "planning_finished":
-          case "waiting_started":
-          case "waiting_finished": {
-            const key = `${ev.routine}#${ev.invocation ?? 0}`;
-            const rows = [...s.plans];
-            let i = rows.findIndex((r) => r.key === key);
-            if (i < 0) {
-              rows.push({ key, routine: ev.routine, invocation: ev.invocation ?? rows.length });
-              i = rows.length - 1;
-            }
-            const r = { ...rows[i] };
-            if (ev.type === "planning_started") r.planStart = ev.t;
-            if (ev.type === "planning_finished") { r.planEnd = ev.t; r.result = ev.result ?? ev.status; if (ev.hit !== undefined) r.hit = ev.hit; if (ev.preplanned !== undefined) r.preplanned = ev.preplanned; }
-            if (ev.type === "waiting_started") r.waitStart = ev.t;
-            if (ev.type === "waiting_finished") { r.waitEnd = ev.t; if (ev.hit !== undefined) r.hit = ev.hit; }
-            rows[i] = r;
-            n.plans = rows;
-            break;
-          }
-          case "run_paused":
-            n.status = "paused";
-            break;
-          case "run_resumed":
-            n.status = "running";
-            break;
-          case "run_ended":
-            n.status = (ev.status as RunStatus) ?? "finished";
-            n.error = ev.error ?? null;
-            n.active = null;
-            n.preplan = null;
-            break;
-          case "stream_end":
-            if (s.status === "running" || s.status === "paused" || s.status === "starting") n.status = (ev.status as RunStatus) ?? "finished";
-            break;
-          default:
-            break;
-        }
-        return n;
-      });
-      if (follow && ev.type === "node_entered" && ev.routine) setActiveRoutine((cur) => (programRef.current.routines.some((r) => r.name === ev.routine) ? ev.routine : cur));
+    (ev: RunEvent | ServerMessage) => {
+      setRun((s) => reduceRun(s, ev));
+      if (follow && ev.type === "node_entered") {
+        const r = ev.routine;
+        setActiveRoutine((cur) => (programRef.current.routines.some((x) => x.name === r) ? r : cur));
+      }
     },
     [follow],
   );
@@ -681,7 +717,7 @@ export default function App() {
       setRun((s) => ({ ...s, id: info.run_id, status: "running" }));
       const ws = new WebSocket(wsUrl(`api/runs/${info.run_id}/events`));
       wsRef.current = ws;
-      ws.onmessage = (m) => handleEvent(JSON.parse(m.data as string));
+      ws.onmessage = (m) => handleEvent(JSON.parse(m.data as string) as RunEvent | ServerMessage);
       ws.onclose = () => {
         api.run(info.run_id).then((r) => setRun((s) => ({ ...s, result: r.result ?? null, status: (r.status as RunStatus) ?? s.status }))).catch(() => undefined);
       };

@@ -11,6 +11,7 @@ export interface PlanRow {
   hit?: boolean | null;
   preplanned?: boolean | null;
   result?: string;
+  failure?: string;
 }
 
 export function Timeline(props: { rows: PlanRow[]; now: number }) {
@@ -31,9 +32,14 @@ export function Timeline(props: { rows: PlanRow[]; now: number }) {
           <g key={r.key} data-testid="timeline-row">
             <text x={4} y={y + 12} className="tl-label">
               {r.routine} #{r.invocation}
+              {r.preplanned ? " ⟳" : ""}
+              <title>{r.failure ? `no plan: ${r.failure}` : r.preplanned ? "planned ahead by the pre-planner" : "planned on demand"}</title>
             </text>
             {ps !== undefined && pe !== undefined && <rect x={x(ps)} y={y + 2} width={Math.max(2, x(pe) - x(ps))} height={7} className="tl-plan"><title>planning {(pe - ps).toFixed(3)} s</title></rect>}
             {ws !== undefined && we !== undefined && <rect x={x(ws)} y={y + 9} width={Math.max(2, x(we) - x(ws))} height={7} className="tl-wait"><title>waiting {(we - ws).toFixed(3)} s</title></rect>}
+            {r.result === "failed" && (
+              <text x={W - 40} y={y + 12} textAnchor="end" className="tl-miss">no plan</text>
+            )}
             {r.hit !== undefined && r.hit !== null && (
               <text x={W - 6} y={y + 12} textAnchor="end" className={r.hit ? "tl-hit" : "tl-miss"}>
                 {r.hit ? "hit" : "miss"}
