@@ -520,6 +520,7 @@ class CollisionWorld:
         self._sphere_cache: dict[tuple, BodySpheres] = {}
         self._tool = 0
         self._pack: tuple | None = None
+        self._pruned: dict[tuple[str, str], float] = {}
         self._names: tuple[list[str], list[str], list[tuple[int, int]]] | None = None
         self._mesh = None
 
@@ -687,6 +688,7 @@ class CollisionWorld:
             of[i, 12:] = o.params
             oi[i] = o.kind
         mk = np.zeros((no, nb), dtype=np.uint8)
+        pruned: dict[tuple[str, str], float] = {}
         attached = list(self._attached.values())
         for i, (b, role) in enumerate(bodies):
             if b.joint == 0:
@@ -699,6 +701,7 @@ class CollisionWorld:
                     lo, hi = _projection(ob, ax[0])
                     if lo > ax[2] + self.margin or hi < ax[1] - self.margin:
                         mk[o, i] = 0  # never reachable: see _axial_ranges
+                        pruned[(b.name, ob.name)] = max(lo - ax[2], ax[1] - hi)
         index = {b.name: i for i, (b, role) in enumerate(bodies) if role == "link"}
         pairs: list[tuple[int, int]] = []
         for a, b in r.link_pairs:
@@ -716,6 +719,7 @@ class CollisionWorld:
         pr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._pack = (r.jf, r.ji, sp, bi, bf, of, oi, mk, pr)
         self._names = ([b.name for b, _ in bodies], [o.name for o in obstacles], pairs)
+        self._pruned = pruned
         return self._pack
 
     # ------------------------------------------------------------------ checks
@@ -830,10 +834,10 @@ class CollisionWorld:
         mesh = self.mesh_model()
         best = math.inf
         for q, frac in zip(Q, s, strict=True):
-            d, pair = mesh.min_distance(q)
-            best = min(best, d)
-            if d < self.margin and first is None:
+            if first is None and mesh.in_collision(q):
+                pair = mesh.colliding_pairs(q)[0]
                 first = f"{pair[0]} ↔ {pair[1]} at {frac:.2f}"
+            best = min(best, mesh.min_distance(q, below=best))
         return Certificate(first is None, resolution, self.margin, best, "mesh", len(Q), first,
                            "mesh")
 
@@ -966,6 +970,8 @@ class MeshModel:
                     add(k, o_i)
         self.geom = gm
         self.names = owner
+        self._is_obstacle = [False] * (len(owner) - len(obs_ids)) + [True] * len(obs_ids)
+        self._bounds = None
         self._data = gm.createData()
         self._pdata = robot.model.createData()
         self._pin = pin
@@ -989,8 +995,56 @@ class MeshModel:
                     out.append(pair)
         return out
 
-    def min_distance(self, q) -> tuple[float, tuple[str, str]]:
-        """Smallest coal distance over the checked pairs at ``q`` (< 0: penetration)."""
+    def _bound_index(self):
+        """For each mesh pair: where its sphere-model lower bound is found."""
+        w = self.world
+        w._packed()
+        bodies, obstacles, pairs = w._names
+        bi = {n: i for i, n in enumerate(bodies)}
+        oi = {n: i for i, n in enumerate(obstacles)}
+        pi = {}
+        for k, (a, b) in enumerate(pairs):
+            pi[(bodies[a], bodies[b])] = pi[(bodies[b], bodies[a])] = k
+        out = []
+        for p in self.geom.collisionPairs:
+            a, b = self.names[p.first], self.names[p.second]
+            if b in oi and a in bi and not self._is_obstacle[p.first]:
+                gap = w._pruned.get((a, b))
+                out.append(("fixed", gap) if gap is not None else ("bo", (bi[a], oi[b])))
+            elif (a, b) in pi:
+                out.append(("pr", pi[(a, b)]))
+            else:
+                out.append(("none", None))
+        return out
+
+    def min_distance(self, q, below: float = math.inf) -> float:
+        """Smallest coal distance over the checked pairs at ``q`` (< 0: penetration).
+
+        Exact, but only pairs whose sphere-model lower bound is below the best found
+        so far (and below ``below``) are measured with coal; the bound holds for
+        positive distances, so every pair the spheres find touching is measured.
+        """
+        pin = self._pin
+        q = np.asarray(q, float)
+        if self._bounds is None:
+            self._bounds = self._bound_index()
+        Dbo, Dpr = self.world._distance_tables(q)
+        lb = np.empty(len(self._bounds))
+        for k, (kind, ref) in enumerate(self._bounds):
+            lb[k] = (Dbo[ref] if kind == "bo" else Dpr[ref] if kind == "pr"
+                     else ref if kind == "fixed" else -math.inf)
+        lb[lb <= 0] = -math.inf  # a bound on distance, not on penetration depth
+        pin.updateGeometryPlacements(self.world.robot.model, self._pdata, self.geom, self._data, q)
+        best = below
+        for k in np.argsort(lb):
+            if lb[k] >= best:
+                break
+            d = pin.computeDistance(self.geom, self._data, int(k)).min_distance
+            best = min(best, d)
+        return best
+
+    def min_distance_pair(self, q) -> tuple[float, tuple[str, str]]:
+        """Smallest coal distance at ``q`` over every checked pair, and that pair (slow)."""
         pin = self._pin
         pin.computeDistances(self.world.robot.model, self._pdata, self.geom, self._data,
                              np.asarray(q, float))

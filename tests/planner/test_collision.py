@@ -300,3 +300,12 @@ def _hyp_worlds(robot):
     if id(robot) not in _WORLDS:
         _WORLDS[id(robot)] = conservative_world(robot, attached=True)
     return _WORLDS[id(robot)]
+
+
+def test_pruned_mesh_clearance_equals_the_full_coal_minimum(ur5):
+    w = conservative_world(ur5, attached=True)
+    mesh = w.mesh_model()
+    rng = np.random.default_rng(11)
+    for q in [ur5.home, *rng.uniform(ur5.lower, ur5.upper, (8, 6))]:
+        full, _ = mesh.min_distance_pair(q)
+        assert mesh.min_distance(q) == pytest.approx(full, abs=1e-6)  # EPA tolerance
