@@ -15,8 +15,13 @@ Search
     survived. Within an action, cheap tests come first: batched IK for all
     alternatives (reachability), then the collision check at the target
     (including attached objects), then the path and its time parameterisation.
-    IK results and target checks are cached per target pose and world, so the
-    branches of an action share them.
+    IK results are cached per target pose and worlds per content, so the
+    branches of an action share them. Backtracking is conflict-directed: each
+    failure records which parts of the state it read (joints, previous target,
+    held objects, world objects, tool, pallet) and the search jumps back to the
+    deepest action that set one of them, skipping alternatives that could not
+    change the outcome (e.g. a fixed target inside a static obstacle fails the
+    plan at once instead of after every pick candidate).
 
 Limits and determinism
     The same state, actions and seed give the same plan: the search is bounded
@@ -292,6 +297,7 @@ class _Node:
     prev_T: np.ndarray
     start_contact: Any = None  # world in which the touching pairs are ignored
     derived: dict = field(default_factory=dict)  # worlds without some objects, by ids
+    prov: dict = field(default_factory=dict)  # state component -> depth of the action that set it
 
     def view(self, backend, ids: tuple[str, ...] = (), tool: int | None = None):
         """This node's world without objects ``ids``, with tool ``tool`` mounted (cached)."""
@@ -313,6 +319,7 @@ class _Node:
 class _Branch:
     step: StepPlan
     node: _Node
+    prov: dict | None = None  # provenance overrides (components no alternative changes)
 
 
 @dataclass
@@ -347,6 +354,7 @@ class _Log:
         self.dead = 0  # expansions that produced no branch
         self.evaluated = 0  # alternatives evaluated in the current expansion
         self.blocked: list = []  # (world, q) of targets in collision, named on failure only
+        self.deps: set[str] = set()  # state components the current expansion's failures read
         self.constraint: str | None = None
         self.note: str | None = None
 
@@ -406,7 +414,7 @@ class Planner:
             pallet_mod.check_state(pstate, f"{name}_state")
         self._deadline = t0 + float(time_budget_s)
         self._stats = {"candidates": 0, "ik_calls": 0, "collision_checks": 0, "motions": 0,
-                       "branches": 0, "backtracks": 0}
+                       "branches": 0, "backtracks": 0, "backjumps": 0}
         self._logs: dict[int, _Log] = {}
         self._ik_cache: dict[tuple, list[np.ndarray]] = {}
         b = self.backend
@@ -418,7 +426,7 @@ class Planner:
             # placed object): those pairs may separate during the first motion
             node = _Node(state.copy(), world, prev_T,
                          start_contact=b.start_contact(world, state.jps))
-            steps = self._dfs(actions, 0, node, 0)
+            steps, _ = self._dfs(actions, 0, node, 0)
             stop = None
         except _Stop as e:
             steps, stop = None, e.constraint
@@ -437,52 +445,74 @@ class Planner:
             lg = self._logs[key] = _Log(action, depth)
         return lg
 
+    def _log_of(self, action: Action) -> _Log:
+        return self._logs[id(action)]
+
     def _check_time(self) -> None:
         if time.perf_counter() > self._deadline:
             raise _Stop("time_budget")
 
-    def _dfs(self, actions: list[Action], i: int, node: _Node, depth: int) -> list[StepPlan] | None:
+    def _dfs(self, actions: list[Action], i: int, node: _Node, depth: int
+             ) -> tuple[list[StepPlan] | None, int]:
+        """Plan ``actions[i:]`` from ``node``: (steps, -) or (None, conflict depth).
+
+        The conflict depth is the deepest earlier action whose choice the failure
+        depends on (conflict-directed backjumping): an action deeper than that does
+        not try its remaining alternatives, which could not change the outcome.
+        """
         if i == len(actions):
-            return []
+            return [], -1
         a = actions[i]
         self._check_time()
         if isinstance(a, Select):
+            conflict = -1
             for name, rest in a.options.items():
-                sub = self._dfs(rest, 0, node, depth + 1)
+                sub, c = self._dfs(rest, 0, node, depth + 1)
                 if sub is not None:
                     return [StepPlan(a.label, a.kind, option=name, state_after=node.state,
-                                     target_q=node.state.jps)] + sub
+                                     target_q=node.state.jps)] + sub, -1
+                conflict = max(conflict, min(c, depth - 1))
             lg = self._log(a, depth)
             lg.expansions += 1
             lg.dead += 1
             lg.constraint = lg.constraint or "no_option"
-            return None
+            return None, conflict
         lg = self._log(a, depth)
         lg.expansions += 1
         lg.evaluated = 0
+        lg.deps = set(_DEPENDS[a.kind])
         nxt = actions[i + 1] if i + 1 < len(actions) else None
         produced = 0
+        sets = _SETS[a.kind]
         try:
             for br in self._expand(a, node, nxt, lg):
                 produced += 1
                 self._stats["branches"] += 1
                 if self._stats["branches"] > self.limits.total_branches:
                     raise _Stop("search_limit")
-                sub = self._dfs(actions, i + 1, br.node, depth + 1)
+                br.node.prov = {**node.prov, **{c: depth for c in sets}, **(br.prov or {})}
+                sub, c = self._dfs(actions, i + 1, br.node, depth + 1)
                 if sub is not None:
-                    return [br.step] + sub
+                    return [br.step] + sub, -1
+                if c < depth:
+                    # the failure below does not depend on this action's choice
+                    self._stats["backjumps"] += 1
+                    return None, c
                 self._stats["backtracks"] += 1
                 if produced >= self.limits.branches_per_action:
                     lg.add("branch_limit")
+                    lg.deps = set(_ALL)
                     break
         except (ActionError, PerceptionError, pallet_mod.PalletError) as e:
             lg.constraint = "bad_input"
             lg.note = str(e)
             lg.dead += 1
-            return None
+            lg.deps = set(_ALL)
         if produced == 0:
             lg.dead += 1
-        return None
+        if lg.counts.get("target_limit") or lg.counts.get("planned_limit"):
+            lg.deps = set(_ALL)
+        return None, max((node.prov.get(c, -1) for c in lg.deps), default=-1)
 
     def _failure(self, stop: str | None) -> Failure:
         logs = sorted(self._logs.values(), key=lambda g: g.depth)
@@ -627,6 +657,8 @@ class Planner:
             if not block:
                 return
             need = [x for x in block if x.q is None]
+            if need and b.ik_depends_on_seed:
+                lg.deps.add("jps")  # numeric IK: which solutions are found depends on the seed
             for t in sorted({tool if x.tool is None else x.tool for x in need}):
                 self._ik([x.T for x in need if (tool if x.tool is None else x.tool) == t], t, q0)
             for alt in block:
@@ -657,6 +689,8 @@ class Planner:
                     free, end_ignore = b.target_check(world, q, place_end)
                     if not free:
                         blocked = blocked if blocked is not None else (world, q)
+                        if not {"world", "held"} <= lg.deps:
+                            lg.deps |= b.collision_kinds(world, q)
                         continue
                     any_free = True
                     yield alt, t, rank, q, end_ignore
@@ -667,6 +701,7 @@ class Planner:
     def _motion(self, a, node: _Node, alt: _Alt, tool: int, q, cfg, linear: bool, end_ignore,
                 place_end: bool):
         b = self.backend
+        self._log_of(a).deps |= {"jps", "world", "held"}
         self._stats["motions"] += 1
         return b.motion(
             node.view(b, (), tool), node.state.jps, alt.T if linear else q, cfg, tool,
@@ -790,8 +825,12 @@ class Planner:
             return
         alts = (_Alt(c.T_world_tcp, remove=tuple(c.ids), tool=c.tool, meta={"c": c})
                 for c in cands)
+        # when every candidate uses one tool, the choice does not decide the tool
+        prov = {"tool": node.prov.get("world", -1)} if len({c.tool for c in cands}) == 1 else None
         for r in self._reach(a, node, alts, st.active_tool, a.cfg, False, lg):
-            yield self._picked_branch(a, node, r, r.alt.meta["c"])
+            br = self._picked_branch(a, node, r, r.alt.meta["c"])
+            br.prov = prov
+            yield br
 
     def _picked_branch(self, a: MoveToPick, node: _Node, r: _Reached, c) -> _Branch:
         st = node.state.copy()
@@ -934,6 +973,25 @@ class Planner:
 
 
 # --------------------------------------------------------------------------- helpers
+
+_ALL = ("jps", "prev_T", "held", "world", "tool", "pallet")
+_MOTION_SETS = ("jps", "prev_T")
+_SETS: dict[str, tuple[str, ...]] = {
+    "MoveJoint": _MOTION_SETS, "MovePose": _MOTION_SETS, "RelativeMove": _MOTION_SETS,
+    "MoveToObjectPose": _MOTION_SETS, "MoveTrajectoryByVariable": _MOTION_SETS,
+    "MoveToPick": ("jps", "prev_T", "held", "world", "tool"),
+    "PlaceObject": ("held", "world"),
+    "PalletizationMove": ("jps", "prev_T", "pallet"),
+}
+"""State components each action kind changes."""
+_DEPENDS: dict[str, tuple[str, ...]] = {
+    "MoveJoint": ("tool",), "MovePose": ("tool",), "RelativeMove": ("tool", "prev_T"),
+    "MoveToObjectPose": ("tool", "held"), "MoveToPick": ("tool", "held", "world", "prev_T"),
+    "PlaceObject": ("held", "prev_T"), "PalletizationMove": ("tool", "held", "pallet"),
+    "MoveTrajectoryByVariable": ("jps", "world", "held", "tool"),
+}
+"""State components an action's set of targets depends on (before any check: what a
+target check or a path adds is recorded while it runs)."""
 
 
 def _symmetry_order(obj: dict) -> int:
@@ -1177,6 +1235,11 @@ class RealBackend:
         return out
 
     # -- kinematics
+    @property
+    def ik_depends_on_seed(self) -> bool:
+        """Whether the IK solutions found (not only their order) depend on the seed."""
+        return self.robot.kind != "ur"
+
     def ik_batch(self, Ts: list[np.ndarray], tool: int, seed, max_solutions: int
                  ) -> list[list[np.ndarray]]:
         """Ranked IK solutions (within limits) per pose."""
@@ -1210,6 +1273,19 @@ class RealBackend:
                 continue
             return False, {}
         return True, ignore
+
+    def collision_kinds(self, world, q) -> set[str]:
+        """What a collision at ``q`` involves besides the robot and static geometry:
+        ``"held"`` (a held object) and/or ``"world"`` (a perceived or placed object)."""
+        held = set(world.attached_ids)
+        objects = set(world.object_ids)
+        out: set[str] = set()
+        for a, b in world.collisions(q):
+            if a in held or b in held:
+                out.add("held")
+            if a in objects or b in objects:
+                out.add("world")
+        return out
 
     def blocking_names(self, world, q) -> list[str]:
         """Names of what a configuration collides with (obstacles, objects, or ``self``)."""

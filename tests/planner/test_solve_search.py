@@ -94,6 +94,8 @@ def _obj_box(o):
 class Backend:
     """Scripted geometry: the TCP point must stay out of the boxes (sampled straight lines)."""
 
+    ik_depends_on_seed = False
+
     def __init__(self, static=None):
         self.static = dict(static or {})
         self.calls = {"ik": 0, "motion": 0}
@@ -150,6 +152,9 @@ class Backend:
 
     def target_check(self, world, q, place_end):
         return not world.blocking(q), {}
+
+    def collision_kinds(self, world, q):
+        return {"world"} if any(n not in self.static for n in world.blocking(q)) else set()
 
     def blocking_names(self, world, q):
         return world.blocking(q) or ["unknown"]
@@ -444,6 +449,24 @@ def test_lazy_search_checks_fewer_targets_than_eager():
     b = Planner(Gantry(), backend=eager, eager=True).solve(state_with(objs), acts)
     assert a.stats["collision_checks"] < 40 <= b.stats["collision_checks"]
     assert lazy.calls["ik"] < 40 < eager.calls["ik"]
+
+
+def test_backjumps_over_choices_that_cannot_fix_the_failure():
+    # the last target is inside a static post: no pick and no lift can change that
+    post = {"post": (np.array([0.4, 0.4, 0.0]), np.array([0.6, 0.6, 0.2]))}
+    objs = [obj(f"o{i}", (0.05 * i, 0.0, 0.02), grasps=4) for i in range(10)]
+    acts = [MoveToPick("pick", "camera", Cfg()), LIFT,
+            MoveJoint("into_post", [0.5, 0.5, 0.1])]
+    res = planner(post).solve(state_with(objs), acts)
+    assert not res.ok and res.failure.label == "into_post"
+    assert res.failure.constraint == "collision" and res.failure.counts["collision:post"] == 1
+    assert res.stats["branches"] == 2 and res.stats["backjumps"] >= 1
+    # a target blocked by a perceived object depends on the picks (a pick changes the
+    # world): the search goes back to try them
+    blocker = obj("blocker", (0.5, 0.5, 0.1), grasps=0, half=(0.1, 0.1, 0.1))
+    res = planner().solve(state_with(objs + [blocker]), acts)
+    assert not res.ok and res.failure.counts["collision:blocker"] > 1
+    assert res.stats["branches"] > 2
 
 
 def test_branch_limit_bounds_backtracking():
