@@ -1200,13 +1200,13 @@ class RealBackend:
             return None
         held = set(world.attached_ids)
         objects = set(world.object_ids)
-        robot_names = _robot_body_names(world)
+        is_robot = _robot_test(world)
         ignore: dict[str, set[str]] = {}
         remove: set[str] = set()
         for a, b in world.collisions(q):
             if a in held or b in held:
                 o, other = (a, b) if a in held else (b, a)
-                if other in robot_names:
+                if is_robot(other):
                     return None
                 ignore.setdefault(o, set()).add(other)
             elif a in objects or b in objects:
@@ -1264,14 +1264,21 @@ class RealBackend:
         if not place_end:
             return False, {}
         held = set(world.attached_ids)
-        robot_names = _robot_body_names(world)
+        is_robot = _robot_test(world)
         ignore: dict[str, set[str]] = {}
+        robot_hit = False
         for a, b in world.collisions(q):
-            if (a in held) != (b in held) and not ({a, b} & robot_names):
+            if (a in held) != (b in held) and not (is_robot(a) or is_robot(b)):
                 o, other = (a, b) if a in held else (b, a)
                 ignore.setdefault(o, set()).add(other)
                 continue
-            return False, {}
+            robot_hit = True
+        if robot_hit:
+            # the sphere model is conservative: the exact shapes (coal) decide whether the
+            # tool really meets its neighbours when it puts a box down between them
+            w = self._with_ignore(world, ignore) if ignore else world
+            if w.mesh_model().in_collision(q):
+                return False, {}
         return True, ignore
 
     def collision_kinds(self, world, q) -> set[str]:
@@ -1382,27 +1389,38 @@ class RealBackend:
             return True, None
         lo, hi = 0, len(Q)
         data = self.robot.model.createData()
+        exact = None
+
+        def free_at(q) -> bool:
+            # the sphere model is conservative: where it reports a contact, the exact
+            # shapes (coal) decide, so that boxes can be packed side by side
+            nonlocal exact
+            if world.config_free(q):
+                return True
+            if exact is None:
+                exact = world.mesh_model()
+            return not exact.in_collision(q)
 
         def travel(i: int, j: int) -> float:
             return float(np.linalg.norm(self.robot.fk_tcp(Q[i], tool, data)[:3, 3]
                                         - self.robot.fk_tcp(Q[j], tool, data)[:3, 3]))
 
         if start:
-            while lo < hi and not world.config_free(Q[lo]):
+            while lo < hi and not free_at(Q[lo]):
                 lo += 1
             if lo > 0 and (lo == len(Q) or travel(0, lo - 1) > d):
                 return False, self._first_name(world, Q[lo - 1])
         if end:
-            while hi > lo and not world.config_free(Q[hi - 1]):
+            while hi > lo and not free_at(Q[hi - 1]):
                 hi -= 1
             if hi < len(Q) and (hi == 0 or travel(len(Q) - 1, hi) > d):
                 return False, self._first_name(world, Q[hi])
         if hi - lo < 1 or world.path_free(Q[lo:hi], self.resolution):
             return True, None
         for q in Q[lo:hi]:
-            if not world.config_free(q):
+            if not free_at(q):
                 return False, self._first_name(world, q)
-        return False, None
+        return True, None
 
     @staticmethod
     def _first_name(world, q) -> str | None:
@@ -1419,32 +1437,31 @@ class RealBackend:
                                                       contact_distance)
             if not ok:
                 return False, None, blocking
-        cert = w.certify(np.asarray(Q)[:: max(1, len(Q) // 50)], self.resolution,
-                         model=self.certify_model)
+        Q = np.asarray(Q)
+        sub = np.vstack([Q[:: max(1, len(Q) // 50)], Q[-1:]])
+        cert = w.certify(sub, self.resolution, model=self.certify_model)
         return cert.ok, cert, None
 
 
-def _robot_body_names(world) -> set[str]:
-    names = world.__dict__.get("_names")
-    if names is None:
-        world._packed()
-        names = world._names
-    held = set(world.attached_ids)
-    return {n for n in names[0] if n not in held}
+def _robot_test(world):
+    """A test for robot bodies (links, the mounted tool) among collision pair names."""
+    other = set(world.obstacle_names) | set(world.attached_ids)
+    return lambda name: name not in other
 
 
-def _obstacle_of(a: str, b: str, robot_names: set[str], held: set[str]) -> str:
-    if b not in robot_names and b not in held:
+def _obstacle_of(a: str, b: str, is_robot, held: set[str]) -> str:
+    """The obstacle side of a colliding pair (``self`` for the robot against itself)."""
+    if not is_robot(b) and b not in held:
         return b
-    if a not in robot_names and a not in held:
+    if not is_robot(a) and a not in held:
         return a
     return "self" if not ({a, b} & held) else (a if a in held else b)
 
 
 def _pair_names(world, q) -> list[str]:
-    robot_names = _robot_body_names(world)
+    is_robot = _robot_test(world)
     held = set(world.attached_ids)
-    return [_obstacle_of(a, b, robot_names, held) for a, b in world.collisions(q)]
+    return [_obstacle_of(a, b, is_robot, held) for a, b in world.collisions(q)]
 
 
 def _blocking_of(reason: str | None) -> str | None:
