@@ -43,7 +43,9 @@ Contacts
 Certificates
     During search every path is checked with the sphere model of
     :mod:`planner.collision` (conservative: free there implies free on the
-    meshes); :attr:`StepPlan.certificate` says which model and resolution.
+    meshes); :attr:`StepPlan.certificate` says which model and resolution. Only
+    where the sphere model refuses a path that leaves or makes a contact do the
+    exact shapes (coal) decide whether the contact separates in time.
 """
 
 from __future__ import annotations
@@ -1380,20 +1382,19 @@ class RealBackend:
         """Whether ``path`` is free in ``world`` once out of its start/end contacts.
 
         The contact at the start may last until the first free configuration, the one
-        at the end from the last free one, each over at most ``d`` of TCP travel.
+        at the end from the last free one, each over at most ``d`` of TCP travel. The
+        sphere model answers first; only where it would refuse the path do the exact
+        shapes (coal) decide, so that boxes can be packed side by side.
         """
         from planner.collision import _densify
 
         Q, _ = _densify(np.asarray(path, dtype=float), self.resolution)
         if world.path_free(Q, self.resolution):
             return True, None
-        lo, hi = 0, len(Q)
         data = self.robot.model.createData()
         exact = None
 
-        def free_at(q) -> bool:
-            # the sphere model is conservative: where it reports a contact, the exact
-            # shapes (coal) decide, so that boxes can be packed side by side
+        def exact_free(q) -> bool:
             nonlocal exact
             if world.config_free(q):
                 return True
@@ -1405,22 +1406,31 @@ class RealBackend:
             return float(np.linalg.norm(self.robot.fk_tcp(Q[i], tool, data)[:3, 3]
                                         - self.robot.fk_tcp(Q[j], tool, data)[:3, 3]))
 
-        if start:
-            while lo < hi and not free_at(Q[lo]):
-                lo += 1
-            if lo > 0 and (lo == len(Q) or travel(0, lo - 1) > d):
-                return False, self._first_name(world, Q[lo - 1])
-        if end:
-            while hi > lo and not free_at(Q[hi - 1]):
-                hi -= 1
-            if hi < len(Q) and (hi == 0 or travel(len(Q) - 1, hi) > d):
-                return False, self._first_name(world, Q[hi])
-        if hi - lo < 1 or world.path_free(Q[lo:hi], self.resolution):
+        def check(free_at) -> tuple[bool, np.ndarray | None]:
+            lo, hi = 0, len(Q)
+            if start:
+                while lo < hi and not free_at(Q[lo]):
+                    lo += 1
+                if lo > 0 and (lo == len(Q) or travel(0, lo - 1) > d):
+                    return False, Q[lo - 1]
+            if end:
+                while hi > lo and not free_at(Q[hi - 1]):
+                    hi -= 1
+                if hi < len(Q) and (hi == 0 or travel(len(Q) - 1, hi) > d):
+                    return False, Q[hi]
+            if hi - lo < 1 or world.path_free(Q[lo:hi], self.resolution):
+                return True, None
+            for q in Q[lo:hi]:
+                if not free_at(q):
+                    return False, q
             return True, None
-        for q in Q[lo:hi]:
-            if not free_at(q):
-                return False, self._first_name(world, q)
-        return True, None
+
+        ok, q_bad = check(world.config_free)
+        if not ok:
+            ok, q_bad = check(exact_free)
+        if ok:
+            return True, None
+        return False, self._first_name(world, q_bad)
 
     @staticmethod
     def _first_name(world, q) -> str | None:
