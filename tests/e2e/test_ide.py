@@ -166,7 +166,8 @@ def test_shipped_sample_runs_to_the_end(page, server):
     open_ide(page, server, name)
     wait_compiled(page)
     assert page.locator("[data-testid=compile-state]").inner_text() == "ok", problems(page)
-    page.fill("[data-testid=time-scale]", "0")
+    # A fifth of real time: quick, yet the robot's moves leave the pre-planner a window.
+    page.fill("[data-testid=time-scale]", "0.2")
     page.click("[data-testid=run]")
     page.wait_for_selector("[data-testid=trace-item]", timeout=LONG)
     page.wait_for_function(
@@ -192,15 +193,8 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
                 break
         if pose_type:
             break
-    open_ide(page, server, view3d=True)
-    # The 3D view (viser, proxied by the app) connects and renders a canvas.
-    frame = page.frame_locator("[data-testid=viewer3d]")
-    frame.locator("canvas").first.wait_for(state="attached", timeout=LONG)
-    page.wait_for_function(
-        "() => !document.querySelector('.viewer-head').textContent.includes('connecting')",
-        timeout=LONG)
     if pose_type is None:
-        pytest.skip("no node type with a pose parameter in the catalog yet")
+        pytest.fail("no node type with a pose parameter in the catalog")
     prog = counter_program("posed")
     main = prog["routines"][0]
     main["nodes"].append({"id": "target", "type": pose_type, "position": [300, 200],
@@ -208,6 +202,12 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
                                                   "orientation": [0, 1, 0, 0]}}})
     server.api("PUT", "api/programs/posed", {"program": prog, "revision": 0})
     open_ide(page, server, "posed", view3d=True)
+    # The 3D view (viser, proxied by the app) connects and renders a canvas.
+    frame = page.frame_locator("[data-testid=viewer3d]")
+    frame.locator("canvas").first.wait_for(state="attached", timeout=LONG)
+    page.wait_for_function(
+        "() => !document.querySelector('.viewer-head').textContent.includes('connecting')",
+        timeout=LONG)
     page.click("[data-testid=node-target]")
     page.wait_for_selector(f"[data-testid=param-{pose_param}-x]")
     # Move the gizmo (as a drag does): the node's parameter in the editor follows.
@@ -231,3 +231,36 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
     saved = server.api("GET", "api/programs/posed")["program"]
     node = [n for n in saved["routines"][0]["nodes"] if n["id"] == "target"][0]
     assert node["params"][pose_param]["position"] == [0.5, 0.2, 0.35]
+
+
+def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, server):
+    prog = counter_program("failing")
+    main = prog["routines"][0]
+    # The branch reads a variable that is not a number: the run fails at `check`.
+    main["nodes"][3]["params"]["condition"] = "i < 'four'"
+    # An invoke of a plan-routine shows the callee's exits and PlanFailure (an exception port).
+    prog["routines"].append({
+        "name": "sub", "kind": "plan",
+        "nodes": [{"id": "entry", "type": "PlanRoutineEntry", "position": [0, 0]},
+                  {"id": "ok", "type": "RoutineExit", "params": {"name": "placed"},
+                   "position": [0, 150]}],
+        "edges": [{"from": "entry", "port": "next", "to": "ok"}]})
+    main["nodes"].append({"id": "inv", "type": "RoutineInvoke", "params": {"routine": "sub"},
+                          "position": [400, 300]})
+    main["edges"] += [{"from": "inv", "port": "placed", "to": "end"},
+                      {"from": "inv", "port": "PlanFailure", "to": "end"}]
+    server.api("PUT", "api/programs/failing", {"program": prog, "revision": 0})
+    open_ide(page, server, "failing")
+    page.wait_for_selector("[data-testid=port-inv-placed]")
+    assert "exception" in page.locator("[data-testid=port-inv-PlanFailure]").get_attribute("class")
+    assert "exception" not in page.locator("[data-testid=port-inv-placed]").get_attribute("class")
+    assert page.locator("[data-testid=tab-sub]").count() == 1
+    wait_compiled(page)
+    page.click("[data-testid=run]")
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=run-status]').textContent === 'failed'",
+        timeout=LONG)
+    page.wait_for_selector("[data-testid=node-check][data-state=failed]")
+    page.click("[data-testid=bottom-problems]")
+    err = page.locator("[data-testid=run-error]").inner_text()
+    assert "main/check" in err
