@@ -81,10 +81,22 @@ def _cell_key(cell: Any) -> str:
 
 
 def _build_planner(cell: Any, seed: int) -> Any:
-    from planner.robot import load_robot
-    from planner.solve import Planner
+    import numpy as np
 
-    return Planner(load_robot(cell), seed=seed)
+    from planner.actions import MoveJoint
+    from planner.motion import TrajectoryConfig
+    from planner.robot import load_robot
+    from planner.solve import Planner, PlanState
+
+    planner = Planner(load_robot(cell), seed=seed)
+    # one small plan compiles the collision kernels now, not in the first real plan's budget
+    home = [float(v) for v in planner.robot.home]
+    near = list(home)
+    near[0] += 0.05
+    planner.solve(PlanState(jps=np.asarray(home)),
+                  [MoveJoint("warm", target=near, cfg=TrajectoryConfig(kind="planned"))],
+                  time_budget_s=120.0)
+    return planner
 
 
 def _planner_in(cache: dict, cell: Any, key: str, seed: int, factory: Any) -> Any:
