@@ -397,6 +397,48 @@ def test_palletization_move_chooses_a_slot_and_updates_the_state():
     assert pal["boxes"] == []  # the input state is not modified
 
 
+@dataclass
+class FakeZone:
+    name: str
+    offset: tuple
+    size: tuple
+    output: int
+
+
+def test_multi_pick_then_palletize_places_both_boxes():
+    g = Gantry()
+    g.tools = [FakeTool(name="zoned", outputs=[1, 2], zones=[
+        FakeZone("left", (-0.1, 0.0), (0.2, 0.2), 1), FakeZone("right", (0.1, 0.0), (0.2, 0.2), 2)])]
+    half = (0.1, 0.1, 0.05)
+    boxes = [obj("b0", (0.2, 0.3, 0.05), typ="case", half=half),
+             obj("b1", (0.4, 0.3, 0.05), typ="case", half=half)]
+    for b in boxes:
+        b["grasps"][0]["tool"] = "zoned"
+    st = state_with(boxes)
+    st.pallets["pal"] = {"pallet": "pal", "size": [0.6, 0.4], "max_height": 0.5, "boxes": [],
+                         "pose": {"position": [0.0, -0.5, 0.0], "orientation": [1, 0, 0, 0]},
+                         "pattern": "extreme_points"}
+    res = Planner(g, backend=Backend()).solve(st, [
+        MoveToPick("pick", "camera", Cfg(), min_objects=2, max_objects=2),
+        PalletizationMove("stack", "pal"), PlaceObject("drop")])
+    assert res.ok, res.failure
+    pick, stack, drop = res.steps
+    assert sorted(pick.objects) == ["b0", "b1"] and pick.outputs == [1, 2]
+    # the pair is packed as one 0.4 x 0.2 footprint into the pallet's first corner
+    assert stack.slot["corner"] == pytest.approx([-0.3, -0.2, 0.0])
+    assert sorted(stack.slot["dimensions"][:2]) == pytest.approx([0.2, 0.4])
+    pstate = stack.state_after.pallets["pal"]
+    assert sorted(b["id"] for b in pstate["boxes"]) == ["b0", "b1"]
+    from planner.pallet import violations
+
+    assert violations(pstate) == []
+    # each box was released where the pallet state says it is
+    for placed in drop.state_after.placed:
+        box = next(b for b in pstate["boxes"] if b["id"] == placed["id"])
+        world = np.add(box["center"], [0.0, -0.5, 0.0])
+        assert placed["pose"]["position"] == pytest.approx(list(world))
+
+
 def test_trajectory_by_variable_is_checked():
     traj = time_parameterize(np.array([[0, 0, 0.5], [0.2, 0, 0.5]]), Gantry.vmax, Gantry.amax)
     wire = traj.to_wire()
