@@ -227,8 +227,14 @@ class Failure:
     """Why planning failed: the action (label, kind), the constraint, and counts.
 
     ``constraint`` is one of ``reachability``, ``collision``, ``path``,
-    ``joint_limits``, ``no_candidates``, ``no_slot``, ``bad_input``,
-    ``start_mismatch``, ``limits``, ``search_limit``, ``time_budget``.
+    ``joint_limits``, ``no_candidates``, ``no_slot``, ``no_option``,
+    ``bad_input``, ``start_mismatch``, ``limits``, ``search_limit``,
+    ``time_budget``. ``counts`` (summed over every time the search tried the
+    action): ``candidates`` (targets evaluated), ``out_of_reach``,
+    ``in_collision`` with ``collision:<name>`` per obstacle or object hit,
+    ``path`` with ``path:<name>``, ``filtered:<filter>`` (MoveToPick filters),
+    ``slots`` (PalletizationMove), ``branch_limit`` / ``target_limit`` /
+    ``planned_limit`` when a search limit cut the action short.
     """
 
     label: str
@@ -1069,8 +1075,9 @@ def _describe(g: _Log, constraint: str) -> str:
     if c.get("in_collision"):
         names = sorted(((v, k.split(":", 1)[1]) for k, v in c.items()
                         if k.startswith("collision:")), key=lambda e: (-e[0], e[1]))
-        parts.append(f"{c['in_collision']} in collision with "
-                     + ", ".join(f"{nm} ({v})" if len(names) > 1 else nm for v, nm in names))
+        shown = ", ".join(f"{nm} ({v})" if len(names) > 1 else nm for v, nm in names[:3])
+        more = f" and {len(names) - 3} more" if len(names) > 3 else ""
+        parts.append(f"{c['in_collision']} in collision with {shown}{more}")
     if c.get("out_of_reach"):
         parts.append(f"{c['out_of_reach']} out of reach")
     if c.get("path"):
