@@ -7,14 +7,14 @@ robot:
 tools:
   - name: suction_pad
     kind: suction
-    size: [0.20, 0.14]
+    size: [0.12, 0.10]  # smaller than the top of the smallest case, so it never overhangs
     tcp: {position: [0.0, 0.0, 0.15]}
     outputs: [1]
     max_payload: 12.0
     geometry:
       - shape: {type: cylinder, radius: 0.04, length: 0.08}
         pose: {position: [0.0, 0.0, 0.04]}
-      - shape: {type: box, half_extents: [0.10, 0.07, 0.03]}
+      - shape: {type: box, half_extents: [0.06, 0.05, 0.03]}
         pose: {position: [0.0, 0.0, 0.115]}
 obstacles:
   - name: pedestal
