@@ -90,7 +90,8 @@ class RunManager:
         self.runs[m.run_id] = m
         self._forget_old()
         if self.scene is not None and m.cell:
-            self.scene.follow_run(m.run_id, m.cell)
+            # Loading a cell's meshes takes a moment: not on the event loop.
+            await asyncio.to_thread(self.scene.follow_run, m.run_id, m.cell)
         await run.start()
         m.status = "running"
         m.pump = asyncio.create_task(self._pump(m, queue))

@@ -100,6 +100,14 @@ def test_build_program_by_dragging_diagnostics_save_and_reload(page, server):
         "document.querySelector('[data-testid=compile-state]').textContent === 'ok'",
         timeout=LONG)
     assert "has-error" not in page.locator("[data-testid=node-wait_1]").get_attribute("class")
+    # Copy, paste and delete with the keyboard.
+    page.click("[data-testid=node-wait_1]")
+    page.keyboard.press("Control+c")
+    page.keyboard.press("Control+v")
+    page.wait_for_selector("[data-testid=node-wait_2]")
+    page.keyboard.press("Delete")
+    page.wait_for_selector("[data-testid=node-wait_2]", state="detached")
+    assert page.locator("[data-testid=node-wait_1]").count() == 1
     # Undo brings the diagnostic back, redo removes it again.
     page.locator("[data-testid=canvas]").click(position={"x": 5, "y": 5})
     page.keyboard.press("Control+z")
@@ -176,6 +184,11 @@ def test_shipped_sample_runs_to_the_end(page, server):
     status = page.locator("[data-testid=run-status]").inner_text()
     page.click("[data-testid=bottom-problems]")
     assert status == "finished", page.locator(".bottom-body").all_inner_texts()
+    # The 3D view followed the robot of the run.
+    assert server.api("GET", "api/scene/joints")["source"] == "run"
+    # The timeline shows every plan-routine invocation of the run.
+    page.click("[data-testid=bottom-timeline]")
+    assert page.locator("[data-testid=timeline-row]").count() >= 2
 
 
 def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
