@@ -92,7 +92,7 @@ def bench(label: str, robot, obstacles, n: int, rng) -> None:
     Q, F = samples(robot, world, rng, n)
     m = max(200, n // 20)
     print(f"\n## {label}: {robot.dof}-DoF, {len(world.obstacle_names)} obstacles, "
-          f"{sum(b.count for b, _ in world._bodies())} spheres, "
+          f"{sum(b.count for b, _, _ in world._bodies())} spheres, "
           f"{len(mesh.geom.collisionPairs)} mesh pairs; "
           f"{world.configs_free(Q).mean():.0%} of uniform samples free")
     rows = []

@@ -45,8 +45,10 @@ BOX, CYLINDER, SPHERE = 0, 1, 2
 #   sp: float64 (ns, 4)   sphere centre in its joint frame, radius
 #   bi: int64 (nb, 3)     joint, first sphere, end sphere
 #   bf: float64 (nb, 4)   bounding sphere of the body (centre in joint frame, radius)
-#   of: float64 (no, 15)  obstacle: R_world_obs row-major (9), p (3), params (3)
-#   oi: int64 (no,)       obstacle type
+#   of: float64 (no, 23)  obstacle: R_world_obs row-major (9), p (3), params (3),
+#                         bounding sphere (4), bounding sphere of its group (4, on the
+#                         group's first obstacle)
+#   oi: int64 (no, 2)     obstacle type, end of its group (on the group's first obstacle)
 #   mk: uint8 (no, nb)    1 = body b is checked against obstacle o
 #   pr: int64 (npairs, 2) body pairs checked for self collision
 
@@ -101,7 +103,7 @@ def _sdf(of, oi, o, x, y, z):
     lx = of[o, 0] * dx + of[o, 3] * dy + of[o, 6] * dz
     ly = of[o, 1] * dx + of[o, 4] * dy + of[o, 7] * dz
     lz = of[o, 2] * dx + of[o, 5] * dy + of[o, 8] * dz
-    t = oi[o]
+    t = oi[o, 0]
     if t == 0:
         qx = abs(lx) - of[o, 12]
         qy = abs(ly) - of[o, 13]
@@ -152,15 +154,29 @@ def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
         BC[b, 2] = z
     for b in range(nb):
         rb = bf[b, 3] + margin
-        for o in range(no):
-            if mk[o, b] == 0:
+        bx, by, bz = BC[b, 0], BC[b, 1], BC[b, 2]
+        g = 0
+        while g < no:  # obstacle groups: a bounding sphere each, then their members
+            end = oi[g, 1]
+            dx, dy, dz = bx - of[g, 19], by - of[g, 20], bz - of[g, 21]
+            rr = rb + of[g, 22]
+            if dx * dx + dy * dy + dz * dz >= rr * rr:
+                g = end
                 continue
-            if _sdf(of, oi, o, BC[b, 0], BC[b, 1], BC[b, 2]) >= rb:
-                continue
-            _body_spheres(T, sp, bi, b, W, done)
-            for s in range(bi[b, 1], bi[b, 2]):
-                if _sdf(of, oi, o, W[s, 0], W[s, 1], W[s, 2]) < sp[s, 3] + margin:
-                    return True
+            for o in range(g, end):
+                if mk[o, b] == 0:
+                    continue
+                dx, dy, dz = bx - of[o, 15], by - of[o, 16], bz - of[o, 17]
+                rr = rb + of[o, 18]
+                if dx * dx + dy * dy + dz * dz >= rr * rr:
+                    continue
+                if _sdf(of, oi, o, bx, by, bz) >= rb:
+                    continue
+                _body_spheres(T, sp, bi, b, W, done)
+                for s in range(bi[b, 1], bi[b, 2]):
+                    if _sdf(of, oi, o, W[s, 0], W[s, 1], W[s, 2]) < sp[s, 3] + margin:
+                        return True
+            g = end
     for k in range(pr.shape[0]):
         a = pr[k, 0]
         b = pr[k, 1]
@@ -172,7 +188,14 @@ def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
             continue
         _body_spheres(T, sp, bi, a, W, done)
         _body_spheres(T, sp, bi, b, W, done)
+        rbb = bf[b, 3] + margin
         for s in range(bi[a, 1], bi[a, 2]):
+            dx = W[s, 0] - BC[b, 0]
+            dy = W[s, 1] - BC[b, 1]
+            dz = W[s, 2] - BC[b, 2]
+            rr = sp[s, 3] + rbb
+            if dx * dx + dy * dy + dz * dz >= rr * rr:
+                continue  # this sphere misses b's bounding sphere
             for t in range(bi[b, 1], bi[b, 2]):
                 dx = W[s, 0] - W[t, 0]
                 dy = W[s, 1] - W[t, 1]
@@ -388,6 +411,56 @@ def _projection(o: _Obstacle, u: np.ndarray) -> tuple[float, float]:
     else:
         e = o.params[0]
     return c - e, c + e
+
+
+def _bounding_sphere(o: _Obstacle) -> tuple[float, float, float, float]:
+    c = o.T[:3, 3]
+    if o.kind == BOX:
+        r = float(np.linalg.norm(o.params))
+    elif o.kind == CYLINDER:
+        r = math.hypot(o.params[0], o.params[1])
+    else:
+        r = o.params[0]
+    return (float(c[0]), float(c[1]), float(c[2]), r)
+
+
+def _merged(a, b):
+    """Smallest sphere containing spheres a and b (centre xyz, radius)."""
+    ca, cb = np.array(a[:3]), np.array(b[:3])
+    d = float(np.linalg.norm(cb - ca))
+    if d + b[3] <= a[3]:
+        return a
+    if d + a[3] <= b[3]:
+        return b
+    r = (d + a[3] + b[3]) / 2
+    c = ca + (cb - ca) * ((r - a[3]) / d)
+    return (float(c[0]), float(c[1]), float(c[2]), r)
+
+
+def _grouped(obstacles: list[_Obstacle]):
+    """Obstacles reordered into groups of neighbours (a bin's walls and floor) with the
+    bounding sphere of each group: ``(obstacles, [(start, end, sphere)])``."""
+    groups = [([o], _bounding_sphere(o)) for o in obstacles]
+    while True:
+        best = None
+        for i in range(len(groups)):
+            for j in range(i + 1, len(groups)):
+                m = _merged(groups[i][1], groups[j][1])
+                # merge when the union's sphere is hardly larger than the bigger part's
+                if m[3] <= 1.25 * max(groups[i][1][3], groups[j][1][3]) and (
+                    best is None or m[3] < best[0][3]
+                ):
+                    best = (m, i, j)
+        if best is None:
+            break
+        m, i, j = best
+        groups[i] = (groups[i][0] + groups[j][0], m)
+        del groups[j]
+    out, spans = [], []
+    for members, sphere in groups:
+        spans.append((len(out), len(out) + len(members), sphere))
+        out += members
+    return out, spans
 
 
 def _chain(robot) -> tuple[np.ndarray, np.ndarray]:
@@ -652,13 +725,14 @@ class CollisionWorld:
 
     # ------------------------------------------------------------------ packing
 
-    def _bodies(self) -> list[tuple[BodySpheres, str]]:
-        """Bodies in kernel order with their role: link, tool or attached."""
-        out = [(b, "link") for b in self._r.links]
+    def _bodies(self) -> list[tuple[BodySpheres, str, frozenset[str]]]:
+        """Bodies in kernel order (held objects, tool, then links from the flange down:
+        the likeliest to collide first) with their role and ignored names."""
+        out = [(a.spheres, "attached", a.ignore) for a in self._attached.values()]
         t = self._r.tools[self._tool]
         if t is not None:
-            out.append((t, "tool"))
-        out += [(a.spheres, "attached") for a in self._attached.values()]
+            out.append((t, "tool", frozenset()))
+        out += [(b, "link", frozenset()) for b in reversed(self._r.links)]
         return out
 
     def _packed(self):
@@ -666,34 +740,36 @@ class CollisionWorld:
             return self._pack
         r = self._r
         bodies = self._bodies()
-        obstacles = self._static + [e for _, e in self._objects.values()]
+        obstacles, groups = _grouped(self._static + [e for _, e in self._objects.values()])
         nb, no = len(bodies), len(obstacles)
         sp = np.concatenate(
-            [np.hstack([b.centres, b.radii[:, None]]) for b, _ in bodies]
+            [np.hstack([b.centres, b.radii[:, None]]) for b, _, _ in bodies]
         ).astype(float)
         bi = np.zeros((nb, 3), dtype=np.int64)
         bf = np.zeros((nb, 4))
         k = 0
-        for i, (b, _) in enumerate(bodies):
+        for i, (b, _, _) in enumerate(bodies):
             bi[i] = (b.joint, k, k + b.count)
             c = 0.5 * (b.centres.min(axis=0) + b.centres.max(axis=0))
             bf[i, :3] = c
             bf[i, 3] = float(np.max(np.linalg.norm(b.centres - c, axis=1) + b.radii))
             k += b.count
-        of = np.zeros((no, 15))
-        oi = np.zeros(no, dtype=np.int64)
+        of = np.zeros((no, 23))
+        oi = np.zeros((no, 2), dtype=np.int64)
         for i, o in enumerate(obstacles):
             of[i, :9] = o.T[:3, :3].reshape(-1)
             of[i, 9:12] = o.T[:3, 3]
-            of[i, 12:] = o.params
-            oi[i] = o.kind
+            of[i, 12:15] = o.params
+            of[i, 15:19] = _bounding_sphere(o)
+            oi[i, 0] = o.kind
+        for start, end, sphere in groups:
+            oi[start, 1] = end
+            of[start, 19:23] = sphere
         mk = np.zeros((no, nb), dtype=np.uint8)
         pruned: dict[tuple[str, str], float] = {}
-        attached = list(self._attached.values())
-        for i, (b, role) in enumerate(bodies):
+        for i, (b, role, ignore) in enumerate(bodies):
             if b.joint == 0:
                 continue  # fixed to the base: never moves relative to the cell
-            ignore = attached[i - (nb - len(attached))].ignore if role == "attached" else ()
             ax = r.axial.get(b.name) if role == "link" else None
             for o, ob in enumerate(obstacles):
                 mk[o, i] = ob.name not in ignore
@@ -702,23 +778,22 @@ class CollisionWorld:
                     if lo > ax[2] + self.margin or hi < ax[1] - self.margin:
                         mk[o, i] = 0  # never reachable: see _axial_ranges
                         pruned[(b.name, ob.name)] = max(lo - ax[2], ax[1] - hi)
-        index = {b.name: i for i, (b, role) in enumerate(bodies) if role == "link"}
+        index = {b.name: i for i, (b, role, _) in enumerate(bodies) if role == "link"}
         pairs: list[tuple[int, int]] = []
         for a, b in r.link_pairs:
             pairs.append((index[a], index[b]))
-        for i, (b, role) in enumerate(bodies):
+        for i, (b, role, ignore) in enumerate(bodies):
             if role == "tool":
                 pairs += [(index[n], i) for n in r.tool_links]
             elif role == "attached":
-                ignore = attached[i - (nb - len(attached))].ignore
-                for j, (lb, lrole) in enumerate(bodies):
+                # not the tool, nor links on the flange joint, nor other held objects:
+                # none of those move relative to it
+                for j, (lb, lrole, _) in enumerate(bodies):
                     if lrole == "link" and lb.joint != b.joint and lb.name not in ignore:
                         pairs.append((j, i))
-                    elif lrole == "attached" and j < i:
-                        pass  # objects held together on one tool do not move relative
         pr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
         self._pack = (r.jf, r.ji, sp, bi, bf, of, oi, mk, pr)
-        self._names = ([b.name for b, _ in bodies], [o.name for o in obstacles], pairs)
+        self._names = ([b.name for b, _, _ in bodies], [o.name for o in obstacles], pairs)
         self._pruned = pruned
         return self._pack
 

@@ -131,12 +131,25 @@ def subdivide(V: np.ndarray, F: np.ndarray, h: float) -> np.ndarray:
 # --------------------------------------------------------------------------- fitting
 
 
-def _enclosing_centre(P: np.ndarray, iters: int = 100) -> np.ndarray:
+@njit(cache=True)
+def _enclosing_centre(P, iters=100):
     """Approximate minimum enclosing ball centre (Bădoiu–Clarkson iterations)."""
-    c = 0.5 * (P.min(axis=0) + P.max(axis=0))
+    c = np.empty(3)
+    for k in range(3):
+        c[k] = 0.5 * (P[:, k].min() + P[:, k].max())
     for i in range(1, iters + 1):
-        far = P[np.argmax(np.einsum("ij,ij->i", P - c, P - c))]
-        c = c + (far - c) / (i + 1)
+        best = -1.0
+        far = 0
+        for j in range(P.shape[0]):
+            dx = P[j, 0] - c[0]
+            dy = P[j, 1] - c[1]
+            dz = P[j, 2] - c[2]
+            d = dx * dx + dy * dy + dz * dz
+            if d > best:
+                best = d
+                far = j
+        for k in range(3):
+            c[k] += (P[far, k] - c[k]) / (i + 1)
     return c
 
 
@@ -179,7 +192,7 @@ def fit_spheres(
                 # only points far from the box centre can be the farthest: keep those
                 mid = 0.5 * (P.min(axis=0) + P.max(axis=0))
                 dd = np.einsum("ij,ij->i", P - mid, P - mid)
-                C[j] = _enclosing_centre(P[dd >= 0.5 * dd.max()])
+                C[j] = _enclosing_centre(np.ascontiguousarray(P[dd >= 0.5 * dd.max()]))
         D = far(C)
         R = np.array([D[lab == j, j].max() if np.any(lab == j) else 0.0 for j in range(k)])
         # Move a triangle to a sphere that already contains it (never grows a radius),
@@ -412,14 +425,15 @@ def fit_surfaces(
     if k is not None:
         C, R = fit_spheres(tris, k)
     else:
-        best = None
+        best, stale = None, 0
         for kk in range(min(auto_count(pts), k_max), k_max + 1):
+            stale += 1
             for slices in (True, False):
                 C, R = fit_spheres(tris, kk, slices=slices)
                 score = protrusion(pts, C, R)
                 if best is None or score < best[0] - 1e-3:
-                    best = (score, C, R)
-            if best[0] <= tol:
+                    best, stale = (score, C, R), 0
+            if best[0] <= tol or stale >= 3:
                 break
         if best[0] > tol and cover_max > 0:
             orig = np.concatenate([V[F] for V, F in surfaces])
