@@ -147,10 +147,14 @@ class PalletizationMove(Action):
 
     The slot comes from the pallet's palletisation state (``PlanState.pallets``),
     fitted to the picked box's size; the box may be turned 90° about z.
+    ``offset`` (world frame, e.g. ``Pose(position=(0, 0, 0.1))``) stops the box
+    that far from its slot, for an approach from above by a following
+    RelativeMove; the slot is taken in the palletisation state either way.
     """
 
     pallet: str = "pallet"
     cfg: TrajectoryConfig | None = None
+    offset: Any = None
 
 
 @dataclass

@@ -420,13 +420,16 @@ class Planner:
             self._parsed[id(result)] = (result, parse_perception(result, f"{srv_id}_perception"))
         for name, pstate in state.pallets.items():
             pallet_mod.check_state(pstate, f"{name}_state")
-        self._deadline = t0 + float(time_budget_s)
+
         self._stats = {"candidates": 0, "ik_calls": 0, "collision_checks": 0, "motions": 0,
                        "branches": 0, "backtracks": 0, "backjumps": 0}
         self._logs: dict[int, _Log] = {}
         self._ik_cache: dict[tuple, list[np.ndarray]] = {}
         b = self.backend
         b.begin()
+        # one-time work (sphere fits of new object shapes) is not part of the budget
+        b.prepare(state)
+        self._deadline = time.perf_counter() + float(time_budget_s)
         try:
             world = b.world_for(state)
             prev_T = self.robot.fk_tcp(state.jps, state.active_tool)
@@ -912,19 +915,28 @@ class Planner:
         T_c_tcp = inverse(T_tcp_c)
         tool = st.active_tool
 
+        off = None if a.offset is None else as_matrix(a.offset, f"{a.label}.offset")
+
         def alts():
             for s in slots:
                 T_box = pallet_mod.slot_world_pose(pstate, s)
                 for k in (0, 1):
                     Tb = T_box @ rot_z(math.pi) if k else T_box
-                    yield _Alt(Tb @ T_c_tcp, meta={"slot": s, "k": k})
+                    T = Tb @ T_c_tcp
+                    if off is None:
+                        yield _Alt(T, meta={"slot": s, "k": k, "T_slot": T})
+                        continue
+                    Tw = T.copy()  # offset in world axes, about the TCP point
+                    Tw[:3, :3] = off[:3, :3] @ T[:3, :3]
+                    Tw[:3, 3] = T[:3, 3] + off[:3, 3]
+                    yield _Alt(Tw, meta={"slot": s, "k": k, "T_slot": T})
 
         T_wp_inv = inverse(pallet_mod.T_world_pallet(pstate))
-        for r in self._reach(a, node, alts(), tool, a.cfg, True, lg):
+        for r in self._reach(a, node, alts(), tool, a.cfg, off is None, lg):
             s = r.alt.meta["slot"]
             new_p = copy.deepcopy(pstate)
             for o in st.picked:
-                T_po = T_wp_inv @ r.alt.T @ np.asarray(o["T_tcp_obj"], dtype=float)
+                T_po = T_wp_inv @ r.alt.meta["T_slot"] @ np.asarray(o["T_tcp_obj"], dtype=float)
                 he = half_extents(o)
                 ext = np.abs(T_po[:3, :3]) @ (2 * he)
                 yaw = math.atan2(T_po[1, 0], T_po[0, 0])
@@ -1131,6 +1143,25 @@ class RealBackend:
     def begin(self) -> None:
         """Called at the start of every solve (drops the per-solve caches)."""
         self._ignore_cache: dict[tuple, tuple] = {}
+
+    def prepare(self, state: PlanState) -> None:
+        """Fit the sphere models of object shapes not seen before (kept for later solves)."""
+        objs = [o for res in state.perception.values() for o in res.get("objects", [])]
+        objs += list(state.picked) + list(state.placed)
+        seen: set[str] = getattr(self, "_fitted", set())
+        new = {}
+        for o in objs:
+            key = repr(sorted(o.get("shape", {}).items()))
+            if key not in seen:
+                new[key] = o
+        if not new:
+            return
+        w = self._static.copy()
+        for key, o in new.items():
+            w.attach(dict(o, id=f"__fit_{len(seen)}"), 0, np.eye(4))
+            seen.add(key)
+        self._keep_spheres(w)
+        self._fitted = seen
 
     def default_cfg(self):
         """The default trajectory config."""

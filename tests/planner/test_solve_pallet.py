@@ -82,6 +82,32 @@ def test_palletizing_cycles_pack_the_pallet(pal):
     assert all(s["support"] >= 0.7 for s in slots)
 
 
+def test_palletizing_with_an_approach_from_above(pal):
+    cell, robot, planner = pal
+    half = (0.15, 0.1, 0.075)
+    belt_top = cell.conveyors[0].pose.position[2]
+    box = case("case_a", (0.85, -0.15, belt_top + half[2]), half, "suction_pad")
+    state = PlanState(jps=robot.home.copy(), pallets={"pallet": P.new_state(cell.pallets[0])},
+                      perception={"camera": {"frame": "world", "objects": [box]}})
+    acts = [MoveToPick("pick", "camera", PLANNED),
+            RelativeMove("lift", Pose(position=(0, 0, 0.3)), "world", LIN),
+            PalletizationMove("above", "pallet", PLANNED, offset=Pose(position=(0, 0, 0.1))),
+            RelativeMove("down", Pose(position=(0, 0, -0.1)), "world", LIN),
+            PlaceObject("release"),
+            RelativeMove("retreat", Pose(position=(0, 0, -0.15)), "tool", LIN)]
+    res = planner.solve(state, acts)
+    assert res.ok, res.failure
+    above, down, release = res.steps[2], res.steps[3], res.steps[4]
+    slot = np.asarray(above.slot["pose"]["position"])
+    T_tcp_obj = np.asarray(above.state_after.picked[0]["T_tcp_obj"])
+    np.testing.assert_allclose((above.target_tcp @ T_tcp_obj)[:3, 3], slot + [0, 0, 0.1],
+                               atol=1e-6)
+    np.testing.assert_allclose(release.state_after.placed[0]["pose"]["position"], slot,
+                               atol=1e-6)
+    assert [b["id"] for b in above.state_after.pallets["pallet"]["boxes"]] == ["case_a"]
+    assert down.trajectory is not None
+
+
 def test_no_slot_left_is_reported(pal):
     cell, robot, planner = pal
     full = P.new_state(cell.pallets[0])

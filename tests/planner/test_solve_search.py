@@ -103,6 +103,9 @@ class Backend:
     def begin(self):
         pass
 
+    def prepare(self, state):
+        pass
+
     def default_cfg(self):
         return Cfg()
 
