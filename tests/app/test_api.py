@@ -25,8 +25,8 @@ PROGRAM = {
 }
 
 
-def make_client(tmp_path, **sec) -> TestClient:
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False,
+def make_client(tmp_path, seed: bool = False, **sec) -> TestClient:
+    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=seed,
                     security=SecurityConfig(extra_hosts={"testserver"}, **sec))
     return TestClient(create_app(cfg))
 
@@ -170,10 +170,10 @@ def test_samples_are_seeded_once(tmp_path, monkeypatch):
                                                 "samples", "cells"))
     (samples / "programs" / "demo.json").write_text(json.dumps(PROGRAM))
     monkeypatch.setenv("KILOBOT_SAMPLES", str(samples))
-    with make_client(tmp_path) as c:
+    with make_client(tmp_path, seed=True) as c:
         assert [p["name"] for p in c.get("/api/programs").json()["programs"]] == ["demo"]
         c.delete("/api/programs/demo")
-    with make_client(tmp_path) as c:  # a deleted sample does not come back
+    with make_client(tmp_path, seed=True) as c:  # a deleted sample does not come back
         assert c.get("/api/programs").json()["programs"] == []
 
 

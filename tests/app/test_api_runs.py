@@ -39,7 +39,7 @@ def program(wait_s: float = 0.0, loops: int = 3) -> dict:
 
 @pytest.fixture
 def client(tmp_path):
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False,
+    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=False,
                     security=SecurityConfig(extra_hosts={"testserver"}))
     with TestClient(create_app(cfg)) as c:
         yield c

@@ -15,7 +15,7 @@ POSE = {"position": [0.4, 0.1, 0.3], "orientation": [0.0, 1.0, 0.0, 0.0]}
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    cfg = AppConfig(workspace=tmp_path_factory.mktemp("ws"), scene3d=True,
+    cfg = AppConfig(workspace=tmp_path_factory.mktemp("ws"), scene3d=True, seed_samples=False,
                     security=SecurityConfig(extra_hosts={"testserver"}))
     with TestClient(create_app(cfg)) as c:
         yield c

@@ -14,7 +14,8 @@ from app.security import SecurityConfig, is_loopback
 
 
 def client_for(tmp_path, base_url="http://127.0.0.1:8000", **sec) -> TestClient:
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, security=SecurityConfig(**sec))
+    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=False,
+                    security=SecurityConfig(**sec))
     return TestClient(create_app(cfg), base_url=base_url)
 
 
