@@ -522,16 +522,23 @@ def _shape_params(shape) -> tuple[int, tuple[float, float, float], object]:
 
 
 def _mesh_obb(shape: MeshShape) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """An oriented box (principal axes of the vertices) containing a mesh: its pose in the
+    mesh frame and half extents."""
     import trimesh
 
     m = trimesh.load(shape.path, force="mesh")
-    m.apply_scale(shape.scale) if len(set(shape.scale)) == 1 else m.apply_transform(
-        np.diag([*shape.scale, 1.0])
-    )
-    obb = m.bounding_box_oriented
-    return np.asarray(obb.primitive.transform, float), tuple(
-        float(e) / 2 for e in obb.primitive.extents
-    )
+    V = np.asarray(m.vertices, float) * np.asarray(shape.scale)
+    mean = V.mean(axis=0)
+    _, _, vt = np.linalg.svd(V - mean, full_matrices=False)
+    R = vt.T
+    if np.linalg.det(R) < 0:
+        R[:, 2] = -R[:, 2]
+    L = (V - mean) @ R
+    lo, hi = L.min(axis=0), L.max(axis=0)
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = mean + R @ ((lo + hi) / 2)
+    return T, tuple(float(max(e, 1e-6)) for e in (hi - lo) / 2)
 
 
 def _obstacle(name: str, shape, T: np.ndarray) -> _Obstacle:

@@ -309,3 +309,36 @@ def test_pruned_mesh_clearance_equals_the_full_coal_minimum(ur5):
     for q in [ur5.home, *rng.uniform(ur5.lower, ur5.upper, (8, 6))]:
         full, _ = mesh.min_distance_pair(q)
         assert mesh.min_distance(q) == pytest.approx(full, abs=1e-6)  # EPA tolerance
+
+
+def test_self_collisions_found_by_meshes_are_found_by_spheres(ur5):
+    w = CollisionWorld(ur5, obstacles=[])
+    mesh = w.mesh_model()
+    rng = np.random.default_rng(5)
+    Q = rng.uniform(ur5.lower, ur5.upper, (3000, 6))
+    hits = [q for q in Q if mesh.in_collision(q)]
+    assert len(hits) > 10  # random configurations do fold the arm onto itself
+    links = {b.name for b in ur5.collision_spheres.links} | {"suction"}
+    for q in hits[:50]:
+        pairs = w.collisions(q)
+        assert pairs and all(a in links and b in links for a, b in pairs)
+
+
+def test_mesh_obstacles_are_checked_by_their_bounding_box(ur5, tmp_path):
+    import trimesh
+
+    from planner.cell import MeshShape, Obstacle
+    from planner.geometry import Pose
+
+    path = tmp_path / "post.stl"
+    trimesh.creation.cylinder(radius=0.03, height=0.4, sections=16).export(path)
+    tcp = ur5.fk_tcp(ur5.home, 0)[:3, 3]
+    post = Obstacle(name="post", shape=MeshShape(path=str(path)),
+                    pose=Pose(position=tuple(tcp + [0.0, 0.0, -0.1])))
+    w = CollisionWorld(ur5, obstacles=[post])
+    assert not w.config_free(ur5.home)
+    assert ("suction", "post") in w.collisions(ur5.home)
+    assert ("suction", "post") in w.mesh_model().colliding_pairs(ur5.home)
+    q = ur5.home.copy()
+    q[0] += 1.0
+    assert w.config_free(q) and not w.mesh_model().in_collision(q)
