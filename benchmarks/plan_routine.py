@@ -173,7 +173,8 @@ def main(argv=None) -> int:
     print(f"setup (robot, sphere model, worlds): {setup_s:.2f} s")
     for name, r in (("ours", a), ("plain", b)):
         st = r["median_stats"]
-        print(f"  {name:5s}  median {r['median_s'] * 1e3:8.1f} ms (CPU {r['median_cpu_s'] * 1e3:.1f} ms)"
+        print(f"  {name:5s}  median {r['median_s'] * 1e3:8.1f} ms "
+              f"(CPU {r['median_cpu_s'] * 1e3:.1f} ms)"
               f"   solved {r['solved']}/{r['runs']}"
               f"   candidates {st['candidates']:.0f}, IK poses {st['ik_calls']:.0f}, "
               f"target checks {st['collision_checks']:.0f}, motions {st['motions']:.0f}"

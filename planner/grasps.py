@@ -82,7 +82,10 @@ class GraspCandidate:
 
 
 def pose_dict_matrix(d, where: str = "pose") -> np.ndarray:
-    """4x4 of a pose dict ``{"position", "orientation"}`` (fast path; ValueError naming ``where``)."""
+    """4x4 of a pose dict ``{"position", "orientation"}`` (fast path).
+
+    Raises :class:`PerceptionError` naming ``where`` when the pose is malformed.
+    """
     try:
         p = d["position"]
         q = d.get("orientation", (1.0, 0.0, 0.0, 0.0))

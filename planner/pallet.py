@@ -167,7 +167,8 @@ def _fits(state: dict, boxes, corner, dims, min_support: float) -> float | None:
     area = 0.0
     for b0, b1 in boxes:
         if abs(b1[2] - z) <= 1e-4:
-            area += _overlap_1d(lo[0], hi[0], b0[0], b1[0]) * _overlap_1d(lo[1], hi[1], b0[1], b1[1])
+            area += (_overlap_1d(lo[0], hi[0], b0[0], b1[0])
+                     * _overlap_1d(lo[1], hi[1], b0[1], b1[1]))
     support = float(area / (dx * dy))
     return support if support >= min_support - TOL else None
 
@@ -256,7 +257,8 @@ def candidate_slots(
             yaw = float(sl.get("yaw", 0.0))
             dims = (dy, dx, dz) if abs(math.sin(yaw)) > 0.5 else (dx, dy, dz)
             want = sl.get("dimensions")
-            if want is not None and any(abs(a - b) > 1e-3 for a, b in zip(want, dims, strict=False)):
+            if want is not None and any(abs(a - b) > 1e-3
+                                        for a, b in zip(want, dims, strict=False)):
                 continue
             c = [float(v) for v in sl["center"]]
             corner = (c[0] - dims[0] / 2, c[1] - dims[1] / 2, c[2] - dims[2] / 2)

@@ -120,7 +120,8 @@ class PlanState:
                          dict(self.perception), dict(self.pallets))
 
     def to_json(self) -> dict:
-        """JSON form: ``jps``, ``active_tool``, ``picked``, ``placed``, ``perception``, ``pallets``."""
+        """JSON form: ``jps``, ``active_tool``, ``picked``, ``placed``, ``perception``,
+        ``pallets``."""
         return {
             "jps": [float(v) for v in self.jps],
             "active_tool": int(self.active_tool),
@@ -429,14 +430,13 @@ class Planner:
         b.begin()
         # one-time work (sphere fits of new object shapes) is not part of the budget
         b.prepare(state)
+        world = b.world_for(state)
+        prev_T = self.robot.fk_tcp(state.jps, state.active_tool)
+        # a plan may start in contact (holding an object on its support, the tool on a
+        # placed object): those pairs may separate during the first motion
+        node = _Node(state.copy(), world, prev_T, start_contact=b.start_contact(world, state.jps))
         self._deadline = time.perf_counter() + float(time_budget_s)
         try:
-            world = b.world_for(state)
-            prev_T = self.robot.fk_tcp(state.jps, state.active_tool)
-            # a plan may start in contact (holding an object on its support, the tool on a
-            # placed object): those pairs may separate during the first motion
-            node = _Node(state.copy(), world, prev_T,
-                         start_contact=b.start_contact(world, state.jps))
             steps, _ = self._dfs(actions, 0, node, 0)
             stop = None
         except _Stop as e:
@@ -945,8 +945,9 @@ class Planner:
             st2 = st.copy()
             st2.pallets[a.pallet] = new_p
             n2 = self._moved_node(node, r, tool, state=st2)
-            yield _Branch(self._step(a, r, tool, n2, slot=s.to_json(pstate), symmetry=r.alt.meta["k"],
-                                     objects=[o["id"] for o in st.picked]), n2)
+            step = self._step(a, r, tool, n2, slot=s.to_json(pstate), symmetry=r.alt.meta["k"],
+                              objects=[o["id"] for o in st.picked])
+            yield _Branch(step, n2)
 
     # -- given trajectory ---------------------------------------------------------------------
 

@@ -161,7 +161,8 @@ def test_malformed_perception_names_the_field(bin_cell):
     p = synthetic_bin_perception(bin_cell, 3, 2)
     bad = copy.deepcopy(p)
     bad["objects"][1]["grasps"][1]["pose"]["orientation"] = [2.0, 0, 0, 0]
-    with pytest.raises(PerceptionError, match=r"camera_perception\.objects\[1\]\.grasps\[1\]\.pose"):
+    where = r"camera_perception\.objects\[1\]\.grasps\[1\]\.pose"
+    with pytest.raises(PerceptionError, match=where):
         generate_candidates(bad, bin_cell.tools, where="camera_perception")
     bad = copy.deepcopy(p)
     del bad["objects"][2]["shape"]

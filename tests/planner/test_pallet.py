@@ -1,4 +1,4 @@
-"""Pallet packing: slots stay on the pallet, never overlap, are supported ≥ 70 %, below max height."""
+"""Pallet packing: in bounds, no overlap, support of at least 70 %, below the max height."""
 
 import math
 import random
@@ -97,7 +97,8 @@ def test_fixed_pattern_slots_in_order():
     state = {"pallet": "p", "size": [0.8, 0.6], "max_height": 1.0, "boxes": [],
              "pattern": pattern}
     s = P.candidate_slots(state, (0.3, 0.2, 0.1))
-    assert [x.center for x in s] == [pytest.approx((-0.2, 0.0, 0.05)), pytest.approx((0.2, 0, 0.05))]
+    assert [x.center for x in s] == [pytest.approx((-0.2, 0.0, 0.05)),
+                                     pytest.approx((0.2, 0, 0.05))]
     state = P.place_box(state, s[0], "b0")
     assert [x.center for x in P.candidate_slots(state, (0.3, 0.2, 0.1))] == [
         pytest.approx((0.2, 0.0, 0.05))]

@@ -20,6 +20,7 @@ from planner.motion import TrajectoryConfig, check_limits
 from planner.robot import load_robot
 from planner.solve import Planner, PlanState
 
+BUDGET = 120.0  # a safety stop only: compiling the collision kernels may come first
 LIN = TrajectoryConfig(kind="linear")
 PLANNED = TrajectoryConfig(kind="planned")
 TRAY = {"part_a": {"position": [0.05, 0.55, 0.117], "orientation": [1, 0, 0, 0]},
@@ -62,7 +63,7 @@ def start(robot, perception):
 
 @pytest.fixture(scope="module")
 def plan(planner, robot, perception):
-    res = planner.solve(start(robot, perception), routine())
+    res = planner.solve(start(robot, perception), routine(), time_budget_s=BUDGET)
     assert res.ok, res.failure
     return res
 
@@ -98,7 +99,8 @@ def test_bin_picking_routine_gives_a_full_time_parameterised_plan(plan, robot, p
     T_sym = T_target @ rot_z(2 * np.pi * transfer.symmetry / n)
     np.testing.assert_allclose(T_obj[:3, :3], T_sym[:3, :3], atol=1e-6)
     # state: the object left the perception result, was held, then placed
-    assert pick.objects[0] not in [o["id"] for o in pick.state_after.perception["camera"]["objects"]]
+    left = pick.state_after.perception["camera"]["objects"]
+    assert pick.objects[0] not in [o["id"] for o in left]
     assert [o["id"] for o in lift.state_after.picked] == pick.objects
     assert place.state_after.picked == []
     # the retreat moves back along the TCP z (which points down)
@@ -108,7 +110,8 @@ def test_bin_picking_routine_gives_a_full_time_parameterised_plan(plan, robot, p
 
 
 def test_same_inputs_give_the_same_plan(planner, robot, perception, plan):
-    again = Planner(robot, seed=0).solve(start(robot, perception), routine())
+    again = Planner(robot, seed=0).solve(start(robot, perception), routine(),
+                                         time_budget_s=BUDGET)
     assert again.ok
     for s, t in zip(plan.steps, again.steps, strict=True):
         assert (s.objects, s.grasp, s.symmetry, s.ik_branch) == (t.objects, t.grasp, t.symmetry,
@@ -124,7 +127,7 @@ def test_pick_failure_out_of_reach_names_the_action(planner, robot, perception):
         o = dict(o, pose={"position": [3.0, 0.0, 0.5], "orientation": [1, 0, 0, 0]})
         far["objects"].append(o)
     res = planner.solve(PlanState(jps=robot.home.copy(), perception={"camera": far}),
-                        [MoveToPick("grab", "camera")])
+                        [MoveToPick("grab", "camera")], time_budget_s=BUDGET)
     f = res.failure
     assert (f.label, f.kind, f.constraint) == ("grab", "MoveToPick", "reachability")
     assert f.counts["candidates"] == 48 and f.counts["out_of_reach"] == 48
@@ -138,7 +141,7 @@ def test_pick_failure_in_collision_counts_the_obstacle(planner, robot, perceptio
         p = [0.45 + 0.1 * i, 0.35, -0.04]
         sunk["objects"].append(dict(o, pose={"position": p, "orientation": [1, 0, 0, 0]}))
     res = planner.solve(PlanState(jps=robot.home.copy(), perception={"camera": sunk}),
-                        [MoveToPick("grab", "camera")])
+                        [MoveToPick("grab", "camera")], time_budget_s=BUDGET)
     f = res.failure
     assert f.label == "grab" and f.constraint == "collision"
     assert f.counts["in_collision"] == f.counts["candidates"] - f.counts.get("out_of_reach", 0)
@@ -151,13 +154,13 @@ def test_placed_object_blocks_a_later_motion(planner, robot, plan):
     T = robot.fk_tcp(plan.steps[2].target_q, 0).copy()
     T[2, 3] -= 0.02
     after = plan.steps[-1].state_after
-    res = planner.solve(after, [MovePose("press", T, PLANNED)])
+    res = planner.solve(after, [MovePose("press", T, PLANNED)], time_budget_s=BUDGET)
     assert not res.ok
     placed_id = after.placed[0]["id"]
     assert res.failure.label == "press" and res.failure.counts.get(f"collision:{placed_id}")
     # the same motion without the placed object is free
     empty = PlanState(jps=after.jps.copy(), perception={"camera": after.perception["camera"]})
-    assert planner.solve(empty, [MovePose("press", T, PLANNED)]).ok
+    assert planner.solve(empty, [MovePose("press", T, PLANNED)], time_budget_s=BUDGET).ok
 
 
 def test_move_joint_and_move_pose(planner, robot):
@@ -165,7 +168,8 @@ def test_move_joint_and_move_pose(planner, robot):
     q1 = robot.home + np.array([0.3, 0.1, -0.1, 0.0, 0.2, 0.0])
     T = robot.fk_tcp(q1, 0)
     res = planner.solve(st, [MoveJoint("j", list(q1)), MovePose("p", robot.fk_tcp(robot.home, 0)),
-                             RelativeMove("r", Pose(position=(0.05, 0, 0)), "tool", LIN)])
+                             RelativeMove("r", Pose(position=(0.05, 0, 0)), "tool", LIN)],
+                        time_budget_s=BUDGET)
     assert res.ok, res.failure
     j, p, r = res.steps
     np.testing.assert_allclose(j.target_q, q1, atol=1e-9)
@@ -183,12 +187,12 @@ def test_move_joint_and_move_pose(planner, robot):
 def test_move_trajectory_by_variable(planner, robot, plan):
     wire = plan.steps[1].trajectory.to_wire()  # the lift, replayed from its start
     st = plan.steps[0].state_after
-    res = planner.solve(st, [MoveTrajectoryByVariable("replay", wire)])
+    res = planner.solve(st, [MoveTrajectoryByVariable("replay", wire)], time_budget_s=BUDGET)
     assert res.ok, res.failure
     np.testing.assert_allclose(res.steps[0].target_q, plan.steps[1].target_q)
     assert res.steps[0].certificate.ok
-    res = planner.solve(PlanState(jps=robot.home.copy()), [MoveTrajectoryByVariable("replay",
-                                                                                     wire)])
+    res = planner.solve(PlanState(jps=robot.home.copy()),
+                        [MoveTrajectoryByVariable("replay", wire)], time_budget_s=BUDGET)
     assert res.failure.constraint == "start_mismatch"
 
 
@@ -198,6 +202,6 @@ def test_select_chooses_the_option_that_can_be_planned(planner, robot):
     T_table[2, 3] = -0.02  # the TCP inside the table
     acts = [Select("where", {"table": [MovePose("down", T_table, PLANNED)],
                              "air": [MovePose("up", T_free, PLANNED)]})]
-    res = planner.solve(PlanState(jps=robot.home.copy() + 0.1), acts)
+    res = planner.solve(PlanState(jps=robot.home.copy() + 0.1), acts, time_budget_s=BUDGET)
     assert res.ok
     assert [s.label for s in res.steps] == ["where", "up"] and res.steps[0].option == "air"

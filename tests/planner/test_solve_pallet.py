@@ -11,6 +11,7 @@ from planner.motion import TrajectoryConfig, check_limits
 from planner.robot import load_robot
 from planner.solve import Planner, PlanState
 
+BUDGET = 120.0  # a safety stop only: compiling the collision kernels may come first
 LIN = TrajectoryConfig(kind="linear")
 PLANNED = TrajectoryConfig(kind="planned", max_planning_s=0.3)
 DOWN = [0.0, 1.0, 0.0, 0.0]  # TCP z pointing down
@@ -60,7 +61,7 @@ def test_palletizing_cycles_pack_the_pallet(pal):
         state = PlanState(jps=state.jps, pallets=state.pallets, placed=state.placed,
                           perception={"camera": {"frame": "world", "timestamp": 0.0,
                                                  "objects": [box]}})
-        res = planner.solve(state, pallet_routine())
+        res = planner.solve(state, pallet_routine(), time_budget_s=BUDGET)
         assert res.ok, res.failure
         stack = res.steps[2]
         for s in res.steps:
@@ -95,7 +96,7 @@ def test_palletizing_with_an_approach_from_above(pal):
             RelativeMove("down", Pose(position=(0, 0, -0.1)), "world", LIN),
             PlaceObject("release"),
             RelativeMove("retreat", Pose(position=(0, 0, -0.15)), "tool", LIN)]
-    res = planner.solve(state, acts)
+    res = planner.solve(state, acts, time_budget_s=BUDGET)
     assert res.ok, res.failure
     above, down, release = res.steps[2], res.steps[3], res.steps[4]
     slot = np.asarray(above.slot["pose"]["position"])
@@ -117,7 +118,7 @@ def test_no_slot_left_is_reported(pal):
     box = case("case_x", (0.85, -0.15, belt_top + 0.075), (0.15, 0.1, 0.075), "suction_pad")
     state = PlanState(jps=robot.home.copy(), pallets={"pallet": full},
                       perception={"camera": {"frame": "world", "objects": [box]}})
-    res = planner.solve(state, pallet_routine())
+    res = planner.solve(state, pallet_routine(), time_budget_s=BUDGET)
     f = res.failure
     assert (f.label, f.kind, f.constraint) == ("stack", "PalletizationMove", "no_slot")
     assert "no free slot" in f.message
@@ -145,7 +146,7 @@ def test_multi_pick_two_boxes_with_the_zoned_tool(depal):
                       perception={"camera": {"frame": "world", "objects": boxes}})
     acts = [MoveToPick("pick", "camera", PLANNED, min_objects=2, max_objects=2),
             RelativeMove("lift", Pose(position=(0, 0, 0.3)), "world", LIN)]
-    res = planner.solve(state, acts)
+    res = planner.solve(state, acts, time_budget_s=BUDGET)
     assert res.ok, res.failure
     pick = res.steps[0]
     assert len(pick.objects) == 2 and pick.outputs == [1, 2]
@@ -159,5 +160,6 @@ def test_multi_pick_two_boxes_with_the_zoned_tool(depal):
         before = next(b for b in boxes if b["id"] == o["id"])["pose"]["position"]
         np.testing.assert_allclose(T[:3, 3], np.add(before, [0, 0, 0.3]), atol=1e-6)
     # only one box when the filter says so
-    single = planner.solve(state, [MoveToPick("pick", "camera", PLANNED, max_objects=1)])
+    single = planner.solve(state, [MoveToPick("pick", "camera", PLANNED, max_objects=1)],
+                           time_budget_s=BUDGET)
     assert single.ok and len(single.steps[0].objects) == 1

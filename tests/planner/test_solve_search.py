@@ -411,7 +411,8 @@ class FakeZone:
 def test_multi_pick_then_palletize_places_both_boxes():
     g = Gantry()
     g.tools = [FakeTool(name="zoned", outputs=[1, 2], zones=[
-        FakeZone("left", (-0.1, 0.0), (0.2, 0.2), 1), FakeZone("right", (0.1, 0.0), (0.2, 0.2), 2)])]
+        FakeZone("left", (-0.1, 0.0), (0.2, 0.2), 1),
+        FakeZone("right", (0.1, 0.0), (0.2, 0.2), 2)])]
     half = (0.1, 0.1, 0.05)
     boxes = [obj("b0", (0.2, 0.3, 0.05), typ="case", half=half),
              obj("b1", (0.4, 0.3, 0.05), typ="case", half=half)]
