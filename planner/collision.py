@@ -612,6 +612,7 @@ class CollisionWorld:
         w.__dict__.update(self.__dict__)
         w._objects = dict(self._objects)
         w._attached = dict(self._attached)
+        w._mesh = None  # a mesh model refers to its world: each copy builds its own
         return w
 
     def _changed(self) -> None:
@@ -914,12 +915,19 @@ class CollisionWorld:
             return Certificate(first is None, resolution, self.margin, best, "spheres", len(Q),
                                first, "spheres")
         mesh = self.mesh_model()
-        best = math.inf
+        bounds = []
         for q, frac in zip(Q, s, strict=True):
             if first is None and mesh.in_collision(q):
                 pair = mesh.colliding_pairs(q)[0]
                 first = f"{pair[0]} ↔ {pair[1]} at {frac:.2f}"
-            best = min(best, mesh.min_distance(q, below=best))
+            bounds.append(mesh.lower_bounds(q))
+        # Exact minimum with few coal calls: visit configurations by their sphere bound and
+        # stop when no remaining one can beat the best distance measured.
+        best = math.inf
+        for i in np.argsort([b.min() for b in bounds]):
+            if bounds[i].min() >= best:
+                break
+            best = mesh.min_distance(Q[i], below=best, lb=bounds[i])
         return Certificate(first is None, resolution, self.margin, best, "mesh", len(Q), first,
                            "mesh")
 
@@ -1099,23 +1107,29 @@ class MeshModel:
                 out.append(("none", None))
         return out
 
-    def min_distance(self, q, below: float = math.inf) -> float:
-        """Smallest coal distance over the checked pairs at ``q`` (< 0: penetration).
-
-        Exact, but only pairs whose sphere-model lower bound is below the best found
-        so far (and below ``below``) are measured with coal; the bound holds for
-        positive distances, so every pair the spheres find touching is measured.
-        """
-        pin = self._pin
-        q = np.asarray(q, float)
+    def lower_bounds(self, q) -> np.ndarray:
+        """Per mesh pair, a lower bound of its coal distance at ``q`` from the sphere model
+        (``-inf`` where the spheres touch: the bound holds for positive distances only)."""
         if self._bounds is None:
             self._bounds = self._bound_index()
-        Dbo, Dpr = self.world._distance_tables(q)
+        Dbo, Dpr = self.world._distance_tables(np.asarray(q, float))
         lb = np.empty(len(self._bounds))
         for k, (kind, ref) in enumerate(self._bounds):
             lb[k] = (Dbo[ref] if kind == "bo" else Dpr[ref] if kind == "pr"
                      else ref if kind == "fixed" else -math.inf)
-        lb[lb <= 0] = -math.inf  # a bound on distance, not on penetration depth
+        lb[lb <= 0] = -math.inf
+        return lb
+
+    def min_distance(self, q, below: float = math.inf, lb: np.ndarray | None = None) -> float:
+        """Smallest coal distance over the checked pairs at ``q`` (< 0: penetration), or
+        ``below`` if every pair is at least that far.
+
+        Exact, but only pairs whose sphere-model lower bound (:meth:`lower_bounds`) is
+        below the best found so far are measured with coal.
+        """
+        pin = self._pin
+        q = np.asarray(q, float)
+        lb = self.lower_bounds(q) if lb is None else lb
         pin.updateGeometryPlacements(self.world.robot.model, self._pdata, self.geom, self._data, q)
         best = below
         for k in np.argsort(lb):

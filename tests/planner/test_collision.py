@@ -342,3 +342,16 @@ def test_mesh_obstacles_are_checked_by_their_bounding_box(ur5, tmp_path):
     q = ur5.home.copy()
     q[0] += 1.0
     assert w.config_free(q) and not w.mesh_model().in_collision(q)
+
+
+def test_certificate_clearance_is_the_exact_mesh_minimum(ur5):
+    w = CollisionWorld(ur5)
+    q1 = ur5.home.copy()
+    q1[0] += 0.4
+    q1[1] += 0.3
+    path = np.stack([ur5.home, q1])
+    cert = w.certify(path, resolution=0.05)
+    mesh = w.mesh_model()
+    full = min(mesh.min_distance_pair(ur5.home + t * (q1 - ur5.home))[0]
+               for t in np.linspace(0, 1, cert.checked_configs))
+    assert cert.min_clearance == pytest.approx(full, abs=1e-9)
