@@ -549,8 +549,8 @@ class Planner:
             u = upstream[-1]
             note = (f" (after {g.expansions} choice(s) of {u.action.kind} {u.action.label!r})"
                     if g.expansions > 1 else "")
-        for world, q in g.blocked:
-            for n in self.backend.blocking_names(world, q):
+        for world, q, exclude in g.blocked:
+            for n in self.backend.blocking_names(world, q, exclude):
                 g.add(f"collision:{n}")
         g.blocked = []
         constraint = g.constraint or _dominant(g.counts)
@@ -686,7 +686,8 @@ class Planner:
                 if not qs:
                     lg.add("out_of_reach")
                     continue
-                world = node.view(b, alt.remove, t)
+                # the objects a pick touches are left out of the check, not out of the world
+                world = node.view(b, (), t)
                 if linear:
                     qs = qs[:1]
                 blocked = None
@@ -697,9 +698,9 @@ class Planner:
                         yield alt, t, rank, q, {}
                         continue
                     self._stats["collision_checks"] += 1
-                    free, end_ignore = b.target_check(world, q, place_end)
+                    free, end_ignore = b.target_check(world, q, place_end, alt.remove)
                     if not free:
-                        blocked = blocked if blocked is not None else (world, q)
+                        blocked = blocked if blocked is not None else (world, q, alt.remove)
                         if not {"world", "held"} <= lg.deps:
                             lg.deps |= b.collision_kinds(world, q)
                         continue
@@ -1297,18 +1298,25 @@ class RealBackend:
         return [list(q[k][:max_solutions]) for q, k in zip(Q, keep, strict=True)]
 
     # -- checks
-    def target_check(self, world, q, place_end: bool) -> tuple[bool, dict]:
+    def target_check(self, world, q, place_end: bool, exclude=()) -> tuple[bool, dict]:
         """Whether ``q`` is free; for a place (``place_end``), the held objects may touch
-        what they are put on: returns those partners, to ignore at the end of the motion."""
+        what they are put on: returns those partners, to ignore at the end of the motion.
+
+        ``exclude``: objects left out of the check (those a pick touches), without
+        building a world without them.
+        """
         if world.config_free(q):
             return True, {}
-        if not place_end:
+        if not place_end and not exclude:
             return False, {}
+        pairs = [p for p in world.collisions(q) if not (set(p) & set(exclude))]
+        if not place_end:
+            return not pairs, {}
         held = set(world.attached_ids)
         is_robot = _robot_test(world)
         ignore: dict[str, set[str]] = {}
         robot_hit = False
-        for a, b in world.collisions(q):
+        for a, b in pairs:
             if (a in held) != (b in held) and not (is_robot(a) or is_robot(b)):
                 o, other = (a, b) if a in held else (b, a)
                 ignore.setdefault(o, set()).add(other)
@@ -1335,9 +1343,10 @@ class RealBackend:
                 out.add("world")
         return out
 
-    def blocking_names(self, world, q) -> list[str]:
-        """Names of what a configuration collides with (obstacles, objects, or ``self``)."""
-        return sorted(set(_pair_names(world, q))) or ["unknown"]
+    def blocking_names(self, world, q, exclude=()) -> list[str]:
+        """Names of what a configuration collides with (obstacles, objects, or ``self``),
+        leaving out the objects ``exclude``."""
+        return sorted(set(_pair_names(world, q)) - set(exclude)) or ["unknown"]
 
     def direct_cfg(self, cfg):
         """The config of the direct joint line tried before planning (same speed)."""

@@ -153,14 +153,14 @@ class Backend:
             out.append([p.copy()] if np.all(np.abs(p) <= 1.0) else [])
         return out
 
-    def target_check(self, world, q, place_end):
-        return not world.blocking(q), {}
+    def target_check(self, world, q, place_end, exclude=()):
+        return not set(world.blocking(q)) - set(exclude), {}
 
     def collision_kinds(self, world, q):
         return {"world"} if any(n not in self.static for n in world.blocking(q)) else set()
 
-    def blocking_names(self, world, q):
-        return world.blocking(q) or ["unknown"]
+    def blocking_names(self, world, q, exclude=()):
+        return sorted(set(world.blocking(q)) - set(exclude)) or ["unknown"]
 
     def motion(self, world, q0, goal, cfg, tool, *, seed, linear, start_world=None,
                end_remove=(), end_ignore=None, contact_distance=0.05, end_world=None):
