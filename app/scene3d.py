@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import queue
 import threading
 from pathlib import Path
 from typing import Any
@@ -78,7 +79,15 @@ class Scene3D:
         self._links: list[tuple[Any, int, np.ndarray]] = []
         self._mesh_cache: dict[str, Any] = {}
         self._paths = 0
+        self._attached: list[tuple[int, np.ndarray]] = []
+        self._attached_handles: list = []
         self.gizmo_updates = 0
+        # Run events are drawn on a worker thread so the app's event loop (which also
+        # runs the interpreter and the simulated robot) never waits for the 3D view.
+        self._inbox: queue.Queue = queue.Queue()
+        self._latest_joints: tuple[str, list] | None = None
+        self._worker = threading.Thread(target=self._drain, name="scene3d", daemon=True)
+        self._worker.start()
 
     @property
     def port(self) -> int:
@@ -86,8 +95,34 @@ class Scene3D:
         return int(self.server.get_port())
 
     def stop(self) -> None:
-        """Stop the viser server."""
+        """Stop the worker and the viser server."""
+        self._inbox.put(None)
+        self._worker.join(5)
         self.server.stop()
+
+    def flush(self, timeout: float = 10.0) -> None:
+        """Wait until every event handed to :meth:`on_event` is drawn."""
+        done = threading.Event()
+        self._inbox.put(done)
+        done.wait(timeout)
+
+    def _drain(self) -> None:
+        while True:
+            item = self._inbox.get()
+            if item is None:
+                return
+            if isinstance(item, threading.Event):
+                item.set()
+                continue
+            if item == "joints":
+                latest, self._latest_joints = self._latest_joints, None
+                if latest is not None and latest[0] == self.run_id:
+                    self.set_joints(latest[1], source="run")
+                continue
+            try:
+                self._draw(*item)
+            except Exception:
+                log.exception("3D view could not show an event")
 
     # ------------------------------------------------------------------ cell
 
@@ -266,6 +301,12 @@ class Scene3D:
                     p = Pose.from_matrix(T)
                     h.position = p.position
                     h.wxyz = p.orientation
+                for h, (tool, T_tcp_obj) in zip(self._attached_handles, self._attached,
+                                                strict=False):
+                    if h is not None:
+                        p = Pose.from_matrix(self.robot.fk_tcp(q, tool) @ T_tcp_obj)
+                        h.position = p.position
+                        h.wxyz = p.orientation
 
     # ------------------------------------------------------------------ runs
 
@@ -280,23 +321,35 @@ class Scene3D:
                 except Exception:
                     pass
             self._paths = 0
+            self._attached, self._attached_handles = [], []
         self._broadcast(SceneStatusMessage(cell=cell, run_id=run_id).model_dump())
 
     def on_event(self, run_id: str, ev: dict) -> None:
-        """Update the scene from one run event (called on the app loop)."""
+        """Queue one run event for the scene (cheap: called on the app loop for every event)."""
         if run_id != self.run_id:
             return
         t = ev.get("type")
         if t == "robot_progress":
             q = ev.get("positions") or ev.get("joints") or ev.get("q")
-            if q is not None:
-                self.set_joints(q, source="run")
-        elif t == "variable_changed":
+            if q:
+                # Only the newest robot position matters: coalesce.
+                pending = self._latest_joints is not None
+                self._latest_joints = (run_id, q)
+                if not pending:
+                    self._inbox.put("joints")
+        elif t in ("variable_changed", "planning_finished"):
+            self._inbox.put((run_id, ev))
+
+    def _draw(self, run_id: str, ev: dict) -> None:
+        if run_id != self.run_id:
+            return
+        t = ev.get("type")
+        if t == "variable_changed":
             name, value = ev.get("name", ""), ev.get("value")
             if name.endswith("_perception") and isinstance(value, dict):
                 self._show_objects("/objects/perceived", value.get("objects", []), OBJECT_COLOUR)
             elif name == "picked_objects" and isinstance(value, list):
-                self._show_objects("/objects/attached", value, ATTACHED_COLOUR)
+                self._show_attached(value)
             elif name == "placed_objects" and isinstance(value, list):
                 self._show_objects("/objects/placed", value, PLACED_COLOUR)
             elif name == "jps" and isinstance(value, list):
@@ -304,7 +357,27 @@ class Scene3D:
         elif t == "planning_finished":
             self._show_paths(ev)
 
-    def _show_objects(self, root: str, objects: list, colour) -> None:
+    def _show_attached(self, objects: list) -> None:
+        """Objects held by the tool: drawn at TCP × ``T_tcp_obj``, following the robot."""
+        with self.lock:
+            self._attached = []
+            with_pose = []
+            for o in objects:
+                if not isinstance(o, dict) or "T_tcp_obj" not in o:
+                    continue
+                T = np.asarray(o["T_tcp_obj"], dtype=float)
+                if T.shape != (4, 4):
+                    continue
+                with_pose.append({**o, "pose": Pose.from_matrix(self._tcp() @ T).model_dump()})
+                self._attached.append((int(o.get("tool", 0)), T))
+            self._attached_handles = self._show_objects("/objects/attached", with_pose,
+                                                        ATTACHED_COLOUR)
+
+    def _tcp(self, tool: int = 0) -> np.ndarray:
+        q = self.joints if self.joints is not None else self.robot.home
+        return self.robot.fk_tcp(q, tool)
+
+    def _show_objects(self, root: str, objects: list, colour) -> list:
         with self.lock:
             try:
                 self.server.scene.remove_by_name(root)  # type: ignore[attr-defined]
@@ -312,6 +385,7 @@ class Scene3D:
                 pass
             from planner.cell import BoxShape, CylinderShape
 
+            handles = []
             for k, o in enumerate(objects):
                 if not isinstance(o, dict):
                     continue
@@ -325,7 +399,8 @@ class Scene3D:
                 except Exception:
                     dims = o.get("dimensions") or [0.05, 0.05, 0.05]
                     s = BoxShape(half_extents=tuple(float(d) / 2 for d in dims[:3]))
-                self._add_shape(f"{root}/{k}_{o.get('id', k)}", s, pose, colour)
+                handles.append(self._add_shape(f"{root}/{k}_{o.get('id', k)}", s, pose, colour))
+        return handles
 
     def _show_paths(self, ev: dict) -> None:
         """Draw the TCP path of every trajectory found in a planning result."""

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 from typing import Any
 
-from fastapi import APIRouter, HTTPException
+from fastapi import APIRouter, HTTPException, Request
+from fastapi.responses import Response
 
 router = APIRouter(prefix="/api", tags=["catalog"])
 
@@ -19,6 +21,11 @@ def load_catalog() -> dict[str, Any]:
 
 
 @router.get("/catalog", summary="Node catalog")
-def get_catalog() -> dict[str, Any]:
+def get_catalog(request: Request) -> Response:
     """Every node type: family, ports, parameter JSON schema, where it is allowed."""
-    return load_catalog()
+    # The registry does not change while the server runs: encode it once.
+    body = getattr(request.app.state, "catalog_json", None)
+    if body is None:
+        body = json.dumps(load_catalog()).encode()
+        request.app.state.catalog_json = body
+    return Response(body, media_type="application/json")

@@ -89,10 +89,12 @@ def test_joint_target_shows_the_tcp_and_run_events_move_the_robot(client):
     assert r["gizmo"] is True
     scene.follow_run("r1", "ur5_bin")
     scene.on_event("r1", {"type": "robot_progress", "positions": q})
+    scene.flush()
     j = client.get("/api/scene/joints").json()
     assert j["source"] == "run" and j["positions"] == pytest.approx(q)
     # Events of another run do not move the robot.
     scene.on_event("other", {"type": "robot_progress", "positions": [0.0] * 6})
+    scene.flush()
     assert client.get("/api/scene/joints").json()["positions"] == pytest.approx(q)
     # Perceived objects and planned paths are drawn without error.
     scene.on_event("r1", {"type": "variable_changed", "name": "camera_perception", "value": {
@@ -101,4 +103,18 @@ def test_joint_target_shows_the_tcp_and_run_events_move_the_robot(client):
     traj = {"joint_names": j["joint_names"],
             "points": [{"t": 0.0, "positions": q}, {"t": 1.0, "positions": [0.0] * 6}]}
     scene.on_event("r1", {"type": "planning_finished", "result": {"trajectory": traj}})
+    scene.flush()
     assert scene._paths == 1
+    # An attached object follows the TCP as the robot moves.
+    T_tcp_obj = [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0.02], [0, 0, 0, 1]]
+    scene.on_event("r1", {"type": "variable_changed", "name": "picked_objects", "value": [
+        {"id": "part_a_0", "tool": 0, "T_tcp_obj": T_tcp_obj,
+         "shape": {"type": "box", "half_extents": [0.04, 0.03, 0.015]}}]})
+    q2 = [0.4, -1.0, 1.2, -1.7, -1.5, 0.0]
+    scene.on_event("r1", {"type": "robot_progress", "positions": q2})
+    scene.flush()
+    (h,) = scene._attached_handles
+    import numpy as np
+
+    want = scene.robot.fk_tcp(np.array(q2), 0) @ np.array(T_tcp_obj, dtype=float)
+    assert np.allclose(h.position, want[:3, 3], atol=1e-6)

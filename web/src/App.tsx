@@ -343,7 +343,6 @@ export default function App() {
         targetHandle: "in",
         className: exc ? "edge-exception" : "",
         animated: !!(run.active && run.active.routine === routine.name && run.active.node === e.to && run.status === "running"),
-        label: e.port,
       };
     });
   }, [routine, typeInfo, program, run.active, run.status]);
@@ -609,6 +608,16 @@ export default function App() {
       if (n) n[field] = value || undefined;
     });
 
+  const cellInfo = cells.find((c) => c.name === program.cell);
+  const choices = useMemo(
+    () => ({
+      routine: program.routines.filter((r) => r.name !== activeRoutine).map((r) => r.name),
+      srv_id: ["camera", "robot", ...(cellInfo?.devices ?? [])],
+      var: Object.keys(program.variables ?? {}),
+      counter_var: Object.keys(program.variables ?? {}),
+    }),
+    [program.routines, program.variables, activeRoutine, cellInfo],
+  );
   const selTarget = selInfo ? targetParams(selInfo.params_schema)[0] : undefined;
   const selKey = selNode ? `${activeRoutine}/${selNode.id}/${JSON.stringify(selTarget ? selNode.params?.[selTarget.name] ?? null : null)}` : "";
   const lastSelectKey = useRef("");
@@ -909,6 +918,7 @@ export default function App() {
                   onChange={(p) => setParams(selNode.id, p)}
                   onTeach={teach}
                   onFocusPose={() => setShow3d(true)}
+                  choices={choices}
                 />
               ) : (
                 <div className="error">Unknown node type {selNode.type}.</div>

@@ -4,6 +4,8 @@ import type { Json, JsonSchema } from "./types";
 
 interface Ctx {
   root: JsonSchema;
+  /** Suggested values for text fields by name (routine names, service ids…). */
+  choices?: Record<string, string[]>;
   onTeach?: (kind: "pose" | "joints", path: string[]) => void;
   onFocusPose?: (path: string[], kind: "pose" | "joints") => void;
 }
@@ -199,7 +201,20 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   } else if (schema.type === "number" || schema.type === "integer") {
     input = <NumberInput testid={testid} integer={schema.type === "integer"} value={(value ?? schema.default) as number | undefined} onChange={props.onChange} />;
   } else if (schema.type === "string") {
-    input = <input type="text" data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />;
+    const options = ctx.choices?.[props.name];
+    const listId = options ? `choices-${path.join("-")}` : undefined;
+    input = (
+      <>
+        <input type="text" list={listId} data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />
+        {options && (
+          <datalist id={listId}>
+            {options.map((o) => (
+              <option key={o} value={o} />
+            ))}
+          </datalist>
+        )}
+      </>
+    );
   } else if (schema.type === "object" && schema.properties) {
     const obj = (value && typeof value === "object" && !Array.isArray(value) ? value : {}) as Record<string, Json>;
     input = (
@@ -295,8 +310,9 @@ export function ParamForm(props: {
   onChange: (p: Record<string, Json>) => void;
   onTeach?: Ctx["onTeach"];
   onFocusPose?: Ctx["onFocusPose"];
+  choices?: Ctx["choices"];
 }) {
-  const ctx: Ctx = { root: props.schema, onTeach: props.onTeach, onFocusPose: props.onFocusPose };
+  const ctx: Ctx = { root: props.schema, onTeach: props.onTeach, onFocusPose: props.onFocusPose, choices: props.choices };
   const root = resolve(props.schema, props.schema);
   const entries = Object.entries(root.properties ?? {});
   if (entries.length === 0) return <div className="muted">This node has no parameters.</div>;
