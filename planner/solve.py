@@ -686,8 +686,7 @@ class Planner:
                 if not qs:
                     lg.add("out_of_reach")
                     continue
-                # the objects a pick touches are left out of the check, not out of the world
-                world = node.view(b, (), t)
+                world = node.view(b, alt.remove, t)
                 if linear:
                     qs = qs[:1]
                 blocked = None
@@ -698,9 +697,9 @@ class Planner:
                         yield alt, t, rank, q, {}
                         continue
                     self._stats["collision_checks"] += 1
-                    free, end_ignore = b.target_check(world, q, place_end, alt.remove)
+                    free, end_ignore = b.target_check(world, q, place_end)
                     if not free:
-                        blocked = blocked if blocked is not None else (world, q, alt.remove)
+                        blocked = blocked if blocked is not None else (world, q, ())
                         if not {"world", "held"} <= lg.deps:
                             lg.deps |= b.collision_kinds(world, q)
                         continue
