@@ -1,0 +1,519 @@
+"""Motions between configurations: joint lines, Cartesian lines and planned paths.
+
+* ``joint``: the straight line in joint space, collision-checked at ``resolution``.
+* ``linear``: the TCP moves on a straight line (position) with a slerp of its
+  orientation; IK along the line stays on one branch; jumps, joint-limit
+  crossings and singular configurations (manipulability below a threshold)
+  are refused with a reason.
+* ``planned``: the direct joint line if it is free (one batched check), otherwise
+  OMPL RRTConnect within ``max_planning_s`` followed by *bounded* shortcutting
+  (batched checks of random shortcuts, an iteration bound, then a final check).
+
+Every result is time-parameterised against the robot's limits scaled by
+``speed`` / ``acceleration`` (:mod:`planner.timing`). Failures are data: a
+:class:`MotionResult` with ``ok=False`` and a ``reason`` naming what stopped it.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pinocchio as pin
+from pydantic import BaseModel, ConfigDict, Field
+
+from planner.ik import TWO_PI, ik_numeric, ur_ik_dh_batch, ur_params
+from planner.timing import (
+    Trajectory,
+    check_limits,
+    time_parameterize,
+    time_parameterize_smooth,
+)
+
+__all__ = [
+    "MotionResult",
+    "Trajectory",
+    "TrajectoryConfig",
+    "check_limits",
+    "path_length",
+    "plan_linear",
+    "plan_motion",
+    "shortcut",
+]
+
+RESOLUTION = 0.02
+"""Default collision-check resolution of motions: largest joint step between checks, rad."""
+
+LINEAR_STEP = 0.002
+"""Largest TCP step between IK samples of a Cartesian line, metres."""
+
+LINEAR_ROT_STEP = 0.01
+"""Largest TCP rotation between IK samples of a Cartesian line, radians."""
+
+JUMP_TOL = 0.1
+"""A Cartesian line is refused when a joint moves more than this between samples, rad."""
+
+BOX_MARGIN = 1.5
+"""``planned`` searches first within start/goal's joint box widened by this, radians."""
+
+BOX_SHARE = 0.3
+"""Share of ``max_planning_s`` given to the search in that box before the full limits."""
+
+MANIPULABILITY_MIN = 1e-3
+"""A Cartesian line is refused where the manipulability √det(J Jᵀ) drops below this."""
+
+
+class TrajectoryConfig(BaseModel):
+    """How a motion node moves: path kind, speed and checks."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    kind: Literal["joint", "linear", "planned"] = Field(
+        "joint",
+        description="`joint`: straight line in joint space; `linear`: straight TCP line; "
+        "`planned`: collision-free path search (direct line first) with shortcutting.",
+    )
+    speed: float = Field(
+        1.0, gt=0, le=1, description="Fraction of the robot's joint velocity limits, in (0, 1]."
+    )
+    acceleration: float = Field(
+        1.0, gt=0, le=1,
+        description="Fraction of the robot's joint acceleration limits, in (0, 1].",
+    )
+    max_planning_s: float = Field(
+        1.0, gt=0, description="Time budget of a `planned` search, seconds."
+    )
+    collision: bool = Field(
+        True, description="Check the motion for collisions (turn off only for tests or recovery)."
+    )
+    singularity_check: bool = Field(
+        True, description="Refuse `linear` motions that pass near a singular configuration."
+    )
+
+
+@dataclass
+class MotionResult:
+    """Outcome of planning one motion."""
+
+    ok: bool
+    """Whether a motion was found."""
+    path: np.ndarray | None
+    """Joint waypoints (M, dof) of the geometric path; ``None`` on failure."""
+    trajectory: Trajectory | None
+    """The time-parameterised trajectory; ``None`` on failure."""
+    reason: str | None
+    """Why it failed, e.g. ``"joint line collides: wrist_3_link ↔ screen"``; ``None`` if ok."""
+    planning_s: float
+    """Wall time spent planning (path and timing), seconds."""
+    certificate: object | None = None
+    """The collision check the path passed (``planner.collision.Certificate``), or ``None``
+    when collision checking was off. Built from the checks done while planning
+    (sphere model, at the motion's resolution): ``min_clearance`` is the margin, a lower
+    bound; ``world.certify`` measures the real clearance."""
+    kind: str = "joint"
+    """The trajectory kind that produced it."""
+    stats: dict = field(default_factory=dict)
+    """Details: ``method`` (``direct``/``rrtconnect``), path length before and after
+    shortcutting, shortcut rounds and time, OMPL time, time parameterisation time…"""
+
+
+def path_length(path: np.ndarray) -> float:
+    """Joint-space length of a polyline (sum of Euclidean segment lengths), radians."""
+    path = np.asarray(path, dtype=float)
+    if len(path) < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _fail(reason: str, t0: float, kind: str, **stats) -> MotionResult:
+    return MotionResult(False, None, None, reason, time.perf_counter() - t0, None, kind, stats)
+
+
+def _limits_problem(robot, q, what: str) -> str | None:
+    q = np.asarray(q, dtype=float)
+    if q.shape != (robot.dof,) or not np.all(np.isfinite(q)):
+        return f"{what}: expected {robot.dof} finite joint values, got shape {q.shape}"
+    for i, name in enumerate(robot.joint_names):
+        if q[i] < robot.lower[i] - 1e-9 or q[i] > robot.upper[i] + 1e-9:
+            return (
+                f"{what} outside the joint limits: {name} = {q[i]:.4f} not in "
+                f"[{robot.lower[i]:.4f}, {robot.upper[i]:.4f}]"
+            )
+    return None
+
+
+def _world_for_tool(world, tool: int):
+    if world is not None and getattr(world, "active_tool", tool) != tool:
+        world = world.copy()
+        world.set_active_tool(tool)
+    return world
+
+
+def _pair_text(world, q) -> str:
+    pairs = world.collisions(q)
+    return " ↔ ".join(pairs[0]) if pairs else "(below the margin)"
+
+
+def _densify(P: np.ndarray, resolution: float) -> np.ndarray:
+    """Configurations along a polyline at most ``resolution`` apart per joint (ends included)."""
+    out = [P[:1]]
+    for a, b in zip(P[:-1], P[1:], strict=True):
+        n = max(1, math.ceil(np.abs(b - a).max() / resolution - 1e-12))
+        s = np.arange(1, n + 1)[:, None] / n
+        out.append(a + s * (b - a))
+    return np.concatenate(out)
+
+
+def _first_collision(world, P: np.ndarray, resolution: float) -> tuple[float, str]:
+    """Where along a polyline the first collision is (path fraction) and which pair."""
+    Q = _densify(P, resolution)
+    free = world.configs_free(Q)
+    bad = np.nonzero(~free)[0]
+    if not len(bad):
+        return 1.0, "(none at this resolution)"
+    i = int(bad[0])
+    return i / max(1, len(Q) - 1), _pair_text(world, Q[i])
+
+
+def _certificate(world, path: np.ndarray, resolution: float):
+    from planner.collision import Certificate
+
+    n = len(_densify(np.asarray(path, dtype=float), resolution)) if len(path) > 1 else 1
+    return Certificate(
+        ok=True, resolution=resolution, margin=world.margin, min_clearance=world.margin,
+        model="spheres", checked_configs=n, first_collision=None,
+    )
+
+
+def _scaled_limits(robot, cfg: TrajectoryConfig) -> tuple[np.ndarray, np.ndarray]:
+    return robot.vmax * cfg.speed, robot.amax * cfg.acceleration
+
+
+def _finish(world, robot, path, cfg, t0, kind, resolution, smooth=False, **stats) -> MotionResult:
+    t_timing = time.perf_counter()
+    vmax, amax = _scaled_limits(robot, cfg)
+    if smooth:
+        traj = time_parameterize_smooth(path, vmax, amax, joint_names=robot.joint_names)
+    else:
+        traj = time_parameterize(path, vmax, amax, joint_names=robot.joint_names)
+    cert = _certificate(world, path, resolution) if cfg.collision and world is not None else None
+    stats["timing_s"] = time.perf_counter() - t_timing
+    return MotionResult(True, np.asarray(path), traj, None, time.perf_counter() - t0, cert, kind,
+                        stats)
+
+
+# --------------------------------------------------------------------------- joint & planned
+
+
+def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | None = None, *,
+                tool: int = 0, seed: int = 0, resolution: float = RESOLUTION) -> MotionResult:
+    """Plan a motion from joints ``q0`` to joints ``target`` of kind ``cfg.kind``.
+
+    ``world`` is a ``planner.collision.CollisionWorld`` (its active tool is taken as
+    ``tool``; the world passed in is not modified). ``seed`` seeds the planner.
+    For ``kind="linear"`` the TCP moves on a straight line to the pose of ``target``,
+    which must then be reached on the same IK branch.
+    """
+    cfg = cfg or TrajectoryConfig()
+    t0 = time.perf_counter()
+    kind = cfg.kind
+    for q, what in ((q0, "start"), (target, "target")):
+        problem = _limits_problem(robot, q, what)
+        if problem:
+            return _fail(problem, t0, kind)
+    q0 = np.asarray(q0, dtype=float)
+    target = np.asarray(target, dtype=float)
+    if kind == "linear":
+        res = plan_linear(world, robot, q0, robot.fk_tcp(target, tool), cfg, tool=tool,
+                          resolution=resolution)
+        if res.ok and np.abs(res.path[-1] - target).max() > 1e-6:
+            return _fail("linear: the line reaches the target pose on another IK branch or "
+                         "joint turn than the target joints", t0, kind)
+        return res
+    world = _world_for_tool(world, tool) if cfg.collision else None
+    if world is not None:
+        if not world.config_free(q0):
+            return _fail(f"start in collision: {_pair_text(world, q0)}", t0, kind)
+        if not world.config_free(target):
+            return _fail(f"target in collision: {_pair_text(world, target)}", t0, kind)
+    direct = np.stack([q0, target])
+    if world is None or world.segment_free(q0, target, resolution):
+        return _finish(world, robot, direct, cfg, t0, kind, resolution, method="direct",
+                       length_before=path_length(direct), length_after=path_length(direct))
+    if kind == "joint":
+        frac, pair = _first_collision(world, direct, resolution)
+        return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
+    # planned: first in a box around start and goal (short detours, a smaller space for
+    # the ±2π joints), then within the full joint limits
+    lo = np.maximum(robot.lower, np.minimum(q0, target) - BOX_MARGIN)
+    hi = np.minimum(robot.upper, np.maximum(q0, target) + BOX_MARGIN)
+    budget = cfg.max_planning_s - (time.perf_counter() - t0)
+    raw, ompl_s = _rrtconnect(world, robot, q0, target, BOX_SHARE * budget, resolution, seed,
+                              lo, hi)
+    if raw is None:
+        budget = cfg.max_planning_s - (time.perf_counter() - t0)
+        raw, more = _rrtconnect(world, robot, q0, target, budget, resolution, seed,
+                                robot.lower, robot.upper)
+        ompl_s += more
+    if raw is None:
+        return _fail(
+            f"planned: no collision-free path found within {cfg.max_planning_s:g} s "
+            f"(RRTConnect)", t0, kind, method="rrtconnect", ompl_s=ompl_s,
+        )
+    before = path_length(raw)
+    remaining = cfg.max_planning_s - (time.perf_counter() - t0)
+    t_sc = time.perf_counter()
+    path, iters = shortcut(world, raw, resolution, seed=seed,
+                           max_s=max(0.0, min(0.05, 0.25 * remaining)))
+    shortcut_s = time.perf_counter() - t_sc
+    if not world.path_free(path, resolution):  # final check of the shortened path
+        path = raw
+        if not world.path_free(path, resolution):
+            return _fail("planned: the planner's path failed the final check", t0, kind)
+    return _finish(world, robot, path, cfg, t0, kind, resolution, method="rrtconnect",
+                   ompl_s=ompl_s, length_before=before, length_after=path_length(path),
+                   waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s)
+
+
+class _OMPL:
+    """OMPL is process-global about its random seed; set it once, before the first use."""
+
+    seeded = False
+
+
+def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: int, lo, hi):
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    if not _OMPL.seeded:
+        ou.setLogLevel(ou.LOG_WARN)
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL refuses seed 0
+        _OMPL.seeded = True
+    t0 = time.perf_counter()
+    if budget_s <= 0:
+        return None, 0.0
+    dof = robot.dof
+    space = ob.RealVectorStateSpace(dof)
+    bounds = ob.RealVectorBounds(dof)
+    for i in range(dof):
+        bounds.setLow(i, float(lo[i]))
+        bounds.setHigh(i, float(hi[i]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+    config_free = world.config_free
+    segment_free = world.segment_free
+
+    def valid(state) -> bool:
+        return bool(config_free(np.array(state[0:dof])))
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+
+    class Motion(ob.MotionValidator):
+        def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
+            return bool(segment_free(np.array(s1[0:dof]), np.array(s2[0:dof]), resolution))
+
+    mv = Motion(si)
+    si.setMotionValidator(mv)
+    start, goal = space.allocState(), space.allocState()
+    for i in range(dof):
+        start[i] = float(q0[i])
+        goal[i] = float(q1[i])
+    ss.setStartAndGoalStates(start, goal)
+    planner = og.RRTConnect(si)
+    ss.setPlanner(planner)
+    ss.setup()
+    status = ss.solve(ob.timedPlannerTerminationCondition(float(budget_s)))
+    ok = bool(status) and ss.haveExactSolutionPath()
+    path = None
+    if ok:
+        p = ss.getSolutionPath()
+        path = np.array([p.getState(i)[0:dof] for i in range(p.getStateCount())])
+    return path, time.perf_counter() - t0
+
+
+def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: int = 0,
+             rounds: int = 12, candidates: int = 16, max_s: float = 0.05) -> tuple[np.ndarray, int]:
+    """Shorten a collision-free polyline with bounded random shortcuts.
+
+    First drops every waypoint whose neighbours see each other (greedy), then runs
+    at most ``rounds`` rounds: each draws ``candidates`` random pairs of points on the
+    path and applies the free shortcut with the largest gain (segments checked in
+    order of gain, each check stopping at its first collision). ``max_s`` is a safety stop (the iteration bound
+    decides in normal operation, so results do not depend on machine speed).
+    Returns ``(path, rounds_run)``; the caller re-checks the result.
+    """
+    P = np.asarray(path, dtype=float)
+    t_end = time.perf_counter() + max_s
+    # greedy vertex reduction: from each kept point, jump to the farthest visible one
+    out = [P[0]]
+    i = 0
+    while i < len(P) - 1:
+        j = len(P) - 1
+        while j > i + 1 and not world.segment_free(P[i], P[j], resolution):
+            j -= 1
+        out.append(P[j])
+        i = j
+    P = np.array(out)
+    rng = np.random.default_rng(seed)
+    done = 0
+    for _ in range(rounds):
+        if len(P) < 3 or time.perf_counter() > t_end:
+            break
+        done += 1
+        seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        total = cum[-1]
+        s = np.sort(rng.uniform(0.0, total, (candidates, 2)), axis=1)
+        ka = np.clip(np.searchsorted(cum, s[:, 0], side="right") - 1, 0, len(seg) - 1)
+        kb = np.clip(np.searchsorted(cum, s[:, 1], side="right") - 1, 0, len(seg) - 1)
+        keep = kb > ka
+        if not np.any(keep):
+            continue
+        s, ka, kb = s[keep], ka[keep], kb[keep]
+        fa = ((s[:, 0] - cum[ka]) / seg[ka])[:, None]
+        fb = ((s[:, 1] - cum[kb]) / seg[kb])[:, None]
+        qa = P[ka] + fa * (P[ka + 1] - P[ka])
+        qb = P[kb] + fb * (P[kb + 1] - P[kb])
+        gain = (s[:, 1] - s[:, 0]) - np.linalg.norm(qb - qa, axis=1)
+        # best gain first; each check stops at its first collision
+        for c in np.argsort(-gain):
+            if not gain[c] > 1e-6:
+                break
+            if world.segment_free(qa[c], qb[c], resolution):
+                P = np.concatenate([P[: ka[c] + 1], qa[c][None], qb[c][None], P[kb[c] + 1:]])
+                break
+    return _merge_close(P), done
+
+
+def _merge_close(P: np.ndarray, tol: float = 1e-9) -> np.ndarray:
+    keep = [P[0]]
+    for p in P[1:]:
+        if np.abs(p - keep[-1]).max() > tol:
+            keep.append(p)
+    if len(keep) == 1:
+        keep.append(P[-1])
+    return np.array(keep)
+
+
+# --------------------------------------------------------------------------- Cartesian line
+
+
+def _interpolate_poses(T0: np.ndarray, T1: np.ndarray, n: int) -> np.ndarray:
+    s = np.linspace(0.0, 1.0, n)
+    p = T0[:3, 3] + s[:, None] * (T1[:3, 3] - T0[:3, 3])
+    w = pin.log3(T0[:3, :3].T @ T1[:3, :3])
+    out = np.tile(np.eye(4), (n, 1, 1))
+    for k in range(n):
+        out[k, :3, :3] = T0[:3, :3] @ pin.exp3(s[k] * w)
+    out[:, :3, 3] = p
+    return out
+
+
+def _manipulability(robot, Q: np.ndarray) -> np.ndarray:
+    m = robot.model
+    data = m.createData()
+    fid = robot._flange_id
+    out = np.empty(len(Q))
+    for k, q in enumerate(Q):
+        J = pin.computeFrameJacobian(m, data, q, fid, pin.ReferenceFrame.LOCAL_WORLD_ALIGNED)
+        out[k] = math.sqrt(max(0.0, float(np.linalg.det(J @ J.T))))
+    return out
+
+
+def _line_ik_ur(robot, Ts_world_tcp: np.ndarray, tool: int, q0: np.ndarray):
+    """IK along a line on q0's closed-form branch, unwrapped continuously from q0."""
+    p = ur_params(robot)
+    L = p.C_base_inv @ np.linalg.inv(robot.T_world_base)
+    R = np.linalg.inv(robot.T_flange_tcp(tool)) @ p.C_flange_inv
+    raw = ur_ik_dh_batch(L @ Ts_world_tcp @ R, p)  # (n, 8, 6), branch-indexed
+    first = raw[0]
+    d = np.abs((first - q0 + math.pi) % TWO_PI - math.pi).max(axis=1)
+    d = np.where(np.isnan(d), np.inf, d)
+    b = int(np.argmin(d))
+    if not d[b] < 1e-5:
+        return None, "the start configuration does not match the closed-form IK"
+    Q = raw[:, b, :]
+    bad = np.nonzero(np.isnan(Q).any(axis=1))[0]
+    if len(bad):
+        return Q[: bad[0]], f"the line leaves the reachable workspace at {bad[0] / (len(Q) - 1):.0%}"
+    Q = np.unwrap(np.concatenate([q0[None], Q[1:]]), axis=0)
+    return Q, None
+
+
+def _line_ik_numeric(robot, Ts_world_tcp: np.ndarray, tool: int, q0: np.ndarray):
+    Tb = np.linalg.inv(robot.T_world_base) @ Ts_world_tcp @ np.linalg.inv(robot.T_flange_tcp(tool))
+    Q = [q0]
+    for k in range(1, len(Tb)):
+        sols = ik_numeric(robot, Tb[k], Q[-1], 1, starts=1, iterations=50)
+        if not sols:
+            return np.array(Q), f"IK fails along the line at {k / (len(Tb) - 1):.0%}"
+        Q.append(sols[0])
+    return np.array(Q), None
+
+
+def plan_linear(world, robot, q0, T_target_tcp: np.ndarray, cfg: TrajectoryConfig | None = None,
+                *, tool: int = 0, resolution: float = RESOLUTION) -> MotionResult:
+    """Move tool ``tool``'s TCP on a straight line from its pose at ``q0`` to ``T_target_tcp``.
+
+    Position is interpolated linearly and orientation by slerp; IK follows the start
+    configuration's branch. Refused (``ok=False`` with a reason) when the line leaves the
+    workspace, a joint would jump or leave its limits, the arm passes near a singularity
+    (``cfg.singularity_check``) or collides (``cfg.collision``).
+    """
+    cfg = cfg or TrajectoryConfig(kind="linear")
+    t0 = time.perf_counter()
+    kind = "linear"
+    problem = _limits_problem(robot, q0, "start")
+    if problem:
+        return _fail(problem, t0, kind)
+    q0 = np.asarray(q0, dtype=float)
+    T1 = np.asarray(T_target_tcp, dtype=float)
+    if T1.shape != (4, 4) or not np.all(np.isfinite(T1)):
+        return _fail("linear: target pose must be a finite 4x4 transform", t0, kind)
+    T0 = robot.fk_tcp(q0, tool)
+    dist = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
+    ang = float(np.linalg.norm(pin.log3(T0[:3, :3].T @ T1[:3, :3])))
+    n = 1 + max(1, math.ceil(dist / LINEAR_STEP), math.ceil(ang / LINEAR_ROT_STEP))
+    Ts = _interpolate_poses(T0, T1, n)
+    if robot.kind == "ur":
+        Q, why = _line_ik_ur(robot, Ts, tool, q0)
+    else:
+        Q, why = _line_ik_numeric(robot, Ts, tool, q0)
+    if why:
+        return _fail(f"linear: {why}", t0, kind)
+    step = np.abs(np.diff(Q, axis=0))
+    if len(step):
+        k, j = np.unravel_index(int(np.argmax(step)), step.shape)
+        if step[k, j] > JUMP_TOL:
+            return _fail(
+                f"linear: joint {robot.joint_names[j]} jumps {step[k, j]:.2f} rad at "
+                f"{k / (len(Q) - 1):.0%} of the line (branch change or singularity)", t0, kind,
+            )
+    out = np.nonzero((Q < robot.lower - 1e-9) | (Q > robot.upper + 1e-9))
+    if len(out[0]):
+        k, j = out[0][0], out[1][0]
+        return _fail(f"linear: joint {robot.joint_names[j]} leaves its limits at "
+                     f"{k / (len(Q) - 1):.0%} of the line", t0, kind)
+    if cfg.singularity_check:
+        w = _manipulability(robot, Q)
+        k = int(np.argmin(w))
+        if w[k] < MANIPULABILITY_MIN:
+            return _fail(
+                f"linear: passes near a singularity (manipulability {w[k]:.1e} < "
+                f"{MANIPULABILITY_MIN:.0e}) at {k / (len(Q) - 1):.0%} of the line", t0, kind,
+            )
+    world = _world_for_tool(world, tool) if cfg.collision else None
+    if world is not None and not world.path_free(Q, resolution):
+        frac, pair = _first_collision(world, Q, resolution)
+        return _fail(f"linear: line collides: {pair} at {frac:.0%} of the line", t0, kind)
+    return _finish(world, robot, Q, cfg, t0, kind, resolution, smooth=True, method="linear",
+                   samples=len(Q), length_before=path_length(Q), length_after=path_length(Q))
+
