@@ -115,14 +115,52 @@ class PlainBackend(RealBackend):
 # --------------------------------------------------------------------------- run
 
 
+class PackTimer:
+    """Measures the time spent building collision worlds' packed arrays (a world is packed
+    again after every change: an object picked, attached, placed, a contact ignored)."""
+
+    def __init__(self):
+        from planner.collision import CollisionWorld
+
+        self.s = 0.0
+        self.n = 0
+        orig = CollisionWorld._packed
+        timer = self
+
+        def timed(world):
+            if world._pack is not None:
+                return world._pack
+            t = time.perf_counter()
+            try:
+                return orig(world)
+            finally:
+                timer.s += time.perf_counter() - t
+                timer.n += 1
+
+        CollisionWorld._packed = timed
+
+    def take(self) -> tuple[float, int]:
+        out = (self.s, self.n)
+        self.s, self.n = 0.0, 0
+        return out
+
+
+PACK = PackTimer()
+
+
 def run(planner: Planner, robot, scenes: list[dict], repeats: int) -> dict:
     times, cpu, ok, stats, durations, problems = [], [], 0, [], [], []
+    packs, pack_s = [], []
     for perception in scenes:
         for _ in range(repeats):
             state = PlanState(jps=robot.home.copy(), perception={"camera": perception})
+            PACK.take()
             c0 = time.process_time()
             res = planner.solve(state, skeleton(), time_budget_s=30.0)
             cpu.append(time.process_time() - c0)
+            ps, pn = PACK.take()
+            pack_s.append(ps)
+            packs.append(pn)
             times.append(res.planning_s)
             stats.append(res.stats)
             if not res.ok:
@@ -136,6 +174,7 @@ def run(planner: Planner, robot, scenes: list[dict], repeats: int) -> dict:
                                  if s.trajectory is not None))
     med = {k: statistics.median(s[k] for s in stats) for k in stats[0]}
     return {"median_s": statistics.median(times), "median_cpu_s": statistics.median(cpu),
+            "median_pack_s": statistics.median(pack_s), "median_packs": statistics.median(packs),
             "solved": ok, "runs": len(times),
             "median_stats": med, "median_motion_s": statistics.median(durations or [0.0]),
             "problems": problems[:5]}
@@ -179,6 +218,9 @@ def main(argv=None) -> int:
               f"   candidates {st['candidates']:.0f}, IK poses {st['ik_calls']:.0f}, "
               f"target checks {st['collision_checks']:.0f}, motions {st['motions']:.0f}"
               f"   robot motion {r['median_motion_s']:.2f} s")
+        if r["median_packs"]:
+            print(f"         of which packing sphere-model worlds: "
+                  f"{r['median_pack_s'] * 1e3:.1f} ms ({r['median_packs']:.0f} worlds)")
         for p in r["problems"]:
             print(f"         problem: {p}")
     print(f"  ratio plain / ours: {ratio:.1f}x wall, {cpu_ratio:.1f}x CPU   "
