@@ -71,6 +71,7 @@ class CallService(NodeType):
             return "error"
         if p.response_save_var:
             ctx.set(p.response_save_var, result)
+        forget_gone(ctx, result)
         return "ok"
 
     def simulate(self, variables: dict[str, Any]) -> str:
@@ -79,6 +80,26 @@ class CallService(NodeType):
         if self.params.response_save_var:
             variables[self.params.response_save_var] = AVAILABLE_UPON_EXECUTION
         return "ok"
+
+
+def forget_gone(ctx: Any, result: Any) -> None:
+    """Drop from `placed_objects` the objects a device reports gone from the cell.
+
+    A conveyor's `advance` answers `carried_away: [ids]`, a pallet's `reset` answers
+    `removed: [ids]`; without this the planner would keep avoiding boxes long gone.
+    """
+    if not isinstance(result, dict):
+        return
+    gone = set()
+    for key in ("carried_away", "removed"):
+        ids = result.get(key)
+        if isinstance(ids, list):
+            gone |= {i for i in ids if isinstance(i, str)}
+    placed = ctx.vars.get("placed_objects")
+    if gone and isinstance(placed, list):
+        keep = [o for o in placed if not (isinstance(o, dict) and o.get("id") in gone)]
+        if len(keep) != len(placed):
+            ctx.set("placed_objects", keep)
 
 
 class CaptureParams(Params):

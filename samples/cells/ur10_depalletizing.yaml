@@ -7,18 +7,20 @@ robot:
 tools:
   - name: zoned_suction
     kind: suction
-    size: [0.50, 0.25]
+    size: [0.50, 0.18]  # narrower than a case (19 cm): it never rests on the neighbours
     tcp: {position: [0.0, 0.0, 0.16]}
     outputs: [1, 2]
     max_payload: 20.0
     zones:
-      - {name: left, offset: [-0.125, 0.0], size: [0.25, 0.25], output: 1}
-      - {name: right, offset: [0.125, 0.0], size: [0.25, 0.25], output: 2}
+      - {name: left, offset: [-0.125, 0.0], size: [0.25, 0.18], output: 1}
+      - {name: right, offset: [0.125, 0.0], size: [0.25, 0.18], output: 2}
     geometry:
       - shape: {type: cylinder, radius: 0.045, length: 0.09}
         pose: {position: [0.0, 0.0, 0.045]}
-      - shape: {type: box, half_extents: [0.25, 0.125, 0.035]}
-        pose: {position: [0.0, 0.0, 0.125]}
+      # the plate carrying the cups ends 6 cm above the TCP: the compliant bellows cups
+      # below it are not modelled (so the tool never "hits" the neighbours of what it picks)
+      - shape: {type: box, half_extents: [0.21, 0.05, 0.02]}
+        pose: {position: [0.0, 0.0, 0.08]}
 obstacles:
   - name: pedestal
     shape: {type: box, half_extents: [0.15, 0.15, 0.295]}
