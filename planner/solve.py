@@ -7,6 +7,26 @@ object(s), grasp, grasp symmetry, tool, IK branch, slot of a pallet, object
 symmetry, PlannerSelect option — and a time-parameterised trajectory with its
 safety certificate for every movement.
 
+Example::
+
+    robot = load_robot(load_cell("ur5_bin"))
+    planner = Planner(robot, seed=0)            # one per worker; keeps its caches
+    state = PlanState(jps=robot.home, perception={"camera": capture_result})
+    lin = TrajectoryConfig(kind="linear")
+    res = planner.solve(state, [
+        MoveToPick("pick", "camera", TrajectoryConfig(kind="joint")),
+        RelativeMove("lift", Pose(position=(0, 0, 0.25)), "world", lin),
+        MoveToObjectPose("put", {"position": [0.05, 0.55, 0.12], "orientation": [1, 0, 0, 0]}),
+        PlaceObject("place"),
+        RelativeMove("retreat", Pose(position=(0, 0, -0.1)), "tool", lin),
+    ])
+    if res.ok:
+        for step in res.steps:      # online-parameters, in path order
+            step.trajectory         # timing.Trajectory (to_wire()) or None
+            step.state_after        # the variables after the step
+    else:
+        res.failure.message         # "MoveToPick 'pick': no reachable grasp among …"
+
 Search
     Depth-first over the actions. Each action turns a search node (plan state,
     collision world, previous target TCP pose) into a *lazy* stream of branches,
