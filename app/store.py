@@ -165,7 +165,10 @@ class ProgramStore:
         return self._inside(self.dir / f"{check_name(name)}.rev")
 
     def _history_dir(self, name: str) -> Path:
-        return self.dir / ".history" / check_name(name)
+        d = self.dir / ".history" / check_name(name)
+        if d.is_symlink() or (self.dir / ".history").is_symlink():
+            raise BadName(f"history of program {name!r} is a symbolic link; refused")
+        return d
 
     # ------------------------------------------------------------------ reading
 
@@ -314,25 +317,35 @@ class ProgramStore:
         for p in sorted(self.dir.glob("*.json")):
             if not NAME_RE.match(p.stem) or p.is_symlink():
                 continue
-            name = p.stem
-            data = p.read_bytes()
             try:
-                json.loads(data.decode("utf-8"))
-            except (UnicodeDecodeError, json.JSONDecodeError):
-                self._set_aside(name, p)
-                continue
-            rev, digest = self._record(name)
-            if digest is None or digest == _digest(data):
-                continue
-            kept = self._history_dir(name) / f"{rev}.json"
-            if rev and kept.exists():  # a save cut short: back to the committed version
-                log.warning("program %s: unfinished save rolled back to revision %d", name, rev)
-                atomic_write(p, kept.read_text(encoding="utf-8"))
-            else:  # the file is whole (written atomically): commit it
-                atomic_write(self._rev_file(name), f"{rev + 1} {_digest(data)}\n")
+                self._recover_one(p)
+            except (OSError, StoreError) as e:  # one bad program must not stop the server
+                log.error("program %s could not be checked at start: %s", p.stem, e)
         for rf in self.dir.glob("*.rev"):
             if NAME_RE.match(rf.stem) and not (self.dir / f"{rf.stem}.json").exists():
                 rf.unlink(missing_ok=True)  # a delete cut short
+
+    def _recover_one(self, p: Path) -> None:
+        """Repair one program file after a crash (set aside, roll back or commit)."""
+        name = p.stem
+        data = p.read_bytes()
+        try:
+            json.loads(data.decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            self._set_aside(name, p)
+            return
+        rev, digest = self._record(name)
+        if digest is None:  # no record yet (copied in, or a first save cut short): commit it
+            atomic_write(self._rev_file(name), f"{rev or 1} {_digest(data)}\n")
+            return
+        if digest == _digest(data):
+            return
+        kept = self._history_dir(name) / f"{rev}.json"
+        if rev and kept.exists():  # a save cut short: back to the committed version
+            log.warning("program %s: unfinished save rolled back to revision %d", name, rev)
+            atomic_write(p, kept.read_text(encoding="utf-8"))
+        else:  # the file is whole (written atomically): commit it
+            atomic_write(self._rev_file(name), f"{rev + 1} {_digest(data)}\n")
 
     def _set_aside(self, name: str, p: Path) -> None:
         """Move a corrupted program file aside and restore its newest good version."""

@@ -21,7 +21,18 @@ def _as_dict(d: Any) -> dict:
 
 
 def compile_document(program: dict[str, Any]):
-    """Compile a program document; returns the compiler's result object."""
+    """Compile a program document; returns the compiler's result object.
+
+    Over HTTP a program's ``cell`` must be the name of a cell of the server: a path
+    would let a request read (and echo parts of) any file (422).
+    """
+    from app.store import NAME_RE
+
+    cell = program.get("cell") if isinstance(program, dict) else None
+    if isinstance(cell, str) and not NAME_RE.match(cell):
+        raise HTTPException(
+            422, f"`cell` must be the name of a cell of the server (got {cell[:80]!r}); "
+                 "a path to a cell file is accepted only by `kilobot check` and `kilobot run`")
     try:
         from interpreter.compiler import compile_program
     except ImportError as e:

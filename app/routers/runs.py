@@ -76,6 +76,11 @@ class RunManager:
             from app.runner import Run
         except ImportError as e:
             raise HTTPException(503, f"the runner is not available: {e}") from None
+        from app.store import NAME_RE
+
+        if req.scene is not None and not NAME_RE.match(str(req.scene)):
+            raise HTTPException(422, f"`scene` must be the name of a scene of the server "
+                                     f"(got {str(req.scene)[:80]!r})")
         result = compile_document(program)
         if not result.ok:
             raise HTTPException(422, {

@@ -124,6 +124,10 @@ def joints(scene: Scene, cell: str | None = None) -> JointsResponse:
     """The joints the robot is at: the last run's robot position, else the cell's home."""
     s = _need(scene)
     if cell:
+        from app.store import NAME_RE
+
+        if not NAME_RE.match(cell):
+            raise HTTPException(400, f"`cell` must be the name of a cell (got {cell[:80]!r})")
         s.show_cell(cell)
     try:
         return JointsResponse(**s.current_joints())
