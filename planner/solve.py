@@ -213,8 +213,9 @@ class StepPlan:
     """How the trajectory was made: ``method`` (``direct``/``rrtconnect``…), path length
     before and after shortcutting (``length_before``/``length_after``, radians)…"""
 
-    def to_json(self) -> dict:
-        """JSON form; the trajectory in the wire format, the state after as PlanState JSON."""
+    def to_json(self, state: bool = True) -> dict:
+        """JSON form; the trajectory in the wire format, the state after as PlanState JSON
+        (``state=False`` leaves it out: it repeats the perception results)."""
         cert = self.certificate
         if cert is not None and hasattr(cert, "__dataclass_fields__"):
             from dataclasses import asdict
@@ -239,7 +240,8 @@ class StepPlan:
             "zones": list(self.zones),
             "outputs": list(self.outputs),
             "motion": dict(self.motion),
-            "state_after": None if self.state_after is None else self.state_after.to_json(),
+            "state_after": (self.state_after.to_json()
+                            if state and self.state_after is not None else None),
         }
 
 
@@ -286,9 +288,9 @@ class PlanResult:
     planning_s: float
     stats: dict
 
-    def to_json(self) -> dict:
-        """JSON form."""
-        return {"ok": self.ok, "steps": [s.to_json() for s in self.steps],
+    def to_json(self, states: bool = True) -> dict:
+        """JSON form (``states=False``: without each step's ``state_after``)."""
+        return {"ok": self.ok, "steps": [s.to_json(states) for s in self.steps],
                 "failure": None if self.failure is None else self.failure.to_json(),
                 "planning_s": self.planning_s, "stats": dict(self.stats)}
 
