@@ -530,5 +530,7 @@ def test_plan_state_json_round_trip():
     after = res.steps[0].state_after
     again = PlanState.from_json(after.to_json())
     assert again.to_json() == after.to_json()
+    light = res.to_json(states=False)
+    assert light["steps"][0]["state_after"] is None and light["steps"][0]["objects"] == ["a"]
     with pytest.raises(ValueError, match="jps"):
         PlanState.from_json({"jps": "x"})
