@@ -47,7 +47,11 @@ Limits and determinism
     The same state, actions and seed give the same plan: the search is bounded
     by candidate limits (:class:`SearchLimits`), never by the clock. The time
     budget of :meth:`Planner.solve` is only a safety stop; hitting it is a
-    failure with ``constraint == "time_budget"``.
+    failure with ``constraint == "time_budget"``. One exception is outside this
+    module: a ``planned`` motion whose direct line is blocked runs the
+    sampling-based planner of :mod:`planner.motion` within
+    ``max_planning_s``, so such a motion may come out differently on a slower
+    machine (the direct line, tried first, is exact).
 
 Contacts
     A pick leaves the object touching its support, a place leaves the tool
@@ -384,7 +388,8 @@ class _Log:
         self.expansions = 0
         self.dead = 0  # expansions that produced no branch
         self.evaluated = 0  # alternatives evaluated in the current expansion
-        self.blocked: list = []  # (world, q) of targets in collision, named on failure only
+        self.blocked: list = []  # (world, q, excluded ids) of targets in collision, named on
+        # failure only
         self.deps: set[str] = set()  # state components the current expansion's failures read
         self.constraint: str | None = None
         self.note: str | None = None
@@ -407,7 +412,8 @@ class Planner:
     every alternative of an action (IK, collision at every IK solution) before
     planning any path, and plans ``planned`` motions without trying the direct
     line first — the plain way, for comparison in benchmarks; it finds the
-    same plan as the default lazy search.
+    same plan as the default lazy search unless a ``planned`` motion needs the
+    sampling-based planner.
     """
 
     def __init__(self, robot, *, seed: int = 0, backend=None, limits: SearchLimits | None = None,
