@@ -128,6 +128,20 @@ def _image_then_home(p: dict) -> dict:
     return p
 
 
+def _one_image(p: dict, after: list[tuple[str, str]], invoke: str) -> dict:
+    """A sample changed to pick again from the same image while it still shows objects."""
+    p = copy.deepcopy(p)
+    m = _routine(p, "main")
+    m["nodes"].append({"id": "more", "type": "Branch", "params": {
+        "condition": 'len(camera_perception["objects"]) > 0'}})
+    for frm, port in after:
+        _rewire(m, frm, port, "more")
+    m["edges"] += [{"from": "more", "port": "true", "to": invoke},
+                   {"from": "more", "port": "false", "to": "cap"}]
+    p["name"] += "_one_image"
+    return p
+
+
 def _joint_tour() -> dict:
     """A plan-routine of three joint moves between stations, invoked thirty times."""
     qs = [[0.6, -1.2, 1.4, -1.8, -1.57, 0.0], [-0.6, -1.4, 1.2, -1.4, -1.57, 0.3],
@@ -188,12 +202,17 @@ def problems() -> list[Problem]:
                 scale_factor=0.2, note="planning longer than motion"),
         Problem("tour", "joint tour, 3 planned moves", _joint_tour(), "bin_parts"),
         Problem("stations", "motion planning stations (sample)",
-                _load("motion_planning_stations")),
-        Problem("dual", "dual-use gripper (sample)", _load("dual_use_gripper")),
+                _load("motion_planning_stations"), ready_early=False,
+                note="new image before each invocation"),
+        Problem("stations1", "motion planning stations, one image", _one_image(
+            _load("motion_planning_stations"), [("count", "next")], "move")),
+        Problem("dual1", "dual-use gripper, one image", _one_image(
+            _load("dual_use_gripper"), [("n_plates", "next"), ("n_pegs", "next")], "pick")),
         Problem("recovery", "planning failure recovery (sample)",
-                _load("planning_failure_recovery")),
-        Problem("pallet", "mixed-case palletizing (sample)", _load("mixed_case_palletizing")),
-        Problem("depal", "multi-pick depalletizing (sample)", _load("multi_pick_depalletizing")),
+                _load("planning_failure_recovery"), ready_early=False,
+                note="new image before each invocation"),
+        Problem("pallet", "mixed-case palletizing (sample)", _load("mixed_case_palletizing"),
+                ready_early=False, note="the next case arrives by conveyor"),
     ]
 
 
@@ -204,6 +223,7 @@ def problems() -> list[Problem]:
 class Stats:
     planning: list[float] = field(default_factory=list)
     waiting: list[float] = field(default_factory=list)
+    preplanned: list[bool] = field(default_factory=list)
     hits: int = 0
     invocations: int = 0
     failed_plans: int = 0
@@ -248,6 +268,7 @@ async def bench_problems(pool: PlannerPool, probs: list[Problem], repeats: int, 
                     st.invocations += 1
                     st.planning.append(p["planning_s"])
                     st.waiting.append(p["waiting_s"])
+                    st.preplanned.append(bool(p["preplanned"]))
                     st.hits += bool(p["hit"])
                     st.failed_plans += p["result"] != "ok"
         on = out[pr.key][True]
@@ -274,7 +295,10 @@ def report(probs: list[Problem], data: dict[str, dict[bool, Stats]], repeats: in
                "planning_on": _mean(on.planning), "waiting_on": _mean(on.waiting),
                "hit_rate": on.hits / on.invocations if on.invocations else 0.0,
                "motion_per_invocation": motion_per_inv, "ready_early": pr.ready_early,
-               "failed_plans": on.failed_plans, "errors": sorted(set(on.errors))}
+               "failed_plans": on.failed_plans, "errors": sorted(set(on.errors)),
+               "ahead": [(pl, w) for pl, w, pre in zip(on.planning, on.waiting, on.preplanned,
+                                                       strict=True)
+                         if pre and pl < motion_per_inv]}
         rows.append(row)
         print(f"{pr.title:38s} {n:4d} {row['planning_off']:9.3f} {row['waiting_off']:9.3f} "
               f"{row['planning_on']:9.3f} {row['waiting_on']:9.3f} {row['hit_rate']:5.0%} "
@@ -286,12 +310,17 @@ def report(probs: list[Problem], data: dict[str, dict[bool, Stats]], repeats: in
             print(f"  note: {r['key']}: run ended with {e}")
     print()
     print("goal: waiting <= 5 % of planning where inputs are ready early and planning < motion")
+    print("  (all invocations; then only those planned ahead whose planning was shorter than "
+          "the motion per invocation)")
     for r in rows:
         if not (r["ready_early"] and r["planning_on"] < r["motion_per_invocation"]):
             continue
         ratio = r["waiting_on"] / r["planning_on"] if r["planning_on"] > 0 else float("nan")
-        print(f"  {r['title']:38s} waiting/planning = {ratio:6.1%}  "
-              f"{'met' if ratio <= 0.05 else 'NOT met'}")
+        ah = r["ahead"]
+        pa = sum(pl for pl, _ in ah)
+        ra = sum(w for _, w in ah) / pa if pa > 0 else float("nan")
+        print(f"  {r['title']:38s} all: {ratio:6.1%} {'met' if ratio <= 0.05 else 'NOT met':7s}"
+              f"  planned ahead ({len(ah)}): {ra:6.1%} {'met' if ra <= 0.05 else 'NOT met'}")
     return rows
 
 
