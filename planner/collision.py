@@ -413,6 +413,18 @@ def _projection(o: _Obstacle, u: np.ndarray) -> tuple[float, float]:
     return c - e, c + e
 
 
+def _chunks(b: BodySpheres, size: int = 6) -> list[BodySpheres]:
+    """A body's spheres in chunks of at most ``size`` neighbours along its longest axis."""
+    if b.count <= size:
+        return [b]
+    C = b.centres
+    _, _, vt = np.linalg.svd(C - C.mean(axis=0), full_matrices=False)
+    order = np.argsort((C - C.mean(axis=0)) @ vt[0])
+    n = math.ceil(b.count / size)
+    return [BodySpheres(b.name, b.joint, C[idx], b.radii[idx])
+            for idx in np.array_split(order, n)]
+
+
 def _bounding_sphere(o: _Obstacle) -> tuple[float, float, float, float]:
     c = o.T[:3, 3]
     if o.kind == BOX:
@@ -749,14 +761,19 @@ class CollisionWorld:
         r = self._r
         bodies = self._bodies()
         obstacles, groups = _grouped(self._static + [e for _, e in self._objects.values()])
-        nb, no = len(bodies), len(obstacles)
+        # Kernel bodies: long bodies are cut into chunks of a few neighbouring spheres, each
+        # with its own bounding sphere (a tighter first test than the whole link's).
+        chunks: list[tuple[int, BodySpheres]] = []  # (logical body, chunk)
+        for i, (b, _, _) in enumerate(bodies):
+            chunks += [(i, c) for c in _chunks(b)]
+        nb, no = len(chunks), len(obstacles)
         sp = np.concatenate(
-            [np.hstack([b.centres, b.radii[:, None]]) for b, _, _ in bodies]
+            [np.hstack([c.centres, c.radii[:, None]]) for _, c in chunks]
         ).astype(float)
         bi = np.zeros((nb, 3), dtype=np.int64)
         bf = np.zeros((nb, 4))
         k = 0
-        for i, (b, _, _) in enumerate(bodies):
+        for i, (_, b) in enumerate(chunks):
             bi[i] = (b.joint, k, k + b.count)
             c = 0.5 * (b.centres.min(axis=0) + b.centres.max(axis=0))
             bf[i, :3] = c
@@ -773,19 +790,20 @@ class CollisionWorld:
         for start, end, sphere in groups:
             oi[start, 1] = end
             of[start, 19:23] = sphere
-        mk = np.zeros((no, nb), dtype=np.uint8)
+        mk_logical = np.zeros((no, len(bodies)), dtype=np.uint8)
         pruned: dict[tuple[str, str], float] = {}
         for i, (b, role, ignore) in enumerate(bodies):
             if b.joint == 0:
                 continue  # fixed to the base: never moves relative to the cell
             ax = r.axial.get(b.name) if role == "link" else None
             for o, ob in enumerate(obstacles):
-                mk[o, i] = ob.name not in ignore
+                mk_logical[o, i] = ob.name not in ignore
                 if ax is not None:
                     lo, hi = _projection(ob, ax[0])
                     if lo > ax[2] + self.margin or hi < ax[1] - self.margin:
-                        mk[o, i] = 0  # never reachable: see _axial_ranges
+                        mk_logical[o, i] = 0  # never reachable: see _axial_ranges
                         pruned[(b.name, ob.name)] = max(lo - ax[2], ax[1] - hi)
+        mk = np.ascontiguousarray(mk_logical[:, [i for i, _ in chunks]])
         index = {b.name: i for i, (b, role, _) in enumerate(bodies) if role == "link"}
         pairs: list[tuple[int, int]] = []
         for a, b in r.link_pairs:
@@ -799,9 +817,13 @@ class CollisionWorld:
                 for j, (lb, lrole, _) in enumerate(bodies):
                     if lrole == "link" and lb.joint != b.joint and lb.name not in ignore:
                         pairs.append((j, i))
-        pr = np.array(pairs, dtype=np.int64).reshape(-1, 2)
+        of_body: dict[int, list[int]] = {}
+        for k, (i, _) in enumerate(chunks):
+            of_body.setdefault(i, []).append(k)
+        kpairs = [(ca, cb) for a, b in pairs for ca in of_body[a] for cb in of_body[b]]
+        pr = np.array(kpairs, dtype=np.int64).reshape(-1, 2)
         self._pack = (r.jf, r.ji, sp, bi, bf, of, oi, mk, pr)
-        self._names = ([b.name for b, _, _ in bodies], [o.name for o in obstacles], pairs)
+        self._names = ([c.name for _, c in chunks], [o.name for o in obstacles], kpairs)
         self._pruned = pruned
         return self._pack
 
@@ -846,15 +868,22 @@ class CollisionWorld:
         _distances(self._q(q), *p, Dbo, Dpr)
         return Dbo, Dpr
 
-    def _pair_distances(self, q) -> list[tuple[float, str, str]]:
+    def named_distances(self, q) -> dict[tuple[str, str], float]:
+        """Sphere-model distance of every checked pair at ``q``: ``{(body, other): metres}``
+        (body: link, tool or held object; other: obstacle, object id or body)."""
         Dbo, Dpr = self._distance_tables(q)
         bodies, obstacles, pairs = self._names
-        out = []
+        out: dict[tuple[str, str], float] = {}
         for b, o in zip(*np.nonzero(np.isfinite(Dbo)), strict=True):
-            out.append((float(Dbo[b, o]), bodies[b], obstacles[o]))
+            key = (bodies[b], obstacles[o])
+            out[key] = min(out.get(key, math.inf), float(Dbo[b, o]))
         for k, (a, b) in enumerate(pairs):
-            out.append((float(Dpr[k]), bodies[a], bodies[b]))
+            key = (bodies[a], bodies[b])
+            out[key] = min(out.get(key, math.inf), float(Dpr[k]))
         return out
+
+    def _pair_distances(self, q) -> list[tuple[float, str, str]]:
+        return [(d, a, b) for (a, b), d in self.named_distances(q).items()]
 
     def collisions(self, q) -> list[tuple[str, str]]:
         """Named pairs closer than the margin at ``q`` (sphere model), closest first."""
@@ -1060,8 +1089,7 @@ class MeshModel:
                     add(k, o_i)
         self.geom = gm
         self.names = owner
-        self._is_obstacle = [False] * (len(owner) - len(obs_ids)) + [True] * len(obs_ids)
-        self._bounds = None
+        self._pair_names = [(owner[p.first], owner[p.second]) for p in gm.collisionPairs]
         self._data = gm.createData()
         self._pdata = robot.model.createData()
         self._pin = pin
@@ -1085,38 +1113,17 @@ class MeshModel:
                     out.append(pair)
         return out
 
-    def _bound_index(self):
-        """For each mesh pair: where its sphere-model lower bound is found."""
-        w = self.world
-        w._packed()
-        bodies, obstacles, pairs = w._names
-        bi = {n: i for i, n in enumerate(bodies)}
-        oi = {n: i for i, n in enumerate(obstacles)}
-        pi = {}
-        for k, (a, b) in enumerate(pairs):
-            pi[(bodies[a], bodies[b])] = pi[(bodies[b], bodies[a])] = k
-        out = []
-        for p in self.geom.collisionPairs:
-            a, b = self.names[p.first], self.names[p.second]
-            if b in oi and a in bi and not self._is_obstacle[p.first]:
-                gap = w._pruned.get((a, b))
-                out.append(("fixed", gap) if gap is not None else ("bo", (bi[a], oi[b])))
-            elif (a, b) in pi:
-                out.append(("pr", pi[(a, b)]))
-            else:
-                out.append(("none", None))
-        return out
-
     def lower_bounds(self, q) -> np.ndarray:
         """Per mesh pair, a lower bound of its coal distance at ``q`` from the sphere model
         (``-inf`` where the spheres touch: the bound holds for positive distances only)."""
-        if self._bounds is None:
-            self._bounds = self._bound_index()
-        Dbo, Dpr = self.world._distance_tables(np.asarray(q, float))
-        lb = np.empty(len(self._bounds))
-        for k, (kind, ref) in enumerate(self._bounds):
-            lb[k] = (Dbo[ref] if kind == "bo" else Dpr[ref] if kind == "pr"
-                     else ref if kind == "fixed" else -math.inf)
+        named = self.world.named_distances(np.asarray(q, float))
+        pruned = self.world._pruned
+        lb = np.empty(len(self.geom.collisionPairs))
+        for k, (a, b) in enumerate(self._pair_names):
+            d = named.get((a, b), named.get((b, a)))
+            if d is None:
+                d = pruned.get((a, b), -math.inf)
+            lb[k] = d
         lb[lb <= 0] = -math.inf
         return lb
 
