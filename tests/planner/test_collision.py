@@ -355,3 +355,25 @@ def test_certificate_clearance_is_the_exact_mesh_minimum(ur5):
     full = min(mesh.min_distance_pair(ur5.home + t * (q1 - ur5.home))[0]
                for t in np.linspace(0, 1, cert.checked_configs))
     assert cert.min_clearance == pytest.approx(full, abs=1e-9)
+
+
+def test_moved_base_fk_and_conservativeness():
+    from planner.geometry import Pose, matrix_to_quat, rot_z
+
+    cell = load_cell("ur5_bin")
+    base = Pose(position=(0.1, -0.2, 0.0), orientation=matrix_to_quat(rot_z(0.5)[:3, :3]))
+    cell = cell.model_copy(update={"robot": cell.robot.model_copy(update={"base_pose": base})})
+    robot = load_robot(cell)
+    w = CollisionWorld(robot)
+    rng = np.random.default_rng(8)
+    Q = rng.uniform(robot.lower, robot.upper, (600, 6))
+    names, S = w.sphere_transforms(Q[0])
+    T = robot.link_transforms(Q[0])
+    fore = S[[i for i, n in enumerate(names) if n == "forearm_link"]]
+    local = (fore[:, :3] - T["forearm_link"][:3, 3]) @ T["forearm_link"][:3, :3]
+    body = next(b for b in robot.collision_spheres.links if b.name == "forearm_link")
+    assert np.allclose(np.sort(local, axis=0), np.sort(body.centres, axis=0), atol=1e-9)
+    free = w.configs_free(Q)
+    mesh = w.mesh_model()
+    hit = np.array([mesh.in_collision(q) for q in Q])
+    assert free.any() and hit.any() and not np.any(free & hit)
