@@ -2,7 +2,9 @@
 
 The plain way is one ``pin.computeCollisions`` call per configuration on the
 URDF meshes, tool and obstacle shapes, no broadphase, the same pairs
-(:class:`planner.collision.MeshModel`). Figures are medians, single thread.
+(:class:`planner.collision.MeshModel`). Figures are medians of repeated runs,
+single thread, measured in CPU time of this process (``time.process_time``):
+the machine is shared, and wall-clock figures would mostly measure the others.
 
     .venv/bin/python benchmarks/collision.py [--quick]
 """
@@ -29,10 +31,10 @@ def per_call_us(fn, args_list, repeat: int = 5) -> float:
     """Median over ``repeat`` runs of the mean time of ``fn(a)`` over ``args_list``, µs."""
     runs = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         for a in args_list:
             fn(a)
-        runs.append((time.perf_counter() - t) / len(args_list) * 1e6)
+        runs.append((time.process_time() - t) / len(args_list) * 1e6)
     return statistics.median(runs)
 
 
@@ -40,9 +42,9 @@ def batch_rate(fn, Q, repeat: int = 5) -> float:
     """Median configurations per second of ``fn(Q)``."""
     runs = []
     for _ in range(repeat):
-        t = time.perf_counter()
+        t = time.process_time()
         fn(Q)
-        runs.append(len(Q) / (time.perf_counter() - t))
+        runs.append(len(Q) / (time.process_time() - t))
     return statistics.median(runs)
 
 
@@ -119,9 +121,9 @@ def bench(label: str, robot, obstacles, n: int, rng) -> None:
     rows.append((f"free 1 rad segment @0.02 rad ({steps} configs)", f"{ours:8.1f} µs",
                  f"{plain:8.0f} µs", plain / ours))
     path = np.stack([segs[0][0], segs[0][1]])
-    t = time.perf_counter()
+    t = time.process_time()
     cert = world.certify(path, resolution=0.005)
-    cert_ms = (time.perf_counter() - t) * 1e3
+    cert_ms = (time.process_time() - t) * 1e3
     print(f"{'figure':<46} {'ours (spheres)':>16} {'plain (meshes)':>16} {'ratio':>8}")
     for r in rows:
         print(f"{r[0]:<46} {r[1]:>16} {r[2]:>16} {r[3]:>7.0f}×")
@@ -148,6 +150,7 @@ def main() -> int:
     w.segment_free(ur5.home, ur5.home)
     t_first = time.perf_counter() - t
     print("# Collision checks: sphere model (numba) vs pin.computeCollisions on meshes")
+    print("(CPU time of this process; medians; single thread)")
     print(f"robot load + sphere model: {t_fit:.2f} s (fits are cached on disk); "
           f"first checks (kernel load or compile): {t_first:.2f} s")
     bench("UR5, ur5_bin cell", ur5, None, n, rng)
