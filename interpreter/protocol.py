@@ -155,6 +155,8 @@ def parse_request(text: str | bytes) -> Request:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise FrameError(f"not valid JSON: {e}", sniff_id(text)) from None
+    except RecursionError:
+        raise FrameError("JSON nested too deeply", sniff_id(text)) from None
     if not isinstance(data, dict):
         raise FrameError("a request must be a JSON object")
     rid = data.get("id") if isinstance(data.get("id"), str) else None
@@ -162,6 +164,8 @@ def parse_request(text: str | bytes) -> Request:
         return Request.model_validate(data)
     except ValidationError as e:
         raise FrameError(_validation_message(e, "bad request"), rid) from None
+    except RecursionError:
+        raise FrameError("params nested too deeply", rid) from None
 
 
 def parse_server_frame(text: str | bytes) -> Response | Progress:
@@ -172,6 +176,8 @@ def parse_server_frame(text: str | bytes) -> Response | Progress:
         data = json.loads(text)
     except json.JSONDecodeError as e:
         raise FrameError(f"not valid JSON: {e}") from None
+    except RecursionError:
+        raise FrameError("JSON nested too deeply") from None
     if not isinstance(data, dict):
         raise FrameError("a server frame must be a JSON object")
     model = Progress if "progress" in data else Response
@@ -179,6 +185,8 @@ def parse_server_frame(text: str | bytes) -> Response | Progress:
         return model.model_validate(data)
     except ValidationError as e:
         raise FrameError(_validation_message(e, f"bad {model.__name__.lower()}")) from None
+    except RecursionError:
+        raise FrameError(f"{model.__name__.lower()} nested too deeply") from None
 
 
 # --------------------------------------------------------------------------- payload formats
