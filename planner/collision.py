@@ -35,6 +35,8 @@ from planner.geometry import Pose
 from planner.spheres import BodySpheres, fit_shape, shape_from_dict
 
 BOX, CYLINDER, SPHERE = 0, 1, 2
+GROUP_RADIUS = 0.5
+"""Largest bounding sphere (m) of an obstacle group in the broadphase."""
 
 # --------------------------------------------------------------------------- kernels
 #
@@ -438,36 +440,36 @@ def _bounding_sphere(o: _Obstacle) -> tuple[float, float, float, float]:
 
 def _merged(a, b):
     """Smallest sphere containing spheres a and b (centre xyz, radius)."""
-    ca, cb = np.array(a[:3]), np.array(b[:3])
-    d = float(np.linalg.norm(cb - ca))
+    dx, dy, dz = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    d = math.sqrt(dx * dx + dy * dy + dz * dz)
     if d + b[3] <= a[3]:
         return a
     if d + a[3] <= b[3]:
         return b
     r = (d + a[3] + b[3]) / 2
-    c = ca + (cb - ca) * ((r - a[3]) / d)
-    return (float(c[0]), float(c[1]), float(c[2]), r)
+    f = (r - a[3]) / d
+    return (a[0] + dx * f, a[1] + dy * f, a[2] + dz * f, r)
 
 
 def _grouped(obstacles: list[_Obstacle]):
     """Obstacles reordered into groups of neighbours (a bin's walls and floor) with the
-    bounding sphere of each group: ``(obstacles, [(start, end, sphere)])``."""
-    groups = [([o], _bounding_sphere(o)) for o in obstacles]
-    while True:
-        best = None
-        for i in range(len(groups)):
-            for j in range(i + 1, len(groups)):
-                m = _merged(groups[i][1], groups[j][1])
-                # merge when the union's sphere is hardly larger than the bigger part's
-                if m[3] <= 1.25 * max(groups[i][1][3], groups[j][1][3]) and (
-                    best is None or m[3] < best[0][3]
-                ):
-                    best = (m, i, j)
-        if best is None:
-            break
-        m, i, j = best
-        groups[i] = (groups[i][0] + groups[j][0], m)
-        del groups[j]
+    bounding sphere of each group: ``(obstacles, [(start, end, sphere)])``.
+
+    One pass, largest first: each obstacle joins the first group whose bounding sphere
+    it hardly enlarges (≤ 25 % over the larger of the two, and at most ``GROUP_RADIUS``),
+    else starts a group. Big obstacles (a table) stay alone: a group around them would
+    rarely be missed.
+    """
+    groups: list[tuple[list[_Obstacle], tuple]] = []
+    for o in sorted(obstacles, key=lambda o: -_bounding_sphere(o)[3]):
+        bs = _bounding_sphere(o)
+        for i, (members, sphere) in enumerate(groups):
+            m = _merged(sphere, bs)
+            if m[3] <= min(GROUP_RADIUS, 1.25 * max(sphere[3], bs[3])):
+                groups[i] = (members + [o], m)
+                break
+        else:
+            groups.append(([o], bs))
     out, spans = [], []
     for members, sphere in groups:
         spans.append((len(out), len(out) + len(members), sphere))
