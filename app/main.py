@@ -52,7 +52,7 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
 
             view = await asyncio.to_thread(Scene3D, loop)
         app.state.scene = view
-        app.state.runs = runs.RunManager(view)
+        app.state.runs = runs.RunManager(view, app.state.store.root / "runs")
         try:
             yield
         finally:

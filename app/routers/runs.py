@@ -4,15 +4,24 @@ A run is an :class:`app.runner.Run`. The :class:`RunManager` keeps each run's
 events so that a WebSocket opened late (or reopened) replays them from the
 start before following live ones, and hands robot and planning events to the
 3D scene.
+
+With a ``records`` folder (``<workspace>/runs``), each run also leaves a small
+JSON record — written when it starts and when it ends — so that after a server
+restart (or crash) the runs of the previous process are listed, and one that was
+still going shows as ``aborted``, never as ``running``.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import logging
+import os
+import time
 import uuid
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
@@ -66,9 +75,54 @@ class ManagedRun:
 class RunManager:
     """The runs of this server process."""
 
-    def __init__(self, scene=None):
+    def __init__(self, scene=None, records: Path | None = None):
         self.runs: dict[str, ManagedRun] = {}
         self.scene = scene
+        self.records = records
+        if records is not None:
+            self._load_records()
+
+    # -- records of runs (survive a restart) -------------------------------------------
+
+    def _record(self, m: ManagedRun) -> None:
+        if self.records is None:
+            return
+        from app.store import atomic_write
+
+        data = {"run_id": m.run_id, "program": m.program, "scene": m.scene, "cell": m.cell,
+                "status": m.status, "result": m.result, "events": len(m.events),
+                "pid": os.getpid(), "saved_at": time.time()}
+        try:
+            atomic_write(self.records / f"{m.run_id}.json", json.dumps(data, default=str))
+        except OSError:
+            log.exception("run %s: cannot write its record", m.run_id)
+
+    def _load_records(self) -> None:
+        """Runs of earlier server processes; those that were still going become ``aborted``."""
+        self.records.mkdir(parents=True, exist_ok=True)
+        found = []
+        for p in self.records.glob("*.json"):
+            try:
+                d = json.loads(p.read_text(encoding="utf-8"))
+                found.append((float(d.get("saved_at", 0)), d))
+            except (OSError, ValueError, AttributeError):
+                log.warning("run record %s unreadable; ignored", p.name)
+        for _, d in sorted(found, key=lambda x: x[0])[-KEEP_RUNS:]:
+            rid = str(d.get("run_id", ""))
+            if not rid or rid in self.runs:
+                continue
+            m = ManagedRun(run_id=rid, program=str(d.get("program", "program")),
+                           scene=d.get("scene"), run=None, cell=d.get("cell"),
+                           status=str(d.get("status", "aborted")), result=d.get("result"))
+            if m.status in ("starting", "running", "paused") and not _alive_elsewhere(d):
+                m.status = "aborted"
+                m.result = {"status": "aborted", "error": {
+                    "code": "E_ABORTED", "routine": None, "node": None,
+                    "message": "the server stopped while the run was going; it was not "
+                               "resumed (check where the robot is before running again)"}}
+                self._record(m)
+            m.ended.set()
+            self.runs[rid] = m
 
     async def start(self, program: dict, req: RunRequest) -> ManagedRun:
         """Compile and start ``program``; 422 with the diagnostics when it does not compile."""
@@ -99,6 +153,7 @@ class RunManager:
             await asyncio.to_thread(self.scene.follow_run, m.run_id, m.cell)
         await run.start()
         m.status = "running"
+        self._record(m)
         m.pump = asyncio.create_task(self._pump(m, queue))
         return m
 
@@ -126,6 +181,7 @@ class RunManager:
             for q in list(m.listeners):
                 q.put_nowait(end)
             m.ended.set()
+            self._record(m)
 
     def _publish(self, m: ManagedRun, d: dict) -> None:
         m.events.append(d)
@@ -164,6 +220,23 @@ class RunManager:
                     await asyncio.wait_for(m.ended.wait(), 5)
             if m.pump and not m.pump.done():
                 m.pump.cancel()
+
+
+def _alive_elsewhere(record: dict) -> bool:
+    """Whether the run's record was written by another process that is still alive."""
+    try:
+        pid = int(record.get("pid", 0))
+    except (TypeError, ValueError):
+        return False
+    if pid <= 0 or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 @router.post("", response_model=RunInfo, status_code=201, summary="Start a run",

@@ -1,0 +1,87 @@
+"""Server restart during a run: afterwards the run shows as aborted, never as running.
+
+A real ``kilobot serve`` process is killed with SIGKILL while a run is going,
+then started again on the same workspace.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import time
+
+import httpx
+import pytest
+from rel_helpers import program
+
+pytestmark = pytest.mark.timeout(180)
+
+LONG = program([{"id": "wait", "type": "Wait", "params": {"seconds": 120}}], name="long")
+
+
+def _serve(workspace) -> tuple[subprocess.Popen, str]:
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    p = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", "0", "--no-3d",
+                          "--workspace", str(workspace)],
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=env)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        line = p.stdout.readline()
+        m = re.search(r"(http://127\.0\.0\.1:\d+)/", line)
+        if m:
+            url = m.group(1)
+            while time.monotonic() < deadline:
+                try:
+                    if httpx.get(f"{url}/api/health", timeout=2).status_code == 200:
+                        return p, url
+                except httpx.HTTPError:
+                    time.sleep(0.1)
+        if not line and p.poll() is not None:
+            break
+    p.kill()
+    raise AssertionError(f"kilobot serve did not start: {p.stdout.read()}")
+
+
+def _wait_status(url: str, run_id: str, want: set[str], timeout: float = 30) -> dict:
+    deadline = time.monotonic() + timeout
+    while True:
+        info = httpx.get(f"{url}/api/runs/{run_id}", timeout=5).json()
+        if info["status"] in want or time.monotonic() > deadline:
+            return info
+        time.sleep(0.1)
+
+
+def test_run_of_a_killed_server_shows_as_aborted_after_restart(tmp_path):
+    ws = tmp_path / "ws"
+    p, url = _serve(ws)
+    try:
+        r = httpx.post(f"{url}/api/runs", json={"program": LONG, "time_scale": 1.0}, timeout=60)
+        assert r.status_code == 201, r.text
+        rid = r.json()["run_id"]
+        assert _wait_status(url, rid, {"running"})["status"] == "running"
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait(10)
+        p, url = _serve(ws)
+        info = httpx.get(f"{url}/api/runs/{rid}", timeout=5).json()
+        assert info["status"] == "aborted", info
+        assert info["result"]["error"]["code"] == "E_ABORTED"
+        assert rid in [x["run_id"] for x in httpx.get(f"{url}/api/runs", timeout=5).json()["runs"]]
+        # it never comes back by itself, and cannot be resumed
+        time.sleep(0.5)
+        assert httpx.get(f"{url}/api/runs/{rid}", timeout=5).json()["status"] == "aborted"
+        assert httpx.post(f"{url}/api/runs/{rid}/resume", timeout=5).status_code == 409
+        # a clean stop of the server stops its runs: never "running" after the next start
+        r = httpx.post(f"{url}/api/runs", json={"program": LONG, "time_scale": 1.0}, timeout=60)
+        rid2 = r.json()["run_id"]
+        assert _wait_status(url, rid2, {"running"})["status"] == "running"
+        p.send_signal(signal.SIGINT)
+        p.wait(30)
+        p, url = _serve(ws)
+        status = httpx.get(f"{url}/api/runs/{rid2}", timeout=5).json()["status"]
+        assert status in ("stopped", "aborted"), status
+    finally:
+        p.kill()
+        p.wait(10)
