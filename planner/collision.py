@@ -144,7 +144,12 @@ def _body_spheres(T, sp, bi, b, W, done):
 
 @njit(cache=True, nogil=True)
 def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
-    """True when configuration ``q`` is in collision (sphere model). Scratch: T, W, BC, done."""
+    """True when configuration ``q`` is in collision (sphere model). Scratch: T, W, BC, done.
+
+    A configuration with a NaN or infinite joint counts as a collision (fail safe)."""
+    for i in range(q.shape[0]):
+        if not abs(q[i]) < 1e6:
+            return True
     _fk(q, jf, ji, T)
     nb = bi.shape[0]
     no = of.shape[0]
@@ -838,7 +843,10 @@ class CollisionWorld:
         return q
 
     def config_free(self, q) -> bool:
-        """Whether configuration ``q`` is collision free (sphere model, with the margin)."""
+        """Whether configuration ``q`` is collision free (sphere model, with the margin).
+
+        Joint limits are not checked here (see ``Robot.within_limits``); a non-finite
+        joint value counts as a collision."""
         p = self._pack or self._packed()
         return _config_free(self._q(q), *p, self.margin)
 

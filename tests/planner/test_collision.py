@@ -377,3 +377,12 @@ def test_moved_base_fk_and_conservativeness():
     mesh = w.mesh_model()
     hit = np.array([mesh.in_collision(q) for q in Q])
     assert free.any() and hit.any() and not np.any(free & hit)
+
+
+def test_non_finite_configurations_are_never_free(world, ur5):
+    q = ur5.home.copy()
+    q[3] = np.nan
+    assert not world.config_free(q)
+    Q = np.stack([ur5.home, q, ur5.home + np.inf])
+    assert list(world.configs_free(Q)) == [True, False, False]
+    assert not world.segment_free(ur5.home, q)
