@@ -155,15 +155,27 @@ def _resolve(p: str, base: Path) -> str:
                     f"example-robot-data's robots folder)")
 
 
-def _flange(urdf: str, dirs: list[str]) -> str:
+def _flange_and_home(urdf: str, flange: str | None) -> tuple[str, list[float]]:
+    """The flange frame (given, ``tool0``, or the last frame on the last joint) and a home
+    configuration of the arm joints up to it (zeros, clipped to the limits)."""
     import pinocchio as pin
 
     model = pin.buildModelFromUrdf(urdf)
-    if model.existFrame("tool0"):
-        return "tool0"
-    last = model.njoints - 1
-    frames = [f.name for f in model.frames if f.parentJoint == last]
-    return frames[-1]
+    if flange is None:
+        if model.existFrame("tool0"):
+            flange = "tool0"
+        else:
+            last = model.njoints - 1
+            flange = [f.name for f in model.frames if f.parentJoint == last][-1]
+    if not model.existFrame(flange):
+        raise CellError(f"robot.flange_frame: no frame {flange!r} in {urdf}")
+    home, j = [], model.frames[model.getFrameId(flange)].parentJoint
+    while j > 0:
+        idx = model.joints[j].idx_q
+        for k in reversed(range(idx, idx + model.joints[j].nq)):
+            home.append(min(max(0.0, model.lowerPositionLimit[k]), model.upperPositionLimit[k]))
+        j = model.parents[j]
+    return flange, home[::-1]
 
 
 def problem_robot(pf: ProblemFile, source: str | Path):
@@ -174,16 +186,22 @@ def problem_robot(pf: ProblemFile, source: str | Path):
     spec = pf.robot
     tool = SuctionTool(name="flange", size=(0.01, 0.01))
     if spec.model:
-        rs = RobotSpec(model=spec.model, home=[0.0] * 6, flange_frame=spec.flange_frame)
+        from planner.cell import robot_files
+
+        try:
+            rs = RobotSpec(model=spec.model, home=[0.0], flange_frame=spec.flange_frame)
+        except ValidationError as e:
+            raise CellError(format_validation_error(e, f"{source}: robot")) from None
+        urdf, _, _, flange = robot_files(rs)
+        rs = rs.model_copy(update={"home": _flange_and_home(str(urdf), flange)[1]})
     else:
         if not spec.urdf:
             raise CellError(f"{source}: robot: give `urdf` (and `srdf`) or `model`")
         urdf = _resolve(spec.urdf, base)
         srdf = _resolve(spec.srdf, base) if spec.srdf else None
         dirs = [_resolve(d, base) for d in spec.package_dirs] or [str(robot_data_dir())]
-        flange = spec.flange_frame or _flange(urdf, dirs)
-        rs = RobotSpec(urdf=urdf, srdf=srdf, package_dirs=dirs, flange_frame=flange,
-                       home=[0.0] * len(pf.problems[0].start))
+        flange, home = _flange_and_home(urdf, spec.flange_frame)
+        rs = RobotSpec(urdf=urdf, srdf=srdf, package_dirs=dirs, flange_frame=flange, home=home)
     cell = Cell(name="bench", robot=rs, tools=[tool], source=str(source),
                 camera=Camera(pose=Pose(position=(0.0, 0.0, 2.0))))
     try:
