@@ -26,4 +26,10 @@ spawns:
     bin: bin
     objects:
       - {type: plate, count: 5}
+    margin: 0.03
+  # the pegs stand away from the walls, where the jaw's fingers can close around them
+  - kind: bin
+    bin: bin
+    objects:
       - {type: peg, count: 8}
+    margin: 0.06
