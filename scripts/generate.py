@@ -38,8 +38,19 @@ def _scene_docs() -> str:
     return _docs()
 
 
+def _motion_problems(name: str) -> Callable[[], str]:
+    def make() -> str:
+        import runpy
+
+        mod = runpy.run_path(str(ROOT / "benchmarks" / "problems" / "make_problems.py"))
+        return mod["texts"]()[name]
+
+    return make
+
+
 # Each generated file: path relative to the repository, and the function producing its text.
 GENERATED: dict[str, Callable[[], str]] = {
+    "benchmarks/problems/ur5_random.json": _motion_problems("ur5_random.json"),
     "docs/cells.md": _cell_docs,
     "docs/nodes.md": _node_docs,
     "docs/scenes.md": _scene_docs,
