@@ -706,15 +706,29 @@ export default function App() {
   );
 
   // ------------------------------------------------------------------ runs
-  const handleEvent = useCallback(
-    (ev: RunEvent | ServerMessage) => {
-      setRun((s) => reduceRun(s, ev));
-      if (follow && ev.type === "node_entered") {
-        const r = ev.routine;
+  // Run events are applied in batches (at most ~10 renders a second), however fast they come.
+  const pending = useRef<(RunEvent | ServerMessage)[]>([]);
+  const flushTimer = useRef<ReturnType<typeof setTimeout> | null>(null);
+  const flushEvents = useCallback(() => {
+    flushTimer.current = null;
+    const batch = pending.current;
+    pending.current = [];
+    if (!batch.length) return;
+    setRun((s) => batch.reduce(reduceRun, s));
+    if (follow) {
+      const last = [...batch].reverse().find((e) => e.type === "node_entered");
+      if (last && last.type === "node_entered") {
+        const r = last.routine;
         setActiveRoutine((cur) => (programRef.current.routines.some((x) => x.name === r) ? r : cur));
       }
+    }
+  }, [follow]);
+  const handleEvent = useCallback(
+    (ev: RunEvent | ServerMessage) => {
+      pending.current.push(ev);
+      if (flushTimer.current === null) flushTimer.current = setTimeout(flushEvents, 100);
     },
-    [follow],
+    [flushEvents],
   );
 
   const startRun = async () => {
@@ -728,6 +742,8 @@ export default function App() {
       wsRef.current = ws;
       ws.onmessage = (m) => handleEvent(JSON.parse(m.data as string) as RunEvent | ServerMessage);
       ws.onclose = () => {
+        if (flushTimer.current !== null) clearTimeout(flushTimer.current);
+        flushEvents();
         api.run(info.run_id).then((r) => setRun((s) => ({ ...s, result: r.result ?? null, status: (r.status as RunStatus) ?? s.status }))).catch(() => undefined);
       };
     } catch (e) {
