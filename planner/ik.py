@@ -466,7 +466,7 @@ def ik_numeric(robot, T_base_flange: np.ndarray, seed: np.ndarray, max_solutions
             if np.linalg.norm(pin.log6(cur.actInv(target)).vector) >= tol:
                 continue
         found.append(q.copy())
-        if len(found) >= 4 * max_solutions:
+        if len(found) >= max_solutions:
             break
     if not found:
         return []
