@@ -30,6 +30,11 @@ obstacles:
     shape: {type: box, half_extents: [0.18, 0.01, 0.3]}
     pose: {position: [0.52, 0.0, 0.3]}
     color: [0.75, 0.35, 0.3]
+  # a cable duct over the cell: the arm cannot swing over its head, it must go round the screen
+  - name: cable_duct
+    shape: {type: box, half_extents: [0.6, 0.6, 0.02]}
+    pose: {position: [0.1, 0.0, 0.8]}
+    color: [0.55, 0.55, 0.6]
 camera:
   id: camera
   pose: {position: [0.5, -0.35, 1.2], orientation: [0.0, 1.0, 0.0, 0.0]}
