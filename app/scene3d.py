@@ -421,6 +421,11 @@ class Scene3D:
 
         walk(ev)
         with self.lock:
+            if trajs:  # show the tool paths of the newest plan only
+                try:
+                    self.server.scene.remove_by_name("/paths")  # type: ignore[attr-defined]
+                except Exception:
+                    pass
             for tr in trajs:
                 pts = []
                 for p in tr.get("points", [])[:: max(1, len(tr["points"]) // 60)]:

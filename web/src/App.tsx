@@ -67,6 +67,20 @@ function planRow(rows: PlanRow[], routine: string, invocation: number): [PlanRow
   return [next, row];
 }
 
+/** Hit/miss and waiting of each invocation from the run result (LANGUAGE.md §8 `plans`). */
+function mergePlans(rows: PlanRow[], result: Record<string, unknown> | null | undefined): PlanRow[] {
+  const plans = (result?.plans ?? []) as { routine: string; invocation: number; hit?: boolean; preplanned?: boolean; result?: string }[];
+  let out = rows;
+  for (const p of plans) {
+    const [next, r] = planRow(out, p.routine, p.invocation);
+    if (p.hit !== undefined) r.hit = p.hit;
+    if (p.preplanned !== undefined) r.preplanned = p.preplanned;
+    if (p.result && !r.result) r.result = p.result;
+    out = next;
+  }
+  return out;
+}
+
 /** The run state after one message of the run's event stream. */
 function reduceRun(s: RunState, ev: RunEvent | ServerMessage): RunState {
   const n: RunState = { ...s, t: "t" in ev && typeof ev.t === "number" ? ev.t : s.t };
@@ -744,7 +758,10 @@ export default function App() {
       ws.onclose = () => {
         if (flushTimer.current !== null) clearTimeout(flushTimer.current);
         flushEvents();
-        api.run(info.run_id).then((r) => setRun((s) => ({ ...s, result: r.result ?? null, status: (r.status as RunStatus) ?? s.status }))).catch(() => undefined);
+        api
+          .run(info.run_id)
+          .then((r) => setRun((s) => ({ ...s, result: r.result ?? null, status: (r.status as RunStatus) ?? s.status, plans: mergePlans(s.plans, r.result) })))
+          .catch(() => undefined);
       };
     } catch (e) {
       const err = e as ApiError;
