@@ -1,0 +1,357 @@
+"""Soak run of the reliability and security checks: faults injected, figures printed.
+
+    .venv/bin/python benchmarks/soak.py                 # the full soak (long: ~1 h)
+    .venv/bin/python benchmarks/soak.py --quick         # a few minutes
+    .venv/bin/python benchmarks/soak.py --cases 200000 --kills 2000 --json
+
+Each section repeats, at a larger scale, a check of ``tests/reliability/`` and
+prints what it tried and what went wrong. Promised zeros: crashes, hangs,
+corrupted or lost files, escapes, server errors, wrong ports, leaked tasks. The
+exit status is 1 when one of them is not zero.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import random
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "reliability")]
+
+ZERO_KEYS = ("crashes", "hangs", "vague_errors", "corrupted_or_lost", "escapes", "server_errors",
+             "wrong_port", "leaked_tasks", "not_noticed", "not_stopped", "dropped_connections")
+
+
+# --------------------------------------------------------------------------- sections
+
+
+def soak_saves(kills: int, seed: int) -> dict:
+    """kill -9 a saving process ``kills`` times; count corrupted or lost confirmed programs."""
+    from test_rel_saves import kill_saves
+
+    with tempfile.TemporaryDirectory() as d:
+        out = kill_saves(Path(d) / "ws", trials=kills, seed=seed)
+    return {"faults_injected": kills, "confirmed_saves": out["confirmed_saves"],
+            "corrupted_or_lost": len(out["problems"]), "examples": out["problems"][:3]}
+
+
+def soak_fuzz(cases: int, seed: int) -> dict:
+    """``cases`` random and mutated programs into the loader and the compiler."""
+    from rel_fuzz import Hang, check_program, gen_mutated, gen_program
+
+    crashes = hangs = vague = accepted = 0
+    examples = []
+    t0 = time.monotonic()
+    for k in range(cases):
+        case_seed = seed * 1_000_003 + k
+        r = random.Random(case_seed)
+        doc = gen_program(r) if k % 2 == 0 else gen_mutated(r)
+        try:
+            accepted += check_program(doc)["ok"]
+        except Hang:
+            hangs += 1
+            examples.append(f"hang: seed {case_seed}")
+        except AssertionError as e:
+            vague += 1
+            examples.append(f"seed {case_seed}: {str(e)[:200]}")
+        except Exception as e:  # noqa: BLE001 - a crash is what is counted here
+            crashes += 1
+            examples.append(f"crash: seed {case_seed}: {type(e).__name__}: {e}"[:200])
+    wall = time.monotonic() - t0
+    return {"cases": cases, "accepted": accepted, "crashes": crashes, "hangs": hangs,
+            "vague_errors": vague, "cases_per_s": round(cases / wall, 1) if wall else None,
+            "examples": examples[:3]}
+
+
+def soak_expressions() -> dict:
+    """The escape and bomb corpus, through parse and evaluate, with a canary file."""
+    import os
+
+    from test_rel_expressions import BOMBS, CANARY, ESCAPES
+
+    from interpreter.expressions import ExpressionError, parse_expression
+
+    escapes, unclear = 0, 0
+    examples = []
+    for text in ESCAPES + BOMBS:
+        try:
+            value = parse_expression(text).evaluate({"x": [1, 2, 3], "y": "abc"})
+            escapes += 1
+            examples.append(f"{text[:60]!r} gave {str(value)[:40]}")
+        except ExpressionError as e:
+            if not e.message.strip():
+                unclear += 1
+        except Exception as e:  # noqa: BLE001 - anything but a clear error counts
+            escapes += 1
+            examples.append(f"{text[:60]!r} raised {type(e).__name__}")
+        if os.path.exists(CANARY):
+            escapes += 1
+            os.unlink(CANARY)
+    return {"cases": len(ESCAPES) + len(BOMBS), "escapes": escapes, "vague_errors": unclear,
+            "examples": examples[:3]}
+
+
+async def _faults(rounds: int, seed: int) -> dict:
+    from rel_helpers import (
+        HOME,
+        CutProxy,
+        RogueService,
+        call_node,
+        compiled,
+        drain,
+        move_node,
+        other_tasks,
+        program,
+        trajectory,
+    )
+
+    from app.runner import Run
+    from app.sim import load_scene, start_sim
+    from interpreter.rpc import ServiceRegistry
+    from planner.cell import load_cell
+
+    rng = random.Random(seed)
+    modes = {"ok": "ok", "error": "error", "never": "timeout", "garbage": "timeout",
+             "twice": "ok", "close": "error", "late:0.5": "timeout"}
+    wrong = leaked = faults = 0
+    examples = []
+    # misbehaving services
+    for k in range(rounds):
+        mode = list(modes)[k % len(modes)]
+        before = other_tasks()
+        async with RogueService() as rogue:
+            rogue.modes["frob"] = mode
+            reg = await ServiceRegistry.connect({"robot": rogue.url, "vibrator": rogue.url})
+            extra = [{"id": f"x_{p}", "type": "RoutineExit", "params": {"name": p}}
+                     for p in ("error", "timeout")]
+            edges = [{"from": "frob", "port": p, "to": f"x_{p}"} for p in ("error", "timeout")]
+            doc = program([call_node("frob", "vibrator", "frob", timeout_s=0.25)],
+                          extra_nodes=extra, extra_edges=edges)
+            run = Run(compiled(doc), services=reg, time_scale=0.0)
+            q = run.subscribe()
+            await run.start()
+            await run.wait()
+            ports = [e["port"] for e in await drain(q)
+                     if e["type"] == "node_left" and e["node"] == "frob"]
+            if ports != [modes[mode]]:
+                wrong += 1
+                examples.append(f"{mode}: left through {ports}")
+            faults += mode != "ok"
+            await reg.close()
+        await asyncio.sleep(0)
+        leaked += len(other_tasks() - before)
+    # connection cut silently mid-trajectory: time to notice
+    cell = load_cell("ur5_bin")
+    scene = load_scene("bin_parts")
+    noticed, not_noticed = [], 0
+    for _ in range(max(1, rounds // 10)):
+        sim = await start_sim(cell, scene, time_scale=1.0)
+        async with CutProxy(sim.url) as proxy:
+            reg = await ServiceRegistry.connect({s: proxy.url for s in sim.service_ids()})
+            doc = program([move_node("move", trajectory(list(sim.world.joints), 20.0))])
+            run = Run(compiled(doc), services=reg, time_scale=1.0)
+            await run.start()
+            await asyncio.sleep(rng.uniform(0.2, 0.8))
+            proxy.cut.set()
+            t = time.monotonic()
+            res = await asyncio.wait_for(run.wait(), 30)
+            if res["status"] == "failed" and "heartbeat" in (res["error"] or {}).get("message", ""):
+                noticed.append(time.monotonic() - t)
+            else:
+                not_noticed += 1
+            faults += 1
+            await proxy.close_all()
+            await reg.close()
+        await sim.stop()
+    # overrun: the robot never confirms
+    overrun, not_stopped = [], 0
+    for _ in range(max(1, rounds // 10)):
+        async with RogueService() as rogue:
+            rogue.modes["execute_trajectory"] = "never"
+            reg = await ServiceRegistry.connect({"robot": rogue.url})
+            doc = program([move_node("move", trajectory(HOME, 5.0))])
+            t = time.monotonic()
+            res = await _run_wait(Run(compiled(doc), services=reg, time_scale=0.05))
+            overrun.append(time.monotonic() - t)
+            if res["status"] != "failed" or rogue.calls.count(("robot", "stop")) != 1:
+                not_stopped += 1
+            faults += 1
+            await reg.close()
+
+    def stats(xs):
+        return {"n": len(xs), "median_s": round(statistics.median(xs), 3) if xs else None,
+                "max_s": round(max(xs), 3) if xs else None}
+
+    return {"faults_injected": faults, "wrong_port": wrong, "leaked_tasks": leaked,
+            "not_noticed": not_noticed, "not_stopped": not_stopped,
+            "cut_connection_noticed": stats(noticed), "overrun_budget_0.8s_ended": stats(overrun),
+            "examples": examples[:3]}
+
+
+async def _run_wait(run) -> dict:
+    await run.start()
+    return await run.wait()
+
+
+def soak_faults(rounds: int, seed: int) -> dict:
+    """Rogue services, silently cut connections and overruns, injected into real runs."""
+    return asyncio.run(_faults(rounds, seed))
+
+
+async def _protocol(frames: int, seed: int) -> dict:
+    from test_rel_protocol import MALFORMED
+    from websockets.asyncio.client import connect
+
+    from app.sim import start_sim
+    from interpreter.protocol import SUBPROTOCOL
+    from planner.cell import load_cell
+
+    rng = random.Random(seed)
+    sim = await start_sim(load_cell("ur5_bin"), None, time_scale=0.0)
+    unanswered = dropped = 0
+    try:
+        async with connect(sim.url, subprotocols=[SUBPROTOCOL], max_size=None) as ws:
+            for _ in range(frames):
+                text = rng.choice(MALFORMED)
+                if rng.random() < 0.3:  # a random cut of a valid request
+                    valid = json.dumps({"id": "r", "service": "robot", "method": "get_joints"})
+                    text = valid[:rng.randrange(len(valid))]
+                try:
+                    await ws.send(text)
+                    frame = json.loads(await asyncio.wait_for(ws.recv(), 5))
+                    unanswered += "error" not in frame
+                except Exception:  # noqa: BLE001 - a lost connection is what is counted
+                    dropped += 1
+                    break
+    finally:
+        await sim.stop()
+    return {"frames": frames, "unanswered": unanswered, "dropped_connections": dropped}
+
+
+def soak_protocol(frames: int, seed: int) -> dict:
+    """Malformed and truncated frames at the simulated services; the connection must hold."""
+    return asyncio.run(_protocol(frames, seed))
+
+
+def soak_api(cases_per_operation: int) -> dict:
+    """Schemathesis over every operation of the real app (positive and negative)."""
+    import schemathesis
+    from hypothesis.errors import Unsatisfiable
+    from schemathesis import GenerationMode
+    from schemathesis.python import asgi
+
+    from app.main import AppConfig, create_app
+    from app.security import SecurityConfig
+
+    with tempfile.TemporaryDirectory() as d:
+        app = create_app(AppConfig(workspace=Path(d) / "ws", scene3d=True,
+                                   security=SecurityConfig(extra_hosts={"testserver",
+                                                                        "localhost"})))
+        schema = schemathesis.openapi.from_asgi("/openapi.json", app)
+        counts = {"cases": 0, "server_errors": 0, "refusals_without_detail": 0,
+                  "generation_errors": 0, "no_invalid_form": 0}
+        examples = []
+        with asgi.get_client(app) as client:
+            for result in schema.get_all_operations():
+                op = result.ok()
+                for mode in (GenerationMode.POSITIVE, GenerationMode.NEGATIVE):
+                    one = _api_test(op, op.as_strategy(generation_mode=mode), client, counts,
+                                    examples, cases_per_operation)
+                    try:
+                        one()
+                    except Unsatisfiable:  # no invalid request exists for this operation
+                        counts["no_invalid_form"] += 1
+                    except Exception as e:  # noqa: BLE001 - generation trouble is reported
+                        counts["generation_errors"] += 1
+                        examples.append(f"{op.method.upper()} {op.path}: {type(e).__name__}: "
+                                        f"{str(e)[:160]}")
+    vague = counts.pop("refusals_without_detail")
+    return {**counts, "vague_errors": vague, "examples": examples[:3]}
+
+
+def _api_test(op, strategy, client, counts: dict, examples: list, n: int):
+    """A hypothesis test calling ``op`` with the cases of ``strategy`` through ``client``."""
+    from hypothesis import HealthCheck, given, settings
+
+    @settings(max_examples=n, deadline=None, database=None,
+              suppress_health_check=list(HealthCheck))
+    @given(strategy)
+    def one(case):
+        r = case.call(session=client)
+        counts["cases"] += 1
+        if r.status_code >= 500:
+            counts["server_errors"] += 1
+            examples.append(f"{op.method.upper()} {op.path}: {r.status_code}")
+        elif r.status_code >= 400:
+            try:
+                ok = bool(r.json().get("detail"))
+            except ValueError:
+                ok = False
+            counts["refusals_without_detail"] += not ok
+
+    return one
+
+
+# --------------------------------------------------------------------------- main
+
+FULL = {"cases": 1_000_000, "kills": 1000, "faults": 300, "frames": 5000, "api_cases": 100}
+QUICK = {"cases": 20_000, "kills": 200, "faults": 40, "frames": 500, "api_cases": 20}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the soak; print the figures; exit 1 when a promised zero is not zero."""
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--cases", type=int, help="fuzz cases (default 1,000,000)")
+    p.add_argument("--kills", type=int, help="kill -9 trials (default 1000)")
+    p.add_argument("--faults", type=int, help="rogue-service runs (default 300)")
+    p.add_argument("--frames", type=int, help="malformed frames (default 5000)")
+    p.add_argument("--api-cases", type=int,
+                   help="schemathesis cases per operation and mode (default 100)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--quick", action="store_true",
+                   help="small numbers (20,000 cases, 200 kills, 40 faults, 500 frames, 20 api)")
+    p.add_argument("--only", nargs="*", help="sections to run (saves fuzz expressions faults "
+                                             "protocol api)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON")
+    a = p.parse_args(argv)
+    sizes = QUICK if a.quick else FULL
+    for k, v in sizes.items():
+        if getattr(a, k) is None:
+            setattr(a, k, v)
+    logging.disable(logging.ERROR)
+    sections = {
+        "saves": lambda: soak_saves(a.kills, a.seed),
+        "fuzz": lambda: soak_fuzz(a.cases, a.seed),
+        "expressions": soak_expressions,
+        "faults": lambda: soak_faults(a.faults, a.seed),
+        "protocol": lambda: soak_protocol(a.frames, a.seed),
+        "api": lambda: soak_api(a.api_cases),
+    }
+    figures = {}
+    for name, fn in sections.items():
+        if a.only and name not in a.only:
+            continue
+        t0 = time.monotonic()
+        figures[name] = {**fn(), "wall_s": round(time.monotonic() - t0, 1)}
+        if not a.json:
+            shown = {k: v for k, v in figures[name].items() if k != "examples" or v}
+            print(f"{name:12s} {json.dumps(shown)}", flush=True)
+    bad = {f"{s}.{k}": v for s, f in figures.items() for k, v in f.items()
+           if k in ZERO_KEYS and v}
+    if a.json:
+        print(json.dumps({"figures": figures, "nonzero": bad}, indent=2))
+    else:
+        print("promised zeros: " + ("all zero" if not bad else f"NOT ZERO: {bad}"))
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
