@@ -62,6 +62,16 @@ BOX_MARGIN = 1.5
 BOX_SHARE = 0.3
 """Share of ``max_planning_s`` given to the search in that box before the full limits."""
 
+SHORTCUT_ROUNDS = 8
+"""Rounds of random shortcutting after RRTConnect (the bound on its work)."""
+
+SHORTCUT_CANDIDATES = 8
+"""Random shortcut candidates drawn per round."""
+
+RRT_RANGE = 1.5
+"""RRTConnect's extension length, radians (0: OMPL's default, a fifth of the space's extent).
+Shorter than OMPL's default for the ±2π UR joints: long extensions mostly collide."""
+
 MANIPULABILITY_MIN = 1e-3
 """A Cartesian line is refused where the manipulability √det(J Jᵀ) drops below this."""
 
@@ -184,7 +194,9 @@ def _first_collision(world, P: np.ndarray, resolution: float) -> tuple[float, st
 def _certificate(world, path: np.ndarray, resolution: float):
     from planner.collision import Certificate
 
-    n = len(_densify(np.asarray(path, dtype=float), resolution)) if len(path) > 1 else 1
+    P = np.asarray(path, dtype=float)
+    steps = np.ceil(np.abs(np.diff(P, axis=0)).max(axis=1) / resolution - 1e-12)
+    n = 1 + int(np.maximum(steps, 1).sum()) if len(P) > 1 else 1
     return Certificate(
         ok=True, resolution=resolution, margin=world.margin, min_clearance=world.margin,
         model="spheres", checked_configs=n, first_collision=None,
@@ -269,7 +281,8 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
     before = path_length(raw)
     remaining = cfg.max_planning_s - (time.perf_counter() - t0)
     t_sc = time.perf_counter()
-    path, iters = shortcut(world, raw, resolution, seed=seed,
+    path, iters = shortcut(world, raw, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
+                           candidates=SHORTCUT_CANDIDATES,
                            max_s=max(0.0, min(0.05, 0.25 * remaining)))
     shortcut_s = time.perf_counter() - t_sc
     if not world.path_free(path, resolution):  # final check of the shortened path
@@ -308,7 +321,7 @@ def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: 
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
     config_free = world.config_free
-    segment_free = world.segment_free
+    path_free = world.path_free
 
     def valid(state) -> bool:
         return bool(config_free(np.array(state[0:dof])))
@@ -318,7 +331,7 @@ def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: 
 
     class Motion(ob.MotionValidator):
         def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
-            return bool(segment_free(np.array(s1[0:dof]), np.array(s2[0:dof]), resolution))
+            return bool(path_free(np.array([s1[0:dof], s2[0:dof]]), resolution))
 
     mv = Motion(si)
     si.setMotionValidator(mv)
@@ -328,6 +341,8 @@ def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: 
         goal[i] = float(q1[i])
     ss.setStartAndGoalStates(start, goal)
     planner = og.RRTConnect(si)
+    if RRT_RANGE > 0:
+        planner.setRange(RRT_RANGE)
     ss.setPlanner(planner)
     ss.setup()
     status = ss.solve(ob.timedPlannerTerminationCondition(float(budget_s)))
@@ -340,7 +355,8 @@ def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: 
 
 
 def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: int = 0,
-             rounds: int = 12, candidates: int = 16, max_s: float = 0.05) -> tuple[np.ndarray, int]:
+             rounds: int = SHORTCUT_ROUNDS, candidates: int = SHORTCUT_CANDIDATES,
+             max_s: float = 0.05) -> tuple[np.ndarray, int]:
     """Shorten a collision-free polyline with bounded random shortcuts.
 
     First drops every waypoint whose neighbours see each other (greedy), then runs

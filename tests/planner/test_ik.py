@@ -29,8 +29,9 @@ def _same_angles(a, b, tol=1e-6):
 
 
 def _joints(robot):
-    lo = np.maximum(robot.lower, -2 * math.pi)
-    hi = np.minimum(robot.upper, 2 * math.pi)
+    # a hair inside the limits: a solution found to 1e-9 must not fall just outside them
+    lo = np.maximum(robot.lower, -2 * math.pi) + 1e-6
+    hi = np.minimum(robot.upper, 2 * math.pi) - 1e-6
     return st.lists(st.floats(0.0, 1.0), min_size=robot.dof, max_size=robot.dof).map(
         lambda u: lo + np.array(u) * (hi - lo)
     )
