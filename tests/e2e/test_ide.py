@@ -244,6 +244,13 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
     saved = server.api("GET", "api/programs/posed")["program"]
     node = [n for n in saved["routines"][0]["nodes"] if n["id"] == "target"][0]
     assert node["params"][pose_param]["position"] == [0.5, 0.2, 0.35]
+    # "Teach" sets the pose from the robot's current TCP.
+    tcp = server.api("GET", "api/scene/joints?cell=ur5_bin")["tcp_pose"]
+    page.click(f"[data-testid=param-{pose_param}-teach]")
+    want = str(round(tcp["position"][0] * 1000, 1)).removesuffix(".0")
+    page.wait_for_function(
+        f"() => document.querySelector('[data-testid=param-{pose_param}-x]').value === '{want}'",
+        timeout=LONG)
 
 
 def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, server):
