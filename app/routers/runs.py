@@ -287,6 +287,13 @@ def _control(name: str):
         m = runs.get(run_id)
         if m.ended.is_set():
             raise HTTPException(409, f"run {run_id} has already ended ({m.status})")
+        if name != "stop":
+            # Run.pause/step before the interpreter exists (services still starting) would be
+            # lost: wait for it briefly.
+            for _ in range(200):
+                if getattr(m.run, "interpreter", True) is not None or m.ended.is_set():
+                    break
+                await asyncio.sleep(0.05)
         r = getattr(m.run, name)()
         if asyncio.iscoroutine(r):
             await r

@@ -95,11 +95,9 @@ def test_stored_program_pause_step_resume_stop(client):
     r = client.post("/api/runs", json={"program_name": "counter", "time_scale": 1})
     assert r.status_code == 201, r.text
     rid = r.json()["run_id"]
-    deadline = time.monotonic() + 20
-    while client.get(f"/api/runs/{rid}").json()["events"] == 0:  # the services are up
-        assert time.monotonic() < deadline, "the run did not start"
-        time.sleep(0.05)
+    # Pausing at once (while the simulated services still start) is not lost.
     assert client.post(f"/api/runs/{rid}/pause").status_code == 200
+    deadline = time.monotonic() + 20
     while client.get(f"/api/runs/{rid}").json()["status"] != "paused":
         assert time.monotonic() < deadline, "the run did not pause"
         time.sleep(0.05)
