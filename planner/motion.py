@@ -239,8 +239,9 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
         problem = _limits_problem(robot, q, what)
         if problem:
             return _fail(problem, t0, kind)
-    q0 = np.asarray(q0, dtype=float)
-    target = np.asarray(target, dtype=float)
+    # within 1e-9 of the limits counts as within: clip so the planner's bounds hold exactly
+    q0 = np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)
+    target = np.clip(np.asarray(target, dtype=float), robot.lower, robot.upper)
     if kind == "linear":
         res = plan_linear(world, robot, q0, robot.fk_tcp(target, tool), cfg, tool=tool,
                           resolution=resolution)
