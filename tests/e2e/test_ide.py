@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -284,3 +285,32 @@ def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, serve
     page.click("[data-testid=bottom-problems]")
     err = page.locator("[data-testid=run-error]").inner_text()
     assert "main/check" in err
+
+
+def test_export_and_import_a_program_file(page, server, tmp_path):
+    server.api("PUT", "api/programs/exported", {"program": counter_program("exported"),
+                                                "revision": 0})
+    open_ide(page, server, "exported")
+    with page.expect_download() as dl:
+        page.click("[data-testid=export]")
+    path = tmp_path / "exported.json"
+    dl.value.save_as(path)
+    doc = json.loads(path.read_text())
+    assert doc["format"] == "kilobot.program/1" and doc["routines"][0]["name"] == "main"
+    # Import a changed copy: it opens unsaved, and saving creates a new program.
+    doc["name"] = "imported"
+    doc["routines"][0]["nodes"][2]["params"]["seconds"] = 0.5
+    path.write_text(json.dumps(doc))
+    page.set_input_files("[data-testid=import]", str(path))
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=program-name]').value === 'imported'")
+    assert page.locator("[data-testid=revision]").inner_text().endswith("•")
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=message]:has-text('saved imported')")
+    stored = server.api("GET", "api/programs/imported")["program"]
+    assert stored["routines"][0]["nodes"][2]["params"]["seconds"] == 0.5
+    # A file that is not a program is refused with a message.
+    bad = tmp_path / "bad.json"
+    bad.write_text("[1, 2]")
+    page.set_input_files("[data-testid=import]", str(bad))
+    page.wait_for_selector("[data-testid=message]:has-text('cannot import bad.json')")
