@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 
+from app.sim import load_scene
 from tests.samples.helpers import load_program, node, run_sample, warm_sphere_cache
 
 SCENE = "bin_tangled"
@@ -58,5 +59,9 @@ def test_stops_with_a_clear_reason_after_the_retry_limit(pool):
     assert err["node"] == "give_up" and "max_shakes" in err["message"]
     assert node(prog, "main", "give_up")["params"]["message"] in err["message"]
     assert 0 < o.result["variables"]["placed"] < PARTS
+    # nothing could pick the leaning parts; they (and maybe parts next to them) are left
     leaning = [x for x in o.world.free_objects() if x.meta.get("leaning")]
-    assert len(leaning) == PARTS - o.result["variables"]["placed"]
+    assert len(leaning) == load_scene(SCENE).spawns[0].leaning
+    in_bin = [x for x in o.world.free_objects() if not x.placed]
+    assert len(in_bin) == PARTS - o.result["variables"]["placed"]
+    assert not [e for e in o.events_of("node_entered") if e["node"] == "shake"]
