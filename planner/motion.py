@@ -68,6 +68,9 @@ SHORTCUT_ROUNDS = 8
 SHORTCUT_CANDIDATES = 8
 """Random shortcut candidates drawn per round."""
 
+SHORTCUT_PATIENCE = 2
+"""Shortcutting stops after this many rounds in a row without a shorter path."""
+
 RRT_RANGE = 1.5
 """RRTConnect's extension length, radians (0: OMPL's default, a fifth of the space's extent).
 Shorter than OMPL's default for the ±2π UR joints: long extensions mostly collide."""
@@ -363,7 +366,8 @@ def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: i
     First drops every waypoint whose neighbours see each other (greedy), then runs
     at most ``rounds`` rounds: each draws ``candidates`` random pairs of points on the
     path and applies the free shortcut with the largest gain (segments checked in
-    order of gain, each check stopping at its first collision). ``max_s`` is a safety stop (the iteration bound
+    order of gain, each check stopping at its first collision); it stops early after
+    ``SHORTCUT_PATIENCE`` rounds in a row without a gain. ``max_s`` is a safety stop (the iteration bound
     decides in normal operation, so results do not depend on machine speed).
     Returns ``(path, rounds_run)``; the caller re-checks the result.
     """
@@ -380,11 +384,12 @@ def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: i
         i = j
     P = np.array(out)
     rng = np.random.default_rng(seed)
-    done = 0
+    done = idle = 0
     for _ in range(rounds):
-        if len(P) < 3 or time.perf_counter() > t_end:
+        if len(P) < 3 or idle >= SHORTCUT_PATIENCE or time.perf_counter() > t_end:
             break
         done += 1
+        idle += 1
         seg = np.linalg.norm(np.diff(P, axis=0), axis=1)
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
@@ -406,6 +411,7 @@ def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: i
                 break
             if world.segment_free(qa[c], qb[c], resolution):
                 P = np.concatenate([P[: ka[c] + 1], qa[c][None], qb[c][None], P[kb[c] + 1:]])
+                idle = 0
                 break
     return _merge_close(P), done
 
