@@ -131,7 +131,7 @@ def _sdf(of, oi, o, x, y, z):
 
 @njit(cache=True, inline="always")
 def _body_spheres(T, sp, bi, b, W, done):
-    if done[b]:
+    if done[b] != 0:
         return
     j = bi[b, 0]
     for s in range(bi[b, 1], bi[b, 2]):
@@ -139,7 +139,7 @@ def _body_spheres(T, sp, bi, b, W, done):
         W[s, 0] = x
         W[s, 1] = y
         W[s, 2] = z
-    done[b] = True
+    done[b] = 1
 
 
 @njit(cache=True, nogil=True)
@@ -154,7 +154,7 @@ def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
     nb = bi.shape[0]
     no = of.shape[0]
     for b in range(nb):
-        done[b] = False
+        done[b] = 0
         x, y, z = _xf(T, bi[b, 0], bf[b, 0], bf[b, 1], bf[b, 2])
         BC[b, 0] = x
         BC[b, 1] = y
@@ -195,6 +195,19 @@ def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
             continue
         _body_spheres(T, sp, bi, a, W, done)
         _body_spheres(T, sp, bi, b, W, done)
+        # spheres of b that reach a's bounding sphere, kept in the index buffer of `done`
+        rba = bf[a, 3] + margin
+        cnt = 0
+        for t in range(bi[b, 1], bi[b, 2]):
+            dx = W[t, 0] - BC[a, 0]
+            dy = W[t, 1] - BC[a, 1]
+            dz = W[t, 2] - BC[a, 2]
+            rr = sp[t, 3] + rba
+            if dx * dx + dy * dy + dz * dz < rr * rr:
+                done[nb + cnt] = t
+                cnt += 1
+        if cnt == 0:
+            continue
         rbb = bf[b, 3] + margin
         for s in range(bi[a, 1], bi[a, 2]):
             dx = W[s, 0] - BC[b, 0]
@@ -203,7 +216,8 @@ def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
             rr = sp[s, 3] + rbb
             if dx * dx + dy * dy + dz * dz >= rr * rr:
                 continue  # this sphere misses b's bounding sphere
-            for t in range(bi[b, 1], bi[b, 2]):
+            for u in range(cnt):
+                t = done[nb + u]
                 dx = W[s, 0] - W[t, 0]
                 dy = W[s, 1] - W[t, 1]
                 dz = W[s, 2] - W[t, 2]
@@ -220,7 +234,8 @@ def _scratch(jf, sp, bi):
         np.empty((nj, 12)),
         np.empty((sp.shape[0], 3)),
         np.empty((bi.shape[0], 3)),
-        np.empty(bi.shape[0], dtype=np.bool_),
+        # per body "sphere centres computed" flags, then an index buffer of ns entries
+        np.zeros(bi.shape[0] + sp.shape[0], dtype=np.int64),
     )
 
 
