@@ -325,6 +325,24 @@ def _distances(q, jf, ji, sp, bi, bf, of, oi, mk, pr, Dbo, Dpr):
 
 
 @njit(cache=True, nogil=True)
+def _min_distances(Q, jf, ji, sp, bi, bf, of, oi, mk, pr):
+    """Smallest sphere-model distance over the checked pairs, per row of Q."""
+    Dbo = np.empty((bi.shape[0], of.shape[0]))
+    Dpr = np.empty(pr.shape[0])
+    out = np.empty(Q.shape[0])
+    for i in range(Q.shape[0]):
+        _distances(Q[i], jf, ji, sp, bi, bf, of, oi, mk, pr, Dbo, Dpr)
+        m = np.inf
+        for b in range(Dbo.shape[0]):
+            for o in range(Dbo.shape[1]):
+                m = min(m, Dbo[b, o])
+        for k in range(Dpr.shape[0]):
+            m = min(m, Dpr[k])
+        out[i] = m
+    return out
+
+
+@njit(cache=True, nogil=True)
 def _fk_batch(Q, jf, ji, out):
     """World 3x4 transforms of every joint frame for each row of Q: out (N, nj, 12)."""
     T = np.empty((jf.shape[0], 12))
@@ -959,15 +977,13 @@ class CollisionWorld:
         Q, s = _densify(P, resolution)
         first = None
         if model == "spheres":
-            best = math.inf
-            for q, frac in zip(Q, s, strict=True):
-                d = self._pair_distances(q)
-                m = min(d)
-                best = min(best, m[0])
-                if m[0] < self.margin and first is None:
-                    first = f"{m[1]} ↔ {m[2]} at {frac:.2f}"
-            return Certificate(first is None, resolution, self.margin, best, "spheres", len(Q),
-                               first, "spheres")
+            D = _min_distances(np.ascontiguousarray(Q), *self._packed())
+            bad = np.nonzero(D < self.margin)[0]
+            if len(bad):
+                m = min(self._pair_distances(Q[bad[0]]))
+                first = f"{m[1]} ↔ {m[2]} at {s[bad[0]]:.2f}"
+            return Certificate(first is None, resolution, self.margin, float(D.min()),
+                               "spheres", len(Q), first, "spheres")
         mesh = self.mesh_model()
         bounds = []
         for q, frac in zip(Q, s, strict=True):

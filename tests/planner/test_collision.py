@@ -386,3 +386,14 @@ def test_non_finite_configurations_are_never_free(world, ur5):
     Q = np.stack([ur5.home, q, ur5.home + np.inf])
     assert list(world.configs_free(Q)) == [True, False, False]
     assert not world.segment_free(ur5.home, q)
+
+
+def test_sphere_certificate_agrees_with_single_checks(world, ur5):
+    path = np.stack([ur5.home, into_table(ur5)])
+    cert = world.certify(path, resolution=0.02, model="spheres")
+    Q = np.stack([ur5.home + t * (into_table(ur5) - ur5.home)
+                  for t in np.linspace(0, 1, cert.checked_configs)])
+    assert cert.min_clearance == pytest.approx(min(world.clearance(q) for q in Q), abs=1e-12)
+    first = next(i for i, q in enumerate(Q) if not world.config_free(q))
+    a, b = world.collisions(Q[first])[0]
+    assert cert.first_collision == f"{a} ↔ {b} at {first / (len(Q) - 1):.2f}"
