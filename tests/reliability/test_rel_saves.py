@@ -81,7 +81,8 @@ def check_workspace(root: Path, last_acked: int, first_kept: int) -> list[str]:
     if cur.program["variables"]["rev"] != cur.revision:
         problems.append(f"revision {cur.revision} holds the content of "
                         f"{cur.program['variables']['rev']}")
-    lo = max(first_kept, cur.revision - MAX_HISTORY)
+    # the history keeps MAX_HISTORY versions (after a rolled-back save, the current one too)
+    lo = max(first_kept, cur.revision - MAX_HISTORY + 1)
     for rev in range(lo, min(last_acked, cur.revision) + 1):
         if rev < 1:
             continue
