@@ -32,7 +32,7 @@ from numba import njit
 
 from planner.cell import BoxShape, CylinderShape, MeshShape, Obstacle, SphereShape
 from planner.geometry import Pose
-from planner.spheres import BodySpheres, fit_shape, shape_from_dict
+from planner.spheres import BodySpheres, fit_shape, resolve_mesh, shape_from_dict
 
 BOX, CYLINDER, SPHERE = 0, 1, 2
 GROUP_RADIUS = 0.5
@@ -644,8 +644,11 @@ class CollisionWorld:
         self.margin = float(margin)
         self._r = robot_collision_data(robot)
         obstacles = robot.cell.all_obstacles() if obstacles is None else obstacles
+        source = robot.cell.source
         self._static: list[_Obstacle] = [
-            _obstacle(o.name, o.shape, o.pose.matrix()) for o in obstacles
+            _obstacle(o.name, resolve_mesh(o.shape, source, f"obstacle {o.name!r}"),
+                      o.pose.matrix())
+            for o in obstacles
         ]
         self._objects: dict[str, tuple[dict, _Obstacle]] = {}
         self._attached: dict[str, _Attached] = {}
@@ -1077,8 +1080,10 @@ class MeshModel:
         tool_ids = []
         for i, piece in enumerate(tool.geometry):
             M = pin.SE3(r.T_joint_flange @ piece.pose.matrix())
+            shape = resolve_mesh(piece.shape, robot.cell.source,
+                                 f"tools.{w._tool}.geometry.{i}")
             go = pin.GeometryObject(f"{tool.name}_{i}", fj, robot._flange_id, M,
-                                    coal_shape(piece.shape))
+                                    coal_shape(shape))
             tool_ids.append(gm.addGeometryObject(go))
             owner.append(tool.name)
         del f_frame

@@ -88,6 +88,19 @@ def shape_surface(shape, sections: int = 24) -> tuple[np.ndarray, np.ndarray]:
     raise TypeError(f"unsupported shape {shape!r}")
 
 
+def resolve_mesh(shape, source: str | None, where: str):
+    """``shape`` with a mesh path made absolute from the cell file's folder (``source``);
+    other shapes unchanged. Raises ValueError naming ``where`` if the file is missing."""
+    if not isinstance(shape, MeshShape):
+        return shape
+    path = Path(shape.path)
+    if not path.is_absolute() and source:
+        path = Path(source).resolve().parent / path
+    if not path.exists():
+        raise ValueError(f"{where}: mesh file not found: {shape.path}")
+    return shape.model_copy(update={"path": str(path)})
+
+
 def shape_from_dict(d: dict):
     """A cell shape model from a perception-contract shape dict (``{"type": "box", ...}``)."""
     kind = d.get("type")
@@ -512,8 +525,9 @@ def fit_tool(robot, tool: int) -> BodySpheres | None:
     f = robot.model.frames[robot._flange_id]
     T_joint_flange = f.placement.homogeneous
     surfs = []
-    for piece in t.geometry:
-        V, F = shape_surface(piece.shape)
+    for i, piece in enumerate(t.geometry):
+        shape = resolve_mesh(piece.shape, robot.cell.source, f"tools.{tool}.geometry.{i}")
+        V, F = shape_surface(shape)
         surfs.append((transform_points(T_joint_flange @ piece.pose.matrix(), V), F))
     return fit_surfaces(t.name, f.parentJoint, surfs, h=0.005)
 

@@ -397,3 +397,23 @@ def test_sphere_certificate_agrees_with_single_checks(world, ur5):
     first = next(i for i, q in enumerate(Q) if not world.config_free(q))
     a, b = world.collisions(Q[first])[0]
     assert cert.first_collision == f"{a} ↔ {b} at {first / (len(Q) - 1):.2f}"
+
+
+def test_relative_mesh_paths_resolve_from_the_cell_file(tmp_path):
+    import trimesh
+    import yaml
+
+    from planner.cell import samples_dir
+
+    trimesh.creation.box(extents=[0.1, 0.1, 0.4]).export(tmp_path / "pillar.stl")
+    data = yaml.safe_load((samples_dir() / "cells" / "ur5_bin.yaml").read_text())
+    data["obstacles"].append({"name": "pillar", "shape": {"type": "mesh", "path": "pillar.stl"},
+                              "pose": {"position": [-0.5, -0.5, 0.2]}})
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(data))
+    robot = load_robot(load_cell(tmp_path / "cell.yaml"))
+    w = CollisionWorld(robot)
+    assert "pillar" in w.obstacle_names and w.config_free(robot.home)
+    data["obstacles"][-1]["shape"]["path"] = "missing.stl"
+    (tmp_path / "cell.yaml").write_text(yaml.safe_dump(data))
+    with pytest.raises(ValueError, match="obstacle 'pillar': mesh file not found: missing.stl"):
+        CollisionWorld(load_robot(load_cell(tmp_path / "cell.yaml")))
