@@ -13,6 +13,7 @@ The online-parameters the planner chooses for each action are in
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -119,7 +120,9 @@ class MoveToPick(Action):
     the filters ``types`` (object types allowed), ``min_objects``/``max_objects``
     (more than one needs a zoned suction tool) and ``tool`` (tool name);
     ``max_tilt`` (radians) bounds the angle between the approach (TCP z) and
-    straight down.
+    straight down. With ``approach`` > 0 (metres) the motion of ``cfg`` ends
+    that far back along the TCP z from the grasp and a straight line (same
+    speed) finishes it; both are one trajectory, stopping in between.
     """
 
     srv_id: str = "camera"
@@ -129,6 +132,7 @@ class MoveToPick(Action):
     max_objects: int = 1
     tool: str | None = None
     max_tilt: float | None = None
+    approach: float = 0.0
 
 
 @dataclass
@@ -220,5 +224,7 @@ def validate_skeleton(
                     f"{a.label}: need 1 <= min_objects <= max_objects, got "
                     f"{a.min_objects}..{a.max_objects}"
                 )
+        if isinstance(a, MoveToPick) and not (a.approach >= 0 and math.isfinite(a.approach)):
+            raise ActionError(f"{a.label}.approach: must be a distance >= 0, got {a.approach}")
         if isinstance(a, RelativeMove) and a.frame not in ("tool", "world"):
             raise ActionError(f"{a.label}.frame: expected 'tool' or 'world', got {a.frame!r}")

@@ -100,7 +100,7 @@ from planner.actions import (
     as_matrix,
     validate_skeleton,
 )
-from planner.geometry import Pose, inverse, pose_matrix, rot_z
+from planner.geometry import Pose, inverse, pose_matrix, rot_z, translation
 from planner.grasps import (
     PerceptionError,
     generate_candidates,
@@ -862,14 +862,44 @@ class Planner:
             lg.constraint = "no_candidates"
             lg.add("objects", fc.total_objects)
             return
-        alts = (_Alt(c.T_world_tcp, remove=tuple(c.ids), tool=c.tool, meta={"c": c})
-                for c in cands)
+        approach = float(a.approach)
+        if approach > 0:  # the motion of cfg ends at the pre-grasp pose, clear of the object
+            back = translation(0.0, 0.0, -approach)
+            alts = (_Alt(c.T_world_tcp @ back, tool=c.tool, meta={"c": c}) for c in cands)
+        else:
+            alts = (_Alt(c.T_world_tcp, remove=tuple(c.ids), tool=c.tool, meta={"c": c})
+                    for c in cands)
         # when every candidate uses one tool, the choice does not decide the tool
         prov = {"tool": node.prov.get("world", -1)} if len({c.tool for c in cands}) == 1 else None
         for r in self._reach(a, node, alts, st.active_tool, a.cfg, False, lg):
-            br = self._picked_branch(a, node, r, r.alt.meta["c"])
+            c = r.alt.meta["c"]
+            if approach > 0:
+                r = self._descend(a, node, r, c, approach, lg)
+                if r is None:
+                    continue
+            br = self._picked_branch(a, node, r, c)
             br.prov = prov
             yield br
+
+    def _descend(self, a: MoveToPick, node: _Node, r: _Reached, c, approach: float,
+                 lg: _Log) -> _Reached | None:
+        """The straight line from the pre-grasp configuration onto the grasp, appended."""
+        b = self.backend
+        ids = tuple(c.ids)
+        self._stats["motions"] += 1
+        m = b.motion(
+            node.view(b, (), c.tool), r.q, c.T_world_tcp, b.linear_cfg(self._cfg(a.cfg)),
+            c.tool, seed=_seed_of(self.seed, a.label, self._stats["motions"]), linear=True,
+            end_remove=ids, end_world=node.view(b, ids, c.tool),
+            contact_distance=max(self.contact_distance, approach),
+        )
+        if not m.ok:
+            self._path_failed(lg, m)
+            lg.add("approach_path")
+            return None
+        both = MotionOutcome(True, _concat(r.motion.trajectory, m.trajectory),
+                             _merge_certificates(r.motion.certificate, m.certificate), m.end)
+        return _Reached(r.alt, np.asarray(m.end, dtype=float), r.rank, both, {})
 
     def _picked_branch(self, a: MoveToPick, node: _Node, r: _Reached, c) -> _Branch:
         st = node.state.copy()
@@ -888,7 +918,7 @@ class Planner:
         st.picked = picked
         st.active_tool = c.tool
         st.jps = r.q
-        w_pick = node.view(self.backend, r.alt.remove, c.tool)
+        w_pick = node.view(self.backend, tuple(c.ids), c.tool)
         world, contact = self.backend.attach(w_pick, picked, c.tool, r.q)
         n2 = _Node(st, world, c.T_world_tcp, start_contact=contact)
         step = self._step(a, r, c.tool, n2, objects=list(c.ids), grasp=c.grasp,
@@ -1043,6 +1073,36 @@ _DEPENDS: dict[str, tuple[str, ...]] = {
 target check or a path adds is recorded while it runs)."""
 
 
+def _concat(first, second):
+    """One trajectory: ``first`` then ``second`` (both start and end at rest)."""
+    from planner.timing import Trajectory
+
+    if first is None or second is None:
+        return first if second is None else second
+    t0 = first.t[-1]
+    return Trajectory(
+        joint_names=list(first.joint_names),
+        t=np.concatenate([first.t, second.t[1:] + t0]),
+        q=np.concatenate([first.q, second.q[1:]]),
+        qd=np.concatenate([first.qd, second.qd[1:]]),
+        qdd=np.concatenate([first.qdd, second.qdd[1:]]),
+    )
+
+
+def _merge_certificates(a, b):
+    """The certificate of two consecutive paths (the weaker of each figure)."""
+    if a is None or b is None or not hasattr(a, "__dataclass_fields__"):
+        return a if b is None else (b if a is None else a)
+    import dataclasses
+
+    return dataclasses.replace(
+        a, ok=a.ok and b.ok, resolution=max(a.resolution, b.resolution),
+        margin=min(a.margin, b.margin), min_clearance=min(a.min_clearance, b.min_clearance),
+        checked_configs=a.checked_configs + b.checked_configs,
+        first_collision=a.first_collision or b.first_collision,
+    )
+
+
 def _symmetry_order(obj: dict) -> int:
     sym = obj.get("symmetry") or {}
     if sym.get("axis", "z") != "z":
@@ -1126,6 +1186,8 @@ def _describe(g: _Log, constraint: str) -> str:
                        key=lambda e: (-e[0], e[1]))
         parts.append(f"{c['path']} without a collision-free path"
                      + (" (blocked by " + ", ".join(nm for _, nm in names) + ")" if names else ""))
+    if c.get("approach_path"):
+        parts.append(f"of which {c['approach_path']} on the straight approach")
     if c.get("branch_limit") or c.get("target_limit"):
         parts.append("search limit reached")
     plural = "candidates" if n != 1 else "candidate"
@@ -1374,6 +1436,10 @@ class RealBackend:
         """Names of what a configuration collides with (obstacles, objects, or ``self``),
         leaving out the objects ``exclude``."""
         return sorted(set(_pair_names(world, q)) - set(exclude)) or ["unknown"]
+
+    def linear_cfg(self, cfg):
+        """The config of a straight line at the same speed (approach of a pick)."""
+        return cfg.model_copy(update={"kind": "linear"})
 
     def direct_cfg(self, cfg):
         """The config of the direct joint line tried before planning (same speed)."""

@@ -205,3 +205,20 @@ def test_select_chooses_the_option_that_can_be_planned(planner, robot):
     res = planner.solve(PlanState(jps=robot.home.copy() + 0.1), acts, time_budget_s=BUDGET)
     assert res.ok
     assert [s.label for s in res.steps] == ["where", "up"] and res.steps[0].option == "air"
+
+
+def test_pick_with_a_straight_approach(planner, robot, perception):
+    acts = [MoveToPick("pick", "camera", PLANNED, approach=0.05), routine()[1]]
+    res = planner.solve(start(robot, perception), acts, time_budget_s=BUDGET)
+    assert res.ok, res.failure
+    pick = res.steps[0]
+    tr = pick.trajectory
+    assert check_limits(tr, robot.vmax, robot.amax, tol=1e-6) == []
+    T_grasp = robot.fk_tcp(tr.q[-1], 0)
+    np.testing.assert_allclose(T_grasp, pick.target_tcp, atol=1e-6)
+    # the robot stops 5 cm back along the TCP z, then moves straight onto the grasp
+    stops = [i for i in range(1, len(tr.t) - 1) if not np.any(tr.qd[i])]
+    assert stops
+    T_pre = robot.fk_tcp(tr.q[stops[-1]], 0)
+    np.testing.assert_allclose(inverse(T_grasp) @ T_pre, Pose(position=(0, 0, -0.05)).matrix(),
+                               atol=1e-6)

@@ -115,6 +115,9 @@ class Backend:
     def direct_cfg(self, cfg):
         return Cfg("joint")
 
+    def linear_cfg(self, cfg):
+        return Cfg("linear")
+
     def world_for(self, state):
         boxes = dict(self.static)
         for res in state.perception.values():
@@ -239,6 +242,25 @@ def test_pick_lift_place_retreat_fills_every_step():
     for s in (pick, lift, put, retreat):
         assert s.trajectory.t[0] == 0.0 and np.allclose(s.trajectory.q[-1], s.target_q)
     assert res.steps[0].state_after.picked[0]["T_tcp_obj"]
+
+
+def test_pick_with_a_straight_approach():
+    st = state_with([obj("a", (0.3, 0.0, 0.02))])
+    res = planner().solve(st, [MoveToPick("pick", "camera", Cfg(), approach=0.1), LIFT])
+    assert res.ok, res.failure
+    tr = res.steps[0].trajectory
+    # one trajectory: to 10 cm above the grasp (TCP z points down), then straight down
+    assert np.any(np.all(np.isclose(tr.q, [0.3, 0.0, 0.14]), axis=1))
+    np.testing.assert_allclose(tr.q[-1], [0.3, 0.0, 0.04])
+    assert np.all(np.diff(tr.t) > 0)
+    # a lid between the pre-grasp pose and the object blocks every approach line
+    lid = {"lid": (np.array([0.2, -0.1, 0.07]), np.array([0.4, 0.1, 0.09]))}
+    res = planner(lid).solve(st, [MoveToPick("pick", "camera", Cfg(), approach=0.1)])
+    f = res.failure
+    assert f.label == "pick" and f.counts["approach_path"] == 1 and f.counts["path:lid"] == 1
+    assert "straight approach" in f.message
+    with pytest.raises(ActionError, match="approach"):
+        planner().solve(st, [MoveToPick("pick", "camera", Cfg(), approach=-1.0)])
 
 
 def test_backtracks_to_the_next_pick_when_the_lift_is_blocked():
