@@ -65,7 +65,10 @@ class Scene3D:
         self.loop = loop
         self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
         self.server.gui.configure_theme(show_share_button=False, show_logo=False,
-                                        control_layout="collapsible", control_width="small")
+                                        control_width="small")
+        # The panel is docked and minimised: the view is small beside the editor.
+        self.server.gui.main_panel.dock_right()
+        self.server.gui.main_panel.minimize()
         self.server.scene.set_up_direction("+z")
         self.lock = threading.RLock()
         self.cell: Cell | None = None
