@@ -6,7 +6,7 @@ URDF meshes, tool and obstacle shapes, no broadphase, the same pairs
 single thread, measured in CPU time of this process (``time.process_time``):
 the machine is shared, and wall-clock figures would mostly measure the others.
 
-    .venv/bin/python benchmarks/collision.py [--quick]
+    .venv/bin/python benchmarks/collision.py [--quick] [--cold]
 """
 
 from __future__ import annotations
@@ -51,7 +51,6 @@ def batch_rate(fn, Q, repeat: int = 5) -> float:
 def ten_obstacle_scene(robot, rng) -> list[Obstacle]:
     """The table plus 9 boxes, cylinders and spheres around the arm, none touching home."""
     obs = [o for o in robot.cell.all_obstacles() if o.name == "table"]
-    probe = CollisionWorld(robot, obstacles=obs)
     while len(obs) < 10:
         r, a = rng.uniform(0.3, 0.8), rng.uniform(-np.pi, np.pi)
         pos = (r * np.cos(a), r * np.sin(a), rng.uniform(0.05, 0.8))
@@ -63,7 +62,6 @@ def ten_obstacle_scene(robot, rng) -> list[Obstacle]:
         trial = CollisionWorld(robot, obstacles=[*obs, o])
         if trial.config_free(robot.home) and not trial.mesh_model().in_collision(robot.home):
             obs.append(o)
-    del probe
     return obs
 
 
@@ -132,27 +130,63 @@ def bench(label: str, robot, obstacles, n: int, rng) -> None:
           f"{cert.min_clearance * 1000:.1f} mm, ok={cert.ok}")
 
 
+COLD = """
+import resource, time
+t = time.process_time()
+from planner.cell import load_cell
+from planner.collision import CollisionWorld
+from planner.robot import load_robot
+robot = load_robot(load_cell("ur5_bin"))
+_ = robot.collision_spheres
+t_fit = time.process_time() - t
+w = CollisionWorld(robot)
+t = time.process_time()
+w.config_free(robot.home)
+w.configs_free(robot.home[None])
+w.segment_free(robot.home, robot.home)
+print(f"{t_fit:.1f} {time.process_time() - t:.1f}")
+"""
+
+
+def cold_start() -> str:
+    """Sphere fit and kernel compile costs with empty caches (in a child process)."""
+    import os
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "KILOBOT_CACHE": tmp, "NUMBA_CACHE_DIR": tmp}
+        out = subprocess.run([sys.executable, "-c", COLD], env=env, capture_output=True,
+                             text=True, cwd=Path(__file__).resolve().parent.parent, check=True)
+    fit, first = out.stdout.split()
+    return f"cold (empty caches): UR5 sphere fit {fit} s CPU, first checks (numba compile) {first} s CPU"
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer samples")
+    ap.add_argument("--cold", action="store_true",
+                    help="also measure the sphere fit and kernel compile with empty caches")
     args = ap.parse_args()
     n = 20_000 if args.quick else 200_000
     rng = np.random.default_rng(0)
 
-    t = time.perf_counter()
+    t = time.process_time()
     ur5 = load_robot(load_cell("ur5_bin"))
     _ = ur5.collision_spheres
-    t_fit = time.perf_counter() - t
-    t = time.perf_counter()
+    t_fit = time.process_time() - t
+    t = time.process_time()
     w = CollisionWorld(ur5)
     w.config_free(ur5.home)
     w.configs_free(ur5.home[None])
     w.segment_free(ur5.home, ur5.home)
-    t_first = time.perf_counter() - t
+    t_first = time.process_time() - t
     print("# Collision checks: sphere model (numba) vs pin.computeCollisions on meshes")
     print("(CPU time of this process; medians; single thread)")
     print(f"robot load + sphere model: {t_fit:.2f} s (fits are cached on disk); "
-          f"first checks (kernel load or compile): {t_first:.2f} s")
+          f"first checks (cached kernels): {t_first:.2f} s")
+    if args.cold:
+        print(cold_start())
     bench("UR5, ur5_bin cell", ur5, None, n, rng)
     bench("UR5, 10-obstacle scene", ur5, ten_obstacle_scene(ur5, rng), n, rng)
     panda = load_robot(load_cell("panda_table"))

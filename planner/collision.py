@@ -516,8 +516,6 @@ def _grouped(obstacles: list[_Obstacle]):
 
 
 def _chain(robot) -> tuple[np.ndarray, np.ndarray]:
-    import pinocchio as pin
-
     m = robot.model
     nj = m.njoints
     jf = np.zeros((nj, 12))
@@ -536,7 +534,6 @@ def _chain(robot) -> tuple[np.ndarray, np.ndarray]:
         jf[j, :9] = M.rotation.reshape(-1)
         jf[j, 9:] = M.translation
         ji[j] = (m.parents[j], axes[short], m.joints[j].idx_q)
-    del pin
     return jf, ji
 
 
@@ -1074,7 +1071,6 @@ class MeshModel:
             raise TypeError(shape)
 
         fj = r.flange_joint
-        f_frame = robot.model.frames[robot._flange_id]
         T_base_world = np.linalg.inv(robot.T_world_base)
         tool = robot.cell.tools[w._tool]
         tool_ids = []
@@ -1086,7 +1082,6 @@ class MeshModel:
                                     coal_shape(shape))
             tool_ids.append(gm.addGeometryObject(go))
             owner.append(tool.name)
-        del f_frame
         att_ids: dict[str, int] = {}
         for oid, a in w._attached.items():
             M = pin.SE3(r.T_joint_flange @ robot.T_flange_tcp(a.tool) @ a.T_tcp_obj)

@@ -331,7 +331,6 @@ def cover_spheres(
     it, that together contain every triangle of ``tris`` (m, 3, 3).
 
     ``surface`` (the unsubdivided triangles, (n, 3, 3)) makes the inside test faster."""
-    F = np.arange(3 * len(tris)).reshape(-1, 3)
     pts = tris.reshape(-1, 3)
     lo, hi = pts.min(axis=0), pts.max(axis=0)
     ext = np.maximum(hi - lo, 1e-4)
@@ -354,7 +353,6 @@ def cover_spheres(
         picked_c += [G[i] for i in idx]
         budget += [d[i] + t for i in idx]
         t *= 1.5
-    del F
     C = np.array(picked_c)
     D = _far(tris, C)
     # each triangle goes to the nearest sphere whose budget holds it (one always does)
