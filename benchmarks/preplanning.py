@@ -143,7 +143,7 @@ def _one_image(p: dict, after: list[tuple[str, str]], invoke: str) -> dict:
 
 
 def _joint_tour() -> dict:
-    """A plan-routine of three joint moves between stations, invoked thirty times."""
+    """A plan-routine of three joint moves between stations, invoked twenty times."""
     qs = [[0.6, -1.2, 1.4, -1.8, -1.57, 0.0], [-0.6, -1.4, 1.2, -1.4, -1.57, 0.3],
           [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]]
     nodes = [{"id": "entry", "type": "PlanRoutineEntry"}]
@@ -165,7 +165,7 @@ def _joint_tour() -> dict:
                     {"id": "tour", "type": "RoutineInvoke", "params": {"routine": "tour"}},
                     {"id": "inc", "type": "IncreaseCounter", "params": {"counter_var": "n"}},
                     {"id": "again", "type": "CounterBranch",
-                     "params": {"counter_var": "n", "limit": 30}},
+                     "params": {"counter_var": "n", "limit": 20}},
                     {"id": "end", "type": "RoutineExit"}],
                  "edges": [{"from": "entry", "port": "next", "to": "tour"},
                            {"from": "tour", "port": "done", "to": "inc"},
@@ -192,13 +192,13 @@ class Problem:
 def problems() -> list[Problem]:
     bp = _load("bin_picking")
     return [
-        Problem("bin", "bin picking (sample), 12 parts", _limit_picks(bp, 12), "bin_parts"),
-        Problem("bin_fresh", "bin picking, new image per part", _limit_picks(_fresh_image(bp), 8),
+        Problem("bin", "bin picking (sample), 10 parts", _limit_picks(bp, 10), "bin_parts"),
+        Problem("bin_fresh", "bin picking, new image per part", _limit_picks(_fresh_image(bp), 6),
                 "bin_parts", ready_early=False, note="AvailableUponExecution"),
         Problem("bin_home", "new image, move home, then pick", _limit_picks(
-            _image_then_home(bp), 8), "bin_parts", ready_early=False,
+            _image_then_home(bp), 6), "bin_parts", ready_early=False,
                 note="picks planned during the home move"),
-        Problem("bin_fast", "bin picking, robot 5x faster", _limit_picks(bp, 12), "bin_parts",
+        Problem("bin_fast", "bin picking, robot 5x faster", _limit_picks(bp, 8), "bin_parts",
                 scale_factor=0.2, note="planning longer than motion"),
         Problem("tour", "joint tour, 3 planned moves", _joint_tour(), "bin_parts"),
         Problem("stations", "motion planning stations (sample)",
@@ -207,12 +207,13 @@ def problems() -> list[Problem]:
         Problem("stations1", "motion planning stations, one image", _one_image(
             _load("motion_planning_stations"), [("count", "next")], "move")),
         Problem("dual1", "dual-use gripper, one image", _one_image(
-            _load("dual_use_gripper"), [("n_plates", "next"), ("n_pegs", "next")], "pick")),
+            _load("dual_use_gripper"), [("n_plates", "next"), ("n_pegs", "next")], "pick"),
+                max_steps=400),
         Problem("recovery", "planning failure recovery (sample)",
-                _load("planning_failure_recovery"), ready_early=False,
+                _load("planning_failure_recovery"), max_steps=400, ready_early=False,
                 note="new image before each invocation"),
         Problem("pallet", "mixed-case palletizing (sample)", _load("mixed_case_palletizing"),
-                ready_early=False, note="the next case arrives by conveyor"),
+                max_steps=400, ready_early=False, note="the next case arrives by conveyor"),
     ]
 
 
