@@ -79,6 +79,7 @@ class CallService(NodeType):
             check_simulable(variables, [self.params.request_var])
         if self.params.response_save_var:
             variables[self.params.response_save_var] = AVAILABLE_UPON_EXECUTION
+        predict_gone(self.params.srv_id, self.params.method, variables)
         return "ok"
 
 
@@ -100,6 +101,52 @@ def forget_gone(ctx: Any, result: Any) -> None:
         keep = [o for o in placed if not (isinstance(o, dict) and o.get("id") in gone)]
         if len(keep) != len(placed):
             ctx.set("placed_objects", keep)
+
+
+def predict_gone(srv_id: str, method: str, variables: dict[str, Any]) -> None:
+    """What :func:`forget_gone` will do, as far as it can be known before the call.
+
+    A conveyor's `advance` carries away what was placed on its belt: those objects leave
+    `placed_objects` in the shadow too, so a plan made ahead still matches. Any other
+    call that may remove objects (a pallet's `reset`) makes `placed_objects` known only
+    upon execution.
+    """
+    env = variables.get("static_env")
+    placed = variables.get("placed_objects")
+    if not isinstance(env, dict) or not isinstance(placed, list):
+        return
+    dev = next((d for d in env.get("devices") or [] if d.get("id") == srv_id), None)
+    if dev is None:
+        return
+    if dev.get("kind") == "pallet_pattern" and method == "reset":
+        variables["placed_objects"] = AVAILABLE_UPON_EXECUTION
+        return
+    if dev.get("kind") != "conveyor" or method != "advance":
+        return
+    belts = env.get("conveyors") or []
+    belt = next((c for c in belts if c.get("name") == dev.get("target")), None)
+    if belt is None and len(belts) == 1:
+        belt = belts[0]
+    if belt is None:
+        variables["placed_objects"] = AVAILABLE_UPON_EXECUTION
+        return
+    import numpy as np
+
+    from planner.geometry import Pose, inverse
+
+    T_belt_world = inverse(Pose.model_validate(belt["pose"]).matrix())
+    half = np.asarray(belt["size"], dtype=float) / 2
+
+    def on_belt(o: Any) -> bool:
+        try:
+            p = T_belt_world @ np.append(np.asarray(o["pose"]["position"], dtype=float), 1.0)
+        except (KeyError, TypeError, ValueError):
+            return False
+        return bool(np.all(np.abs(p[:2]) <= half) and 0 <= p[2] <= 1.0)
+
+    keep = [o for o in placed if not on_belt(o)]
+    if len(keep) != len(placed):
+        variables["placed_objects"] = keep
 
 
 class CaptureParams(Params):
