@@ -406,7 +406,8 @@ class _Builder:
             what = _REFUSED.get(type(node), f"`{type(node).__name__}`")
             raise _refuse(what)
         self.depth += 1
-        if self.depth > MAX_DEPTH:
+        # Levels are the constructs around the innermost operand: `[[x]]` is nested 2 deep.
+        if self.depth > MAX_DEPTH + 1:
             raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels")
         try:
             return m(node)
@@ -484,11 +485,22 @@ class _Builder:
         op = _BINOPS.get(type(node.op))
         if op is None:
             raise _refuse(f"operator `{type(node.op).__name__}`")
-        left, right = self.build(node.left), self.build(node.right)
+        # A left-associative chain `a + b - c …` is one level, evaluated without recursion.
+        chain = [(op, node.right)]
+        first = node.left
+        while isinstance(first, ast.BinOp) and type(first.op) in _BINOPS:
+            chain.append((_BINOPS[type(first.op)], first.right))
+            first = first.left
+        chain.reverse()
+        left = self.build(first)
+        rights = [(o, self.build(r)) for o, r in chain]
 
         def f(vars: Mapping[str, Any], budget: _Budget) -> Any:
-            budget.charge()
-            return op(left(vars, budget), right(vars, budget), budget)
+            v = left(vars, budget)
+            for o, right in rights:
+                budget.charge()
+                v = o(v, right(vars, budget), budget)
+            return v
 
         return f
 

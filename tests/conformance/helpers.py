@@ -1,0 +1,89 @@
+"""Builders shared by the conformance tests (not a test module).
+
+``routine("main", ["e:RoutineEntry", ("s", "SetVariable", {...}), "x:RoutineExit"],
+["e.next>s", "s.next>x"])``: edges are ``from.port>to``; ``from.port!>to`` marks the
+edge as an exception.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Any
+
+from interpreter.compiler import compile_program
+
+FIXTURES = Path(__file__).parent / "fixtures"
+RESULT_KEYS = {"status", "error", "steps", "wall_s", "plans", "robot", "objects", "variables"}
+DIAG_KEYS = {"severity", "code", "routine", "node", "port", "message"}
+
+
+def routine(name: str, nodes: list, edges: list[str], kind: str = "routine") -> dict[str, Any]:
+    """A routine from compact node and edge notations."""
+    ns = []
+    for n in nodes:
+        if isinstance(n, dict):
+            ns.append(n)
+        elif isinstance(n, str):
+            nid, typ = n.split(":")
+            ns.append({"id": nid, "type": typ})
+        else:
+            nid, typ, *params = n
+            ns.append({"id": nid, "type": typ, "params": params[0] if params else {}})
+    es = []
+    for e in edges:
+        exc = "!>" in e
+        left, to = e.split("!>" if exc else ">")
+        frm, port = left.rsplit(".", 1)
+        d = {"from": frm, "port": port, "to": to}
+        if exc:
+            d["exception"] = True
+        es.append(d)
+    return {"name": name, "kind": kind, "nodes": ns, "edges": es}
+
+
+def program(*routines: dict, variables: dict | None = None, cell: str = "ur5_bin") -> dict:
+    """A program file value."""
+    return {"format": "kilobot.program/1", "name": "conformance", "cell": cell,
+            "variables": variables or {}, "routines": list(routines)}
+
+
+def main(nodes: list, edges: list[str], variables: dict | None = None, **kw) -> dict:
+    """A one-routine program."""
+    return program(routine("main", nodes, edges), variables=variables, **kw)
+
+
+def ok(prog: dict):
+    """Compile, assert there is no error, return the backend program."""
+    r = compile_program(prog)
+    assert r.ok, [str(d) for d in r.diagnostics]
+    return r.program
+
+
+def diags(prog: Any) -> list:
+    """Every diagnostic of a program."""
+    return compile_program(prog).diagnostics
+
+
+def find(prog: Any, code: str):
+    """The diagnostics with ``code`` (asserting there is at least one)."""
+    ds = [d for d in diags(prog) if d.code == code]
+    assert ds, f"no {code} among {[str(d) for d in diags(prog)]}"
+    return ds
+
+
+def run(prog: dict, **options: Any) -> dict:
+    """Compile and run a program against the simulated services (time scale 0)."""
+    from app.runner import run_program
+
+    options.setdefault("time_scale", 0.0)
+    options.setdefault("seed", 1)
+    return asyncio.run(run_program(ok(prog), **options))
+
+
+def write(tmp: Path, value: Any, name: str = "p.json") -> str:
+    """Write a program file and return its path."""
+    p = tmp / name
+    p.write_text(value if isinstance(value, str) else json.dumps(value), encoding="utf-8")
+    return str(p)
