@@ -119,6 +119,7 @@ def bench(label: str, robot, obstacles, n: int, rng) -> None:
     rows.append((f"free 1 rad segment @0.02 rad ({steps} configs)", f"{ours:8.1f} µs",
                  f"{plain:8.0f} µs", plain / ours))
     path = np.stack([segs[0][0], segs[0][1]])
+    world.certify(path[:1], resolution=0.005)  # warm: kernels and the mesh model's pair index
     t = time.process_time()
     cert = world.certify(path, resolution=0.005)
     cert_ms = (time.process_time() - t) * 1e3
