@@ -34,7 +34,12 @@ from rel_helpers import (
 from app.runner import Run
 from app.sim import load_scene, start_sim
 from interpreter.interpreter import OVERRUN_FACTOR, OVERRUN_SLACK_S, execution_budget
-from interpreter.rpc import HEARTBEAT_INTERVAL_S, HEARTBEAT_TIMEOUT_S, ServiceRegistry
+from interpreter.rpc import (
+    HEARTBEAT_INTERVAL_S,
+    HEARTBEAT_TIMEOUT_S,
+    ServiceClient,
+    ServiceRegistry,
+)
 from planner.cell import load_cell
 
 pytestmark = pytest.mark.timeout(120)
@@ -319,3 +324,26 @@ async def test_stop_at_random_moments_leaves_nothing_running_and_devices_safe(bi
         await asyncio.sleep(0)
         assert other_tasks() - before == set()
     assert "moving" in phases  # the random stops did hit a motion
+
+
+async def test_a_blocked_event_loop_does_not_cut_a_healthy_connection():
+    async with RogueService() as rogue:
+        client = await ServiceClient.connect(rogue.url)
+        ws = client._ws
+        real_ping = ws.ping
+        blocked = []
+
+        async def ping_then_block(*a, **kw):
+            pong = await real_ping(*a, **kw)
+            if len(blocked) < 3:  # the loop blocks while the pong is on its way
+                blocked.append(1)
+                asyncio.get_running_loop().call_soon(time.sleep, 1.5)
+            return pong
+
+        ws.ping = ping_then_block
+        while len(blocked) < 3:
+            await asyncio.sleep(0.05)
+        await asyncio.sleep(0.5)
+        assert client.connected
+        assert (await client.call("robot", "get_joints", {}, 2.0))["positions"] == HOME
+        await client.close()
