@@ -32,6 +32,14 @@ function unwrapOptional(s: JsonSchema, root: JsonSchema): { schema: JsonSchema; 
   const alts = s.anyOf ?? s.oneOf;
   if (alts) {
     const nonNull = alts.filter((a) => a.type !== "null");
+    const pose = nonNull.find((a) => {
+      const r = resolve(a, root);
+      return !!r.properties && "position" in r.properties && "orientation" in r.properties;
+    });
+    if (nonNull.length > 1 && pose) {
+      // e.g. "a pose, or a map object type → pose": edit it as a pose, JSON for the rest.
+      return { schema: { ...resolve(pose, root), description: s.description, default: s.default, title: s.title, "x-alternatives": true }, nullable: nonNull.length < alts.length };
+    }
     if (nonNull.length === 1 && nonNull.length < alts.length) {
       return { schema: { ...resolve(nonNull[0], root), description: s.description, default: s.default, title: s.title }, nullable: true };
     }
@@ -165,10 +173,11 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const { schema, nullable } = unwrapOptional(props.schema, ctx.root);
   const testid = `param-${path.join(".")}`;
   const help = schema.description ?? props.schema.description;
-  const title = schema.title ?? props.name;
+  const title = props.schema.title ?? (props.name.charAt(0).toUpperCase() + props.name.slice(1).replace(/_/g, " "));
   const value = props.value;
   let input: React.ReactNode;
-  if (isPoseSchema(schema, ctx.root)) {
+  const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
+  if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
     input = (
       <>
         <PoseField value={value} onChange={props.onChange} testid={testid} />
@@ -205,7 +214,7 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
     const listId = options ? `choices-${path.join("-")}` : undefined;
     input = (
       <>
-        <input type="text" list={listId} data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />
+        <input type="text" list={listId} data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined && schema.default !== null ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />
         {options && (
           <datalist id={listId}>
             {options.map((o) => (
