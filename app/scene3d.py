@@ -273,8 +273,12 @@ class Scene3D:
                     self._links.append((h, -1 - t, g.pose.matrix()))
         self.set_joints(self.robot.home, source="home")
 
-    def set_joints(self, q, source: str = "run") -> None:
-        """Show the robot at joint positions ``q`` (radians)."""
+    def set_joints(self, q, source: str = "run", remember: bool = True) -> None:
+        """Show the robot at joint positions ``q`` (radians).
+
+        ``remember=False`` only shows it (a joint target being edited): "teach" keeps
+        answering with the robot's real position.
+        """
         with self.lock:
             if self.robot is None:
                 return
@@ -283,8 +287,9 @@ class Scene3D:
                 return
             import pinocchio as pin
 
-            self.joints = q
-            self.joints_source = source
+            if remember:
+                self.joints = q
+                self.joints_source = source
             model, vm = self.robot.model, self.robot.visual_model
             data = model.createData()
             vdata = pin.GeometryData(vm)
@@ -463,7 +468,7 @@ class Scene3D:
                 return {"gizmo": False}
             g = self.server.scene.add_transform_controls(
                 "/gizmo", scale=0.2, position=pose.position, wxyz=pose.orientation,
-                disable_sliders=True, fixed=sel.kind == "joints")
+                disable_sliders=True)
             self._gizmo = g
 
             @g.on_update
@@ -482,12 +487,26 @@ class Scene3D:
         return self._gizmo_moved(pose.position, pose.orientation)
 
     def _gizmo_moved(self, position, wxyz) -> dict:
+        """The gizmo moved: the new pose (or, for a joint target, the IK solution nearest
+        the old joints, and the robot is shown there) goes to the editor."""
         sel = self.selection
-        if sel is None or sel.kind != "pose":
+        if sel is None or sel.kind not in ("pose", "joints"):
             return {}
         p = Pose(position=tuple(round(float(v), 5) for v in position),
                  orientation=tuple(float(v) for v in wxyz))
-        value = p.model_dump(mode="json")
+        if sel.kind == "pose":
+            value = p.model_dump(mode="json")
+        else:
+            if self.robot is None:
+                return {}
+            from planner.ik import ik
+
+            seed = np.asarray(sel.value, dtype=float)
+            sols = ik(self.robot, p.matrix(), 0, seed=seed)
+            if not sols:
+                return {"unreachable": True}
+            value = [round(float(v), 6) for v in sols[0]]
+            self.set_joints(value, source=self.joints_source, remember=False)
         self.gizmo_updates += 1
         msg = ParamEditedMessage(routine=sel.routine, node=sel.node or "", param=sel.param or "",
                                  value=value).model_dump(mode="json")

@@ -118,3 +118,27 @@ def test_joint_target_shows_the_tcp_and_run_events_move_the_robot(client):
 
     want = scene.robot.fk_tcp(np.array(q2), 0) @ np.array(T_tcp_obj, dtype=float)
     assert np.allclose(h.position, want[:3, 3], atol=1e-6)
+
+
+def test_dragging_a_joint_target_solves_ik_near_the_old_joints(client):
+    import numpy as np
+
+    scene = client.app.state.scene
+    q0 = [0.1, -1.2, 1.4, -1.6, -1.5, 0.2]
+    q1 = np.array([0.3, -1.1, 1.3, -1.7, -1.5, 0.1])
+    client.post("/api/scene/select", json={"cell": "ur5_bin", "routine": "main", "node": "mj",
+                                           "param": "target", "kind": "joints", "value": q0})
+    want = scene.robot.fk_tcp(q1, 0)
+    from planner.geometry import Pose
+
+    pose = Pose.from_matrix(want).model_dump(mode="json")
+    msg = client.post("/api/scene/gizmo", json=pose).json()
+    assert msg["type"] == "param_edited" and msg["node"] == "mj"
+    q = np.array(msg["value"])
+    assert np.allclose(scene.robot.fk_tcp(q, 0)[:3, 3], want[:3, 3], atol=1e-4)
+    assert np.allclose(q, q1, atol=1e-3)  # the branch nearest the old joints
+    # Out of reach: nothing is sent.
+    far = {"position": [5.0, 0.0, 0.0], "orientation": [1.0, 0.0, 0.0, 0.0]}
+    assert client.post("/api/scene/gizmo", json=far).json() == {"unreachable": True}
+    # Showing the target does not change what "teach" reports.
+    assert client.get("/api/scene/joints").json()["positions"] != pytest.approx(list(q))
