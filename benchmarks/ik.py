@@ -2,7 +2,8 @@
 
 Single thread; CPU time of this process (``time.process_time``, the machine is shared);
 medians of repeated runs. Closed form: all 8 branches, then joint limits, 2π equivalents
-and ranking by distance to the seed. DLS: pinocchio FK + Jacobian iterations to 1e-10,
+and ranking by distance to the seed (numba kernels; the first call of a fresh process
+loads them from numba's cache). DLS: pinocchio FK + Jacobian iterations to 1e-10,
 warm (started 0.05 rad from the answer) and cold (started at home), one solution.
 
     .venv/bin/python benchmarks/ik.py
@@ -59,6 +60,8 @@ def main() -> int:
     conv = sum(bool(ik_numeric(robot, Tb[i], robot.home, 1, starts=1)) for i in few)
 
     raw = per_call_us(lambda T: ur_ik_dh(T, p), Td)
+    ik(robot, Ts[0], 0)
+    ik_batch(robot, Ts[:2], 0)  # load the compiled kernels before timing
     full = per_call_us(lambda T: ik(robot, T, 0), Ts)
     runs = []
     for _ in range(7):
@@ -68,14 +71,14 @@ def main() -> int:
     batch = statistics.median(runs)
 
     print("UR5 inverse kinematics (closed form: all 8 branches; DLS: one solution)")
-    row("closed form, single pose, raw 8 branches", raw, warm, "pinocchio DLS warm")
-    row("closed form, single pose, limits + ranking", full, warm, "pinocchio DLS warm")
-    row("closed form, batched (2000 poses), per pose", batch, warm, "pinocchio DLS warm")
+    row("closed form in plain Python, 8 branches only", raw, warm, "pinocchio DLS warm")
+    row("ik(): compiled, + limits, 2π, ranking", full, warm, "pinocchio DLS warm")
+    row("ik_batch(): 2000 poses, per pose", batch, warm, "pinocchio DLS warm")
     row("closed form, batched, per pose", batch, cold, "pinocchio DLS cold")
     print(f"  (cold DLS from home converged on {conv}/100 poses; the closed form finds every "
           "branch of every pose)")
-    print(f"  targets: ≤ 15 µs single (raw {raw:.1f}, with limits+ranking {full:.1f}), "
-          f"≤ 5 µs batched ({batch:.2f})")
+    print(f"  targets: ≤ 15 µs single (ik() {full:.1f}), ≤ 5 µs batched ({batch:.2f}); "
+          "numba kernels, compiled once and cached on disk")
 
     panda = load_robot(load_cell("panda_table"))
     pq = rng.uniform(panda.lower, panda.upper, (20, 7))

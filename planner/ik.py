@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pinocchio as pin
+from numba import njit
 
 from planner.geometry import inverse
 
@@ -295,6 +296,133 @@ def _rank(robot, Q: np.ndarray, seed: np.ndarray, max_solutions: int) -> list[np
     return out
 
 
+# --------------------------------------------------------------------------- compiled kernels
+
+
+@njit(cache=True, nogil=True)
+def _ur_ik_nb(T, d1, a2, a3, d4, d5, d6, out):  # pragma: no cover (compiled)
+    """Closed form of one DH-frame pose into ``out`` (8, 6); returns the number found."""
+    nx, ox, ax, px = T[0, 0], T[0, 1], T[0, 2], T[0, 3]
+    ny, oy, ay, py = T[1, 0], T[1, 1], T[1, 2], T[1, 3]
+    nz, oz, az, pz = T[2, 0], T[2, 1], T[2, 2], T[2, 3]
+    p5x, p5y = px - d6 * ax, py - d6 * ay
+    R = math.hypot(p5x, p5y)
+    if R < 1e-12:
+        return 0
+    ratio = d4 / R
+    if abs(ratio) > 1.0 + 1e-12:
+        return 0
+    phi = math.acos(max(-1.0, min(1.0, ratio)))
+    psi = math.atan2(p5y, p5x)
+    pi = math.pi
+    n = 0
+    for i1 in range(2):
+        t1 = psi + pi / 2 + (phi if i1 == 0 else -phi)
+        s1, c1 = math.sin(t1), math.cos(t1)
+        c5 = (px * s1 - py * c1 - d4) / d6
+        if abs(c5) > 1.0 + 1e-12:
+            continue
+        acos5 = math.acos(max(-1.0, min(1.0, c5)))
+        nz1, oz1 = s1 * nx - c1 * ny, s1 * ox - c1 * oy
+        for i5 in range(2):
+            t5 = acos5 if i5 == 0 else -acos5
+            s5, c5_ = math.sin(t5), math.cos(t5)
+            sg = -1.0 if s5 < 0 else 1.0
+            t6 = math.atan2(-oz1 * sg, nz1 * sg)
+            s6, c6 = math.sin(t6), math.cos(t6)
+            p4x = px - d6 * ax + d5 * (s6 * nx + c6 * ox)
+            p4y = py - d6 * ay + d5 * (s6 * ny + c6 * oy)
+            p4z = pz - d6 * az + d5 * (s6 * nz + c6 * oz)
+            x4x = c5_ * (c6 * nx - s6 * ox) - s5 * ax
+            x4y = c5_ * (c6 * ny - s6 * oy) - s5 * ay
+            x4z = c5_ * (c6 * nz - s6 * oz) - s5 * az
+            X = c1 * p4x + s1 * p4y
+            Y = p4z - d1
+            t234 = math.atan2(x4z, c1 * x4x + s1 * x4y)
+            c3 = (X * X + Y * Y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+            if abs(c3) > 1.0 + 1e-10:
+                continue
+            acos3 = math.acos(max(-1.0, min(1.0, c3)))
+            base = math.atan2(Y, X)
+            for i3 in range(2):
+                t3 = acos3 if i3 == 0 else -acos3
+                t2 = base - math.atan2(a3 * math.sin(t3), a2 + a3 * c3)
+                t4 = t234 - t2 - t3
+                out[n, 0], out[n, 1], out[n, 2] = t1, t2, t3
+                out[n, 3], out[n, 4], out[n, 5] = t4, t5, t6
+                for j in range(6):
+                    x = out[n, j]
+                    out[n, j] = x - TWO_PI * math.floor((x + pi) / TWO_PI)
+                n += 1
+    return n
+
+
+@njit(cache=True, nogil=True)
+def _rank_nb(sols, n, seed, lo, hi, max_solutions, out):  # pragma: no cover (compiled)
+    """Nearest 2π-equivalents within limits, sorted by distance to ``seed``, deduplicated."""
+    dof = sols.shape[1]
+    d = np.empty(n)
+    adj = np.empty((n, dof))
+    m = 0
+    for i in range(n):
+        ok = True
+        d2 = 0.0
+        for j in range(dof):
+            x = sols[i, j]
+            v = x + TWO_PI * np.round((seed[j] - x) / TWO_PI)
+            if v > hi[j] + 1e-9:
+                v -= TWO_PI
+            elif v < lo[j] - 1e-9:
+                v += TWO_PI
+            if v < lo[j] - 1e-9 or v > hi[j] + 1e-9:
+                ok = False
+                break
+            v = min(max(v, lo[j]), hi[j])
+            adj[m, j] = v
+            d2 += (v - seed[j]) * (v - seed[j])
+        if ok:
+            d[m] = d2
+            m += 1
+    order = np.argsort(d[:m], kind="mergesort")
+    k = 0
+    for oi in range(m):
+        i = order[oi]
+        dup = False
+        for e in range(k):
+            diff = 0.0
+            for j in range(dof):
+                diff = max(diff, abs(adj[i, j] - out[e, j]))
+            if diff < 1e-6:
+                dup = True
+                break
+        if dup:
+            continue
+        out[k, :] = adj[i, :]
+        k += 1
+        if k >= max_solutions:
+            break
+    return k
+
+
+@njit(cache=True, nogil=True)
+def _ur_ik_ranked_nb(T_world_tcp, L, R, dh, seed, lo, hi, max_solutions, out):  # pragma: no cover
+    T = L @ np.ascontiguousarray(T_world_tcp) @ R
+    raw = np.empty((8, 6))
+    n = _ur_ik_nb(T, dh[0], dh[1], dh[2], dh[3], dh[4], dh[5], raw)
+    return _rank_nb(raw, n, seed, lo, hi, max_solutions, out)
+
+
+@njit(cache=True, nogil=True)
+def _ur_ik_batch_nb(Ts, L, R, dh, seed, lo, hi, out, valid):  # pragma: no cover
+    buf = np.empty((8, 6))
+    for i in range(Ts.shape[0]):
+        k = _ur_ik_ranked_nb(Ts[i], L, R, dh, seed, lo, hi, 8, buf)
+        for j in range(8):
+            valid[i, j] = j < k
+            for c in range(6):
+                out[i, j, c] = buf[j, c] if j < k else np.nan
+
+
 # --------------------------------------------------------------------------- public API
 
 
@@ -309,11 +437,11 @@ def ik(robot, T_world_tcp: np.ndarray, tool: int = 0, seed: np.ndarray | None = 
     """
     if robot.kind == "ur":
         ctx = _ur_context(robot, tool)
-        sols = ur_ik_dh(ctx.L @ np.asarray(T_world_tcp, dtype=float) @ ctx.R, ctx.p)
-        if not sols:
-            return []
-        s = ctx.home if seed is None else [float(x) for x in seed]
-        return _rank_py(ctx, sols, s, max_solutions)
+        s = ctx.home_arr if seed is None else np.asarray(seed, dtype=float)
+        out = np.empty((8, 6))
+        k = _ur_ik_ranked_nb(np.asarray(T_world_tcp, dtype=float), ctx.L, ctx.R, ctx.dh, s,
+                             ctx.lo_exact, ctx.hi_exact, max_solutions, out)
+        return list(out[:k])
     seed = _default_seed(robot, seed)
     T_base_flange = (
         inverse(robot.T_world_base) @ np.asarray(T_world_tcp, float) @ inverse(robot.T_flange_tcp(tool))
@@ -326,11 +454,10 @@ class _URContext:
     p: URParams
     L: np.ndarray  # DH base <- world
     R: np.ndarray  # TCP -> DH flange
-    lo: list
-    hi: list
     lo_exact: np.ndarray
     hi_exact: np.ndarray
-    home: list
+    home_arr: np.ndarray
+    dh: np.ndarray
 
 
 _CTX_CACHE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
@@ -345,73 +472,34 @@ def _ur_context(robot, tool: int) -> _URContext:
             p=p,
             L=p.C_base_inv @ inverse(robot.T_world_base),
             R=inverse(robot.T_flange_tcp(tool)) @ p.C_flange_inv,
-            lo=(robot.lower - 1e-9).tolist(),
-            hi=(robot.upper + 1e-9).tolist(),
-            lo_exact=robot.lower,
-            hi_exact=robot.upper,
-            home=robot.home.tolist(),
+            lo_exact=np.ascontiguousarray(robot.lower, dtype=float),
+            hi_exact=np.ascontiguousarray(robot.upper, dtype=float),
+            home_arr=np.ascontiguousarray(robot.home, dtype=float),
+            dh=np.array([p.d1, p.a2, p.a3, p.d4, p.d5, p.d6]),
         )
         per_robot[tool] = ctx
     return ctx
-
-
-def _rank_py(ctx: _URContext, sols: list, seed: list, max_solutions: int) -> list[np.ndarray]:
-    # the nearest 2π-equivalent per joint, in plain Python (small inputs: numpy costs more)
-    lo, hi, two_pi = ctx.lo, ctx.hi, TWO_PI
-    scored = []
-    for q in sols:
-        adj = []
-        d2 = 0.0
-        for x, s, a, b in zip(q, seed, lo, hi, strict=True):
-            v = x + two_pi * round((s - x) / two_pi)
-            if v > b:
-                v -= two_pi
-                if v < a:
-                    break
-            elif v < a:
-                v += two_pi
-                if v > b:
-                    break
-            adj.append(v)
-            d2 += (v - s) * (v - s)
-        else:
-            scored.append((d2, adj))
-    if not scored:
-        return []
-    scored.sort(key=lambda e: e[0])
-    out = [scored[0][1]]
-    last = scored[0][0]
-    for d2, adj in scored[1:]:
-        # duplicates (wrist singularity) have equal distances, hence sit side by side
-        if d2 - last < 1e-9 and max(abs(u - w) for u, w in zip(adj, out[-1], strict=True)) < 1e-6:
-            continue
-        out.append(adj)
-        last = d2
-        if len(out) >= max_solutions:
-            break
-    return list(np.clip(np.array(out), ctx.lo_exact, ctx.hi_exact))
 
 
 def ik_batch(robot, Ts: np.ndarray, tool: int = 0, seed: np.ndarray | None = None
              ) -> tuple[np.ndarray, np.ndarray]:
     """IK of many TCP poses ``Ts`` (N, 4, 4) → ``(sols (N, 8, dof), valid (N, 8))``.
 
-    Per pose, valid solutions come first, ranked by distance to ``seed``; the rest is
-    NaN. UR arms are solved in one vectorised pass; other arms pose by pose.
+    Per pose, valid (distinct) solutions come first, ranked by distance to ``seed``; the
+    rest is NaN. UR arms are solved in one compiled loop; other arms pose by pose.
     """
     seed = _default_seed(robot, seed)
     Ts = np.asarray(Ts, dtype=float).reshape(-1, 4, 4)
     n = len(Ts)
-    Tb = inverse(robot.T_world_base) @ Ts @ inverse(robot.T_flange_tcp(tool))
     if robot.kind == "ur":
-        p = ur_params(robot)
-        Q = ur_ik_dh_batch(p.C_base_inv @ Tb @ p.C_flange_inv, p)
-        Q, valid = nearest_equivalents(robot, Q, seed)
-        d = np.where(valid, np.linalg.norm(Q - seed, axis=2), np.inf)
-        order = np.argsort(d, axis=1, kind="stable")
-        Q = np.take_along_axis(Q, order[..., None], axis=1)
-        valid = np.take_along_axis(valid, order, axis=1)
-        return Q, valid
+        ctx = _ur_context(robot, tool)
+        out = np.empty((n, 8, 6))
+        valid = np.empty((n, 8), dtype=np.bool_)
+        _ur_ik_batch_nb(np.ascontiguousarray(Ts), ctx.L, ctx.R, ctx.dh,
+                        np.ascontiguousarray(seed, dtype=float), ctx.lo_exact, ctx.hi_exact,
+                        out, valid)
+        return out, valid
+    Tb = inverse(robot.T_world_base) @ Ts @ inverse(robot.T_flange_tcp(tool))
     out = np.full((n, 8, robot.dof), np.nan)
     valid = np.zeros((n, 8), dtype=bool)
     for i in range(n):

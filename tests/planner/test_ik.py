@@ -11,6 +11,7 @@ from planner.cell import load_cell
 from planner.ik import (
     ik,
     ik_batch,
+    nearest_equivalents,
     ur_ik_dh,
     ur_ik_dh_batch,
     ur_ik_flange,
@@ -89,6 +90,23 @@ def test_scalar_and_batched_closed_form_agree():
         a = np.array(ur_ik_dh(T, p))
         b = ur_ik_dh_batch(T[None], p)[0]
         np.testing.assert_allclose(a, b[~np.isnan(b).any(axis=1)], atol=1e-12)
+
+
+def test_compiled_matches_numpy_reference():
+    # ik() (compiled) against the vectorised numpy closed form + limits + ranking
+    p = ur_params(UR5)
+    rng = np.random.default_rng(9)
+    for _ in range(30):
+        q = rng.uniform(UR5.lower, UR5.upper)
+        seed = rng.uniform(UR5.lower, UR5.upper)
+        T = UR5.fk_tcp(q, 0)
+        Td = p.C_base_inv @ np.linalg.inv(UR5.T_world_base) @ T @ np.linalg.inv(
+            UR5.T_flange_tcp(0)) @ p.C_flange_inv
+        Q, ok = nearest_equivalents(UR5, ur_ik_dh_batch(Td[None], p)[0], seed)
+        ref = Q[ok][np.argsort(np.linalg.norm(Q[ok] - seed, axis=1), kind="stable")]
+        got = np.array(ik(UR5, T, 0, seed=seed))
+        assert len(got) == len(ref)
+        np.testing.assert_allclose(got, ref, atol=1e-9)
 
 
 def test_batch_matches_single():
