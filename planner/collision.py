@@ -35,6 +35,7 @@ from planner.geometry import Pose
 from planner.spheres import BodySpheres, fit_shape, resolve_mesh, shape_from_dict
 
 BOX, CYLINDER, SPHERE = 0, 1, 2
+_F64 = np.dtype(np.float64)
 GROUP_RADIUS = 0.5
 """Largest bounding sphere (m) of an obstacle group in the broadphase."""
 
@@ -639,6 +640,7 @@ class CollisionWorld:
             raise ValueError(f"margin: must be a finite distance ≥ 0, got {margin}")
         self.robot = robot
         self.margin = float(margin)
+        self._shape = (robot.dof,)
         self._r = robot_collision_data(robot)
         obstacles = robot.cell.all_obstacles() if obstacles is None else obstacles
         source = robot.cell.source
@@ -881,7 +883,9 @@ class CollisionWorld:
         Joint limits are not checked here (see ``Robot.within_limits``); a non-finite
         joint value counts as a collision."""
         p = self._pack or self._packed()
-        return _config_free(self._q(q), *p, self.margin)
+        if type(q) is not np.ndarray or q.dtype != _F64 or q.shape != self._shape:
+            q = self._q(q)
+        return _config_free(q, *p, self.margin)
 
     def configs_free(self, Q: np.ndarray) -> np.ndarray:
         """Batched :meth:`config_free`: ``(N, dof)`` → bool ``(N,)``."""
