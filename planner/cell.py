@@ -351,8 +351,8 @@ def samples_dir() -> Path:
 
 def robot_data_dir() -> Path:
     """``share/`` of the installed example-robot-data (holds ``example-robot-data/robots``)."""
-    import pinocchio  # noqa: F401  (imports cmeel, which puts its prefix on sys.path)
     import cmeel
+    import pinocchio  # noqa: F401  (imports cmeel, which puts its prefix on sys.path)
 
     return Path(cmeel.__file__).resolve().parent.parent / "cmeel.prefix" / "share"
 
