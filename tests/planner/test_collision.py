@@ -417,3 +417,15 @@ def test_relative_mesh_paths_resolve_from_the_cell_file(tmp_path):
     (tmp_path / "cell.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(ValueError, match="obstacle 'pillar': mesh file not found: missing.stl"):
         CollisionWorld(load_robot(load_cell(tmp_path / "cell.yaml")))
+
+
+@pytest.mark.parametrize("cell,tool", [("ur10_palletizing", 0), ("ur5_dual_tool", 1)])
+def test_spheres_never_free_where_meshes_collide_other_cells(cell, tool):
+    robot = load_robot(load_cell(cell))
+    w = CollisionWorld(robot)
+    w.set_active_tool(tool)
+    mesh = w.mesh_model()
+    Q = np.random.default_rng(9).uniform(robot.lower, robot.upper, (800, robot.dof))
+    free = w.configs_free(Q)
+    hit = np.array([mesh.in_collision(q) for q in Q])
+    assert free.any() and hit.any() and not np.any(free & hit)
