@@ -598,6 +598,27 @@ class _Compiler:
                         self.err("E_EXCEPTION_PATH", f"exception edge reaches motion node "
                                  f"{hit}; it must lead to a RoutineExit without motion, so the "
                                  "caller decides the recovery", p.name, nid, port)
+                        continue
+                    stop = self._stop_after(p, dst)
+                    if stop:
+                        self.err("E_EXCEPTION_PATH", f"exception edge reaches {stop}, which "
+                                 "ends the run; it must lead to a RoutineExit, so the caller "
+                                 "decides the recovery", p.name, nid, port)
+
+    @staticmethod
+    def _stop_after(r: _FRoutine, start: str) -> str | None:
+        seen = {start}
+        stack = [start]
+        while stack:
+            nid = stack.pop()
+            n = r.nodes[nid]
+            if n.cls is not None and n.cls.op == 3:
+                return f"{n.type} {nid!r}"
+            for s in r.succ(nid):
+                if s not in seen:
+                    seen.add(s)
+                    stack.append(s)
+        return None
 
     def _motion_after(self, r: _FRoutine, start: str) -> str | None:
         seen = {start}
