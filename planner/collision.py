@@ -8,8 +8,9 @@ Two models answer collision questions:
   and spheres (meshes by their oriented bounding box). A configuration is free
   when every sphere is farther than ``margin`` from every obstacle it is checked
   against, and from the spheres of every self-collision partner. The kernels
-  are compiled with numba (``cache=True``: the first import in a fresh
-  environment compiles them, later processes load them from the cache).
+  are compiled with numba (``cache=True``: the first use in a fresh
+  environment compiles them, ~5 s of CPU; later processes load them from the
+  cache in well under a second).
 - **mesh** (independent, used by :meth:`CollisionWorld.certify`): pinocchio +
   coal on the URDF meshes, tool shapes and object shapes, with the same pairs.
 
@@ -19,7 +20,18 @@ model is conservative).
 
 Robot bodies fixed to the base are not checked against static obstacles or
 objects (their relation never changes); they are checked against the moving
-links (per the SRDF) and attached objects.
+links (per the SRDF) and attached objects. Links moved only by the first joint
+are not checked against obstacles outside the slab they sweep along that
+joint's axis (e.g. the shoulder and the table it stands on): provably never
+in contact.
+
+Broadphase: each body (long links cut into chunks of neighbouring spheres) has
+a bounding sphere, obstacles have bounding spheres and are grouped (a bin's
+floor and walls); a sphere is only tested against an obstacle when both
+bounds overlap.
+
+Results name links, the tool (by its name), held and perceived objects (by id)
+and obstacles (by their cell names).
 """
 
 from __future__ import annotations
