@@ -25,7 +25,10 @@ def run(args) -> int:
         result = compile_file(args.program)
     except ProgramError as e:
         if args.json:
-            print(json.dumps({"ok": False, "diagnostics": [], "error": str(e)}, indent=2))
+            # Exactly {"ok", "diagnostics"} (§8): the reason is an E_FORMAT diagnostic.
+            d = {"severity": "error", "code": "E_FORMAT", "routine": None, "node": None,
+                 "port": None, "message": str(e)}
+            print(json.dumps({"ok": False, "diagnostics": [d]}, indent=2))
         else:
             print(str(e), file=sys.stderr)
         return 2

@@ -61,11 +61,17 @@ def run(args) -> int:
         return 2
     if not compiled.ok:
         if args.json:
+            # The run result of §8, for a run that never started; diagnostics go to stderr.
             err = compiled.errors[0]
-            print(json.dumps({"status": "failed", "error": {
-                "code": "E_COMPILE", "routine": err.routine, "node": err.node,
-                "message": f"{len(compiled.errors)} compile error(s); first: {err}"},
-                "diagnostics": [d.model_dump() for d in compiled.diagnostics]}, indent=2))
+            src = compiled.source if isinstance(compiled.source, dict) else {}
+            user = src.get("variables") if isinstance(src.get("variables"), dict) else {}
+            print(json.dumps({
+                "status": "failed",
+                "error": {"code": "E_COMPILE", "routine": err.routine, "node": err.node,
+                          "message": f"{len(compiled.errors)} compile error(s); first: {err}"},
+                "steps": 0, "wall_s": 0.0, "plans": [],
+                "robot": {"motion_s": 0.0, "trajectories": 0},
+                "objects": {"picked": 0, "placed": 0}, "variables": user}, indent=2))
         for d in compiled.diagnostics:
             print(f"{args.program}: {d}", file=sys.stderr)
         return 1
