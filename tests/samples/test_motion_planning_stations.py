@@ -13,6 +13,8 @@ SCENE = "stations"
 BLOCKS = 4
 #: Joint step between the configurations the independent check looks at, radians.
 FINE = 0.005
+#: TCP travel over which a carried block may touch the station it leaves or is put on, m.
+CONTACT = 0.05
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -48,11 +50,22 @@ def test_transfers_are_collision_free_on_the_meshes_and_shortcut(pool, preplan):
     carrying = carry_world.mesh_model()
     carried = {"lift"} | {f"slot_{k}" for k in range(BLOCKS)}
     assert len(o.executed) == 4 * BLOCKS
+    contacts = 0
     for ex in o.executed:
         model = carrying if ex["node"] in carried else empty
         Q, _ = _densify(_positions(ex["trajectory"]), FINE)
-        hits = [model.colliding_pairs(q) for q in Q]
-        assert not any(hits), (ex["node"], next(h for h in hits if h))
+        tcp = np.array([robot.fk_tcp(q, 0)[:3, 3] for q in Q])
+        from_start = np.linalg.norm(tcp - tcp[0], axis=1)
+        to_end = np.linalg.norm(tcp - tcp[-1], axis=1)
+        for q, d0, d1 in zip(Q, from_start, to_end, strict=True):
+            for pair in model.colliding_pairs(q):
+                # the planner's contact windows: the carried block may still touch station A
+                # over the first CONTACT of the lift and touch station B over the last
+                # CONTACT of the put-down; anything else is a collision
+                ok = (pair == ("block", "station_a") and d0 <= CONTACT) or (
+                    pair == ("block", "station_b") and d1 <= CONTACT)
+                assert ok, (ex["node"], pair, round(float(d0), 3), round(float(d1), 3))
+                contacts += 1
 
     # a straight joint line would hit the screen; the planned ones went round it, and
     # shortcutting made every sampled path shorter
@@ -72,4 +85,6 @@ def test_transfers_are_collision_free_on_the_meshes_and_shortcut(pool, preplan):
     print(f"\nstations ({'pre-planning' if preplan else 'no pre-planning'}): "
           f"{len(sampled)}/{len(steps)} transfers sampled (RRTConnect); shortcutting cut the "
           f"path by {np.mean(gains):.0%} on average; "
-          f"{len(o.executed)} trajectories checked on the meshes every {FINE} rad")
+          f"{len(o.executed)} trajectories checked on the meshes every {FINE} rad "
+          f"({contacts} configurations with the block touching a station within "
+          f"{CONTACT * 100:.0f} cm of its pick or place)")
