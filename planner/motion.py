@@ -59,8 +59,12 @@ JUMP_TOL = 0.1
 BOX_MARGIN = 1.5
 """``planned`` searches first within start/goal's joint box widened by this, radians."""
 
-BOX_SHARE = 0.3
-"""Share of ``max_planning_s`` given to the search in that box before the full limits."""
+BOX_SHARE = 0.2
+"""Share of ``max_planning_s`` after which the search in that box gives way to the full limits."""
+
+SPHERE_SHARE = 0.5
+"""Share of ``max_planning_s`` after which the search on the sphere model alone gives way to
+one that asks the meshes where the spheres touch (the conservative spheres can close gaps)."""
 
 SHORTCUT_ROUNDS = 8
 """Rounds of random shortcutting after RRTConnect (the bound on its work)."""
@@ -202,7 +206,7 @@ def _certificate(world, path: np.ndarray, resolution: float):
     n = 1 + int(np.maximum(steps, 1).sum()) if len(P) > 1 else 1
     return Certificate(
         ok=True, resolution=resolution, margin=world.margin, min_clearance=world.margin,
-        model="spheres", checked_configs=n, first_collision=None,
+        model=getattr(world, "model", "spheres"), checked_configs=n, first_collision=None,
     )
 
 
@@ -253,49 +257,125 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                          "joint turn than the target joints", t0, kind)
         return res
     world = _world_for_tool(world, tool) if cfg.collision else None
+    check = world
     if world is not None:
-        if not world.config_free(q0):
-            return _fail(f"start in collision: {_pair_text(world, q0)}", t0, kind)
-        if not world.config_free(target):
-            return _fail(f"target in collision: {_pair_text(world, target)}", t0, kind)
+        for q, what in ((q0, "start"), (target, "target")):
+            if world.config_free(q):
+                continue
+            if kind == "planned":
+                # the sphere model is conservative: ask the meshes before refusing
+                if check is world:
+                    check = _MeshFallback(world)
+                if check.config_free(q):
+                    continue
+                return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): "
+                             f"{_pair_text(world, q)}", t0, kind)
+            return _fail(f"{what} in collision: {_pair_text(world, q)}", t0, kind)
     direct = np.stack([q0, target])
-    if world is None or world.segment_free(q0, target, resolution):
-        return _finish(world, robot, direct, cfg, t0, kind, resolution, method="direct",
+    if world is None or check.path_free(direct, resolution):
+        return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
                        length_before=path_length(direct), length_after=path_length(direct))
     if kind == "joint":
         frac, pair = _first_collision(world, direct, resolution)
         return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
     # planned: first in a box around start and goal (short detours, a smaller space for
-    # the ±2π joints), then within the full joint limits
+    # the ±2π joints), then within the full joint limits; on the sphere model, then (when it
+    # finds nothing: it closes gaps the meshes leave open) with the meshes where spheres touch
     lo = np.maximum(robot.lower, np.minimum(q0, target) - BOX_MARGIN)
     hi = np.minimum(robot.upper, np.maximum(q0, target) + BOX_MARGIN)
-    budget = cfg.max_planning_s - (time.perf_counter() - t0)
-    raw, ompl_s = _rrtconnect(world, robot, q0, target, BOX_SHARE * budget, resolution, seed,
-                              lo, hi)
-    if raw is None:
-        budget = cfg.max_planning_s - (time.perf_counter() - t0)
-        raw, more = _rrtconnect(world, robot, q0, target, budget, resolution, seed,
-                                robot.lower, robot.upper)
-        ompl_s += more
+    stages = [(BOX_SHARE, lo, hi), (SPHERE_SHARE, robot.lower, robot.upper), (1.0, None, None)]
+    if check is not world:  # an endpoint needs the meshes: every stage uses them
+        stages = [(BOX_SHARE, lo, hi), (1.0, robot.lower, robot.upper)]
+    raw, ompl_s = None, 0.0
+    for share, a, b in stages:
+        if a is None:
+            check = _MeshFallback(world)
+            a, b = robot.lower, robot.upper
+        budget = share * cfg.max_planning_s - (time.perf_counter() - t0)
+        raw, spent = _rrtconnect(check, robot, q0, target, budget, resolution, seed, a, b)
+        ompl_s += spent
+        if raw is not None:
+            break
+    model = getattr(check, "model", "spheres")
     if raw is None:
         return _fail(
             f"planned: no collision-free path found within {cfg.max_planning_s:g} s "
-            f"(RRTConnect)", t0, kind, method="rrtconnect", ompl_s=ompl_s,
+            f"(RRTConnect; sphere model, then meshes where the spheres touch)", t0, kind,
+            method="rrtconnect", ompl_s=ompl_s,
         )
     before = path_length(raw)
-    remaining = cfg.max_planning_s - (time.perf_counter() - t0)
     t_sc = time.perf_counter()
-    path, iters = shortcut(world, raw, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
+    remaining = cfg.max_planning_s - (t_sc - t0)
+    path, iters = shortcut(check, raw, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
                            candidates=SHORTCUT_CANDIDATES,
                            max_s=max(0.0, min(0.05, 0.25 * remaining)))
     shortcut_s = time.perf_counter() - t_sc
-    if not world.path_free(path, resolution):  # final check of the shortened path
+    if not check.path_free(path, resolution):  # final check of the shortened path
         path = raw
-        if not world.path_free(path, resolution):
+        if not check.path_free(path, resolution):
             return _fail("planned: the planner's path failed the final check", t0, kind)
-    return _finish(world, robot, path, cfg, t0, kind, resolution, method="rrtconnect",
+    return _finish(check, robot, path, cfg, t0, kind, resolution, method="rrtconnect",
                    ompl_s=ompl_s, length_before=before, length_after=path_length(path),
-                   waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s)
+                   waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s,
+                   model=model)
+
+
+class _MeshFallback:
+    """Validity on the sphere model, and on the meshes where the spheres touch.
+
+    A configuration is free when the (conservative) sphere model says so, or else when
+    no checked mesh pair (pinocchio + coal, the world's mesh model) is closer than the
+    world's margin. Paths are checked at the resolution asked for: one batched sphere
+    check, then the meshes for the configurations the spheres reject.
+    """
+
+    model = "spheres+mesh"
+
+    def __init__(self, world):
+        if isinstance(world, _MeshFallback):
+            world = world.world
+        self.world = world
+        self.margin = world.margin
+        mesh = world.mesh_model()
+        self._geom = mesh.geom
+        self._data = mesh.geom.createData()
+        for req in self._data.collisionRequests:
+            req.security_margin = world.margin  # "collision" = closer than the margin
+        self._model = world.robot.model
+        self._pdata = self._model.createData()
+        self.mesh_checks = 0
+
+    def mesh_free(self, q) -> bool:
+        """Whether no checked mesh pair is closer than the margin at ``q``."""
+        self.mesh_checks += 1
+        return not pin.computeCollisions(self._model, self._pdata, self._geom, self._data,
+                                         np.asarray(q, dtype=float), True)
+
+    def config_free(self, q) -> bool:
+        """Sphere model first, the meshes when it reports a collision."""
+        return self.world.config_free(q) or self.mesh_free(q)
+
+    def configs_free(self, Q) -> np.ndarray:
+        """Batched :meth:`config_free`."""
+        free = self.world.configs_free(Q)
+        for i in np.nonzero(~free)[0]:
+            free[i] = self.mesh_free(Q[i])
+        return free
+
+    def path_free(self, path, resolution: float = RESOLUTION) -> bool:
+        """Whether a polyline is free at ``resolution`` (configurations as :func:`_densify`)."""
+        P = np.asarray(path, dtype=float)
+        if self.world.path_free(P, resolution):
+            return True
+        Q = _densify(P, resolution) if len(P) > 1 else P
+        for i in np.nonzero(~self.world.configs_free(Q))[0]:
+            if not self.mesh_free(Q[i]):
+                return False
+        return True
+
+    def segment_free(self, q0, q1, resolution: float = RESOLUTION) -> bool:
+        """Whether the joint line q0 → q1 is free at ``resolution``."""
+        return self.path_free(np.stack([q0, q1]), resolution)
 
 
 class _OMPL:
@@ -304,7 +384,7 @@ class _OMPL:
     seeded = False
 
 
-def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: int, lo, hi):
+def _rrtconnect(check, robot, q0, q1, budget_s: float, resolution: float, seed: int, lo, hi):
     from ompl import base as ob
     from ompl import geometric as og
     from ompl import util as ou
@@ -324,8 +404,8 @@ def _rrtconnect(world, robot, q0, q1, budget_s: float, resolution: float, seed: 
         bounds.setHigh(i, float(hi[i]))
     space.setBounds(bounds)
     ss = og.SimpleSetup(space)
-    config_free = world.config_free
-    path_free = world.path_free
+    config_free = check.config_free
+    path_free = check.path_free
 
     def valid(state) -> bool:
         return bool(config_free(np.array(state[0:dof])))
