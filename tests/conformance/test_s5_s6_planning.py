@@ -1,12 +1,13 @@
 """LANGUAGE.md §5 (plan-routines) and §6 (pre-planning: simulate table, plan records)."""
 
 import copy
+import json
 
 import pytest
 
 from interpreter.compiler import compile_program
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, CannotSimulate
-from tests.conformance.helpers import find, main, ok, program, routine, run
+from tests.conformance.helpers import FIXTURES, find, main, ok, program, routine, run
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 AWAY = [0.3, -1.4, 1.4, -1.57, -1.57, 0.0]
@@ -165,3 +166,27 @@ def test_simulate_exception_branch_takes_the_first_non_exception_port():
     v = {"jps": HOME}
     end = _simulate_chain(("n", "DetectObjectFalling", {"port": 1}), ("ok",), v)
     assert end is not None and end.source == "x"  # `ok`, not the unwired `dropped`
+
+
+def test_pick_and_place_update_the_builtins_and_the_object_counts():
+    example = json.loads((FIXTURES / "language_example.json").read_text())
+    m = routine("main", ["e:RoutineEntry", "cap:Capture",
+                         ("n0", "SetVariable", {"var": "before",
+                                                "value": "len(camera_perception['objects'])"}),
+                         ("pick", "RoutineInvoke", {"routine": "pick_place"}),
+                         ("n1", "SetVariable", {"var": "after",
+                                                "value": "len(camera_perception['objects'])"}),
+                         ("n2", "SetVariable", {"var": "placed", "value": "len(placed_objects)"}),
+                         ("n3", "SetVariable", {"var": "held", "value": "len(picked_objects)"}),
+                         "x:RoutineExit"],
+                ["e.next>cap", "cap.ok>n0", "cap.no_objects>x", "n0.next>pick",
+                 "pick.done>n1", "n1.next>n2", "n2.next>n3", "n3.next>x"])
+    res = run(program(m, example["routines"][1]), scene="bin_parts")
+    assert res["status"] == "finished", res["error"]
+    v = res["variables"]
+    # MoveToPick removes the picked object from the perception; PlaceObject records it
+    assert (v["before"] - v["after"], v["placed"], v["held"]) == (1, 1, 0)
+    assert res["objects"] == {"picked": 1, "placed": 1}
+    assert res["robot"]["trajectories"] >= 2 and res["robot"]["motion_s"] > 0
+    (rec,) = res["plans"]
+    assert (rec["routine"], rec["invocation"], rec["result"]) == ("pick_place", 1, "ok")
