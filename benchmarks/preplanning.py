@@ -19,9 +19,10 @@ alone (the time spent inside service calls, the robot's motions included). Last,
 the event loop's latency while the planner works in a thread and in a process (why
 the worker is a process).
 
-Time scale: the simulated robot runs ``--time-scale`` times its real duration (0.25
-by default), the planner at its real speed — so planning weighs four times more
-against motion than on a real cell. Figures are wall-clock seconds.
+Time scale: the simulated robot runs ``--time-scale`` times its real duration (0.2
+by default), the planner at its real speed — so planning weighs five times more
+against motion than on a real cell. Figures are wall-clock seconds. About ten
+minutes on a two-core machine with the defaults; ``--quick`` for one repeat.
 
     python benchmarks/preplanning.py [--repeats 2] [--time-scale 0.1] [--quick]
 """
@@ -445,9 +446,9 @@ async def loop_latency(seconds: float = 3.0) -> None:
 async def main(argv: list[str]) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--repeats", type=int, default=2, help="runs per problem and mode")
-    ap.add_argument("--time-scale", type=float, default=0.25, dest="scale",
+    ap.add_argument("--time-scale", type=float, default=0.2, dest="scale",
                     help="wall seconds per simulated robot second")
-    ap.add_argument("--throughput-scale", type=float, default=0.5, dest="tscale",
+    ap.add_argument("--throughput-scale", type=float, default=0.4, dest="tscale",
                     help="time scale of the throughput runs")
     ap.add_argument("--only", nargs="*", help="problem keys to run")
     ap.add_argument("--quick", action="store_true", help="one repeat, no latency section")
