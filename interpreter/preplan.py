@@ -476,6 +476,8 @@ class PlanningInterpreter(Interpreter):
         return any(r.kind == "plan" for r in self.program.routines.values())
 
     async def read_builtins(self) -> None:
+        """Read the robot's joints, build the planner (before the first node) and start the
+        shadow when pre-planning."""
         await super().read_builtins()
         if not self._has_plans():
             return
@@ -494,6 +496,7 @@ class PlanningInterpreter(Interpreter):
             self._shadow.task = asyncio.create_task(self._shadow.loop(), name="preplan")
 
     async def run(self) -> Any:
+        """Run the program; the shadow and the planning tasks never outlive it."""
         try:
             return await super().run()
         finally:
@@ -559,6 +562,11 @@ class PlanningInterpreter(Interpreter):
         return await task
 
     async def invoke_plan_routine(self, node: BNode) -> str | None:
+        """Use the plan made ahead if its inputs equal the variables, else plan now.
+
+        Records the invocation in :attr:`plans`; returns ``PlanFailure`` when there is
+        no plan, else None (the routine then runs along the plan).
+        """
         routine = node.impl.params.routine
         n = self.counts.get(routine, 0) + 1
         self.counts[routine] = n

@@ -166,3 +166,66 @@ def test_a_run_owns_its_pool_when_given_none():
     res, it = asyncio.run(go())
     assert isinstance(it, PlanningInterpreter) and res["status"] == "finished"
     assert it.pool is not None and not it.pool.alive()
+
+
+def _tour(times):
+    from tests.interpreter.progs import P, R
+
+    qs = [[0.6, -1.2, 1.4, -1.8, -1.57, 0.0], [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]]
+    plan = R("tour", ["e:PlanRoutineEntry", ("a", "MoveJoint", {"target": qs[0]}),
+                      ("b", "MoveJoint", {"target": qs[1]}), "x:RoutineExit"],
+             ["e.next>a", "a.next>b", "b.next>x"], kind="plan")
+    main = R("main", ["e:RoutineEntry", ("t", "RoutineInvoke", {"routine": "tour"}),
+                      ("inc", "IncreaseCounter", {"counter_var": "n"}),
+                      ("again", "CounterBranch", {"counter_var": "n", "limit": times}),
+                      "x:RoutineExit"],
+             ["e.next>t", "t.done>inc", "inc.next>again", "again.below>t", "again.reached>x"])
+    return compiled(P(main, plan, variables={"n": 0}))
+
+
+def _max_ahead(events):
+    entered, ahead = 0, 0
+    for e in events:
+        if e.type == "node_entered" and e.node == "t":
+            entered += 1
+        elif e.type == "planning_started" and e.preplanned:
+            ahead = max(ahead, e.invocation - entered)
+    return ahead
+
+
+@pytest.mark.parametrize("lookahead", [1, 3])
+def test_lookahead_limits_how_far_the_shadow_plans(pool, lookahead):
+    async def go():
+        r = Run(_tour(8), time_scale=0.1, preplan=True,
+                interpreter_cls=PlanningInterpreter.using(pool, lookahead=lookahead))
+        q = r.subscribe()
+        await r.start()
+        res = await r.wait()
+        return res, [q.get_nowait() for _ in range(q.qsize())]
+
+    res, events = asyncio.run(go())
+    assert res["status"] == "finished" and len(res["plans"]) == 8
+    assert _max_ahead(events) <= lookahead
+    if lookahead == 3:
+        assert _max_ahead(events) > 1  # the limit, not the planner, held it back at 1
+
+
+def test_thread_pool_plans_too():
+    from interpreter.planning import prepare
+    from interpreter.variables import initial_variables
+
+    prog = _tour(1)
+    v = initial_variables(prog.cell, prog.variables, jps=[0.0, -1.57, 1.57, -1.57, -1.57, 0.0])
+    prep = prepare(prog, "tour", v, prog.cell)
+
+    async def go():
+        p = PlannerPool("thread")
+        try:
+            return await p.solve(prog.cell, prep.state, prep.actions), p
+        finally:
+            p.close()
+
+    result, p = asyncio.run(go())
+    assert result.ok and [s.label for s in result.steps] == ["a", "b"]
+    with pytest.raises(RuntimeError, match="closed"):
+        asyncio.run(p.solve(prog.cell, prep.state, prep.actions))
