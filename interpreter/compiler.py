@@ -653,6 +653,9 @@ class _Compiler:
                     if v.startswith("_"):
                         self.err("E_BAD_PARAM", f"variable name {v!r}: names starting with '_' "
                                  "are reserved", r.name, n.id)
+                if self.cell is not None:
+                    for code, param, msg in n.impl.check_cell(self.cell):
+                        self.err(code, f"{n.type} parameter {param}: {msg}", r.name, n.id)
                 if self.services is not None:
                     for s in sorted(n.impl.services() - self.services):
                         self.err("E_UNKNOWN_SERVICE", f"no service {s!r} in cell "

@@ -109,6 +109,13 @@ class NodeType:
         """Parse expressions, resolve functors…; returns ``(code, param, message)`` problems."""
         return []
 
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        """Check parameters against the program's cell (joint count, pallet and tool names…).
+
+        ``cell`` is a :class:`planner.cell.Cell`; returns ``(code, param, message)`` problems.
+        """
+        return []
+
     def reads(self) -> set[str]:
         """Variables this node reads (for W_READ_BEFORE_WRITE)."""
         return set()

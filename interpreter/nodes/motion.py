@@ -113,6 +113,14 @@ class MoveJoint(MotionNode):
     title = "Move joint"
     Params = MoveJointParams
 
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        dof = len(cell.robot.home)
+        n = len(self.params.target)
+        if n != dof:
+            return [("E_BAD_PARAM", "target", f"{n} joint values; the robot of cell "
+                     f"{cell.name!r} has {dof} joints")]
+        return []
+
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
         return A.MoveJoint(label, target=list(self.params.target), cfg=_cfg(self.params))
 
@@ -229,6 +237,14 @@ class MoveToPick(MotionNode):
     title = "Move to pick"
     Params = MoveToPickParams
 
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        tools = [t.name for t in cell.tools]
+        tool = self.params.filters.tool
+        if tool and tool not in tools:
+            return [("E_BAD_PARAM", "filters.tool", f"no tool {tool!r} in cell {cell.name!r} "
+                     f"(tools: {', '.join(tools) or 'none'})")]
+        return []
+
     def reads(self) -> set[str]:
         return {perception_var(self.params.srv_id)}
 
@@ -274,6 +290,13 @@ class PalletizationMove(MotionNode):
     type = "PalletizationMove"
     title = "Palletization move"
     Params = PalletizationMoveParams
+
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        pallets = [p.name for p in cell.pallets]
+        if self.params.pallet not in pallets:
+            return [("E_BAD_PARAM", "pallet", f"no pallet {self.params.pallet!r} in cell "
+                     f"{cell.name!r} (pallets: {', '.join(pallets) or 'none'})")]
+        return []
 
     def reads(self) -> set[str]:
         return {f"{self.params.pallet}_state"}

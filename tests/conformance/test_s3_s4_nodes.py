@@ -261,3 +261,33 @@ def test_builtins_may_be_read():
     assert compile_program(main(["e:RoutineEntry",
                                  ("s", "SetVariable", {"var": "q", "value": "jps[0]"}),
                                  "x:RoutineExit"], ["e.next>s", "s.next>x"])).ok
+
+
+def _plan_with(node, cell="ur5_bin"):
+    p = routine("p", ["e:PlanRoutineEntry", node, "x:RoutineExit"], ["e.next>m", "m.next>x"],
+                kind="plan")
+    return program(routine("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "p"}),
+                                    "x:RoutineExit"], ["e.next>i", "i.done>x",
+                                                       "i.PlanFailure>x"]), p, cell=cell)
+
+
+@pytest.mark.parametrize("node,cell", [
+    (("m", "MoveJoint", {"target": [0.0] * 5}), "ur5_bin"),       # §2: the robot's joints
+    (("m", "MoveJoint", {"target": [0.0] * 6}), "panda_table"),
+    (("m", "PalletizationMove", {"pallet": "nope"}), "ur10_palletizing"),
+    (("m", "MoveToPick", {"filters": {"tool": "hammer"}}), "ur5_bin"),
+])
+def test_parameters_that_do_not_fit_the_cell_are_bad_params(node, cell):
+    (d,) = find(_plan_with(node, cell), "E_BAD_PARAM")
+    assert (d.routine, d.node) == ("p", "m")
+
+
+@pytest.mark.parametrize("node,cell", [
+    (("m", "MoveJoint", {"target": HOME}), "ur5_bin"),
+    (("m", "MoveJoint", {"target": [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785]}),
+     "panda_table"),
+    (("m", "PalletizationMove", {"pallet": "pallet"}), "ur10_palletizing"),
+    (("m", "MoveToPick", {"filters": {"tool": "suction"}}), "ur5_bin"),
+])
+def test_parameters_that_fit_the_cell(node, cell):
+    ok(_plan_with(node, cell))

@@ -198,3 +198,22 @@ def test_http_runs(client):
     res = info["result"]
     _check_result(res)
     assert res["status"] == "finished" and res["variables"] == {"n": 3}
+
+
+def test_serve_host_and_port_flags():
+    from app.cli import build_parser
+
+    args = build_parser().parse_args(["serve"])
+    assert (args.host, args.port) == ("127.0.0.1", 8000)
+    args = build_parser().parse_args(["serve", "--host", "0.0.0.0", "--port", "9001"])
+    assert (args.host, args.port) == ("0.0.0.0", 9001)
+
+
+def test_run_flags_parse():
+    from app.cli import build_parser
+
+    a = build_parser().parse_args(["run", "p.json", "--scene", "bin_parts", "--seed", "4",
+                                   "--time-scale", "0.5", "--no-preplan", "--max-steps", "7",
+                                   "--json"])
+    assert (a.program, a.scene, a.seed, a.time_scale, a.no_preplan, a.max_steps, a.json) == (
+        "p.json", "bin_parts", 4, 0.5, True, 7, True)
