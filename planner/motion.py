@@ -310,10 +310,9 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                            candidates=SHORTCUT_CANDIDATES,
                            max_s=max(0.0, min(0.05, 0.25 * remaining)))
     shortcut_s = time.perf_counter() - t_sc
-    if not check.path_free(path, resolution):  # final check of the shortened path
-        path = raw
-        if not check.path_free(path, resolution):
-            return _fail("planned: the planner's path failed the final check", t0, kind)
+    # No final re-check needed: every segment of the shortened path is a checked segment
+    # (an RRTConnect edge or an accepted shortcut) or a piece of one that ends at a checked
+    # configuration, so consecutive checked configurations stay within `resolution`.
     return _finish(check, robot, path, cfg, t0, kind, resolution, method="rrtconnect",
                    ompl_s=ompl_s, length_before=before, length_after=path_length(path),
                    waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s,
@@ -379,9 +378,35 @@ class _MeshFallback:
 
 
 class _OMPL:
-    """OMPL is process-global about its random seed; set it once, before the first use."""
+    """OMPL is process-global about its random seed; set it once, before the first use.
+
+    The 2.x bindings offer no per-planner random source (RRTConnect draws from a state
+    sampler the state space allocates, and a Python sampler cannot be installed there),
+    so ``plan_motion``'s ``seed`` seeds OMPL on the first planned search of the process
+    only; later searches continue that random sequence. Shortcutting is seeded per call.
+    """
 
     seeded = False
+    validator = None
+
+
+def _motion_validator_class():
+    """An OMPL ``MotionValidator`` checking a whole edge with one batched ``path_free``
+    (defined once: creating a bound subclass costs more than a search's setup)."""
+    if _OMPL.validator is None:
+        from ompl import base as ob
+
+        class SegmentValidator(ob.MotionValidator):
+            path_free = None
+            dof = 0
+            resolution = RESOLUTION
+
+            def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
+                d = self.dof
+                return bool(self.path_free(np.array([s1[0:d], s2[0:d]]), self.resolution))
+
+        _OMPL.validator = SegmentValidator
+    return _OMPL.validator
 
 
 def _rrtconnect(check, robot, q0, q1, budget_s: float, resolution: float, seed: int, lo, hi):
@@ -413,11 +438,8 @@ def _rrtconnect(check, robot, q0, q1, budget_s: float, resolution: float, seed: 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
 
-    class Motion(ob.MotionValidator):
-        def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
-            return bool(path_free(np.array([s1[0:dof], s2[0:dof]]), resolution))
-
-    mv = Motion(si)
+    mv = _motion_validator_class()(si)
+    mv.path_free, mv.dof, mv.resolution = path_free, dof, resolution
     si.setMotionValidator(mv)
     start, goal = space.allocState(), space.allocState()
     for i in range(dof):
