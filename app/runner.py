@@ -32,7 +32,7 @@ class Run:
     def __init__(self, program: BackendProgram, *, scene: Any = None, seed: int | None = 0,
                  time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
                  run_id: str | None = None, services: Any = None,
-                 interpreter_cls: type[Interpreter] | None = None):
+                 interpreter_cls: type[Interpreter] | None = None, planner_pool: Any = None):
         """``scene``: a name, path or :class:`app.sim.Scene` (None: the cell's first scene).
 
         ``services``: a connected registry to use instead of starting the simulation.
@@ -40,6 +40,9 @@ class Run:
         :class:`Interpreter`; it finds ``preplan`` as its attribute, and its ``plans``
         list becomes the result's ``plans``). None: the planning interpreter for
         programs with plan-routines (when it is installed), else :class:`Interpreter`.
+        ``planner_pool``: an :class:`interpreter.preplan.PlannerPool` shared between runs
+        (the server keeps one, so a run does not build its planner first); None: the
+        run makes its own.
         """
         if time_scale < 0:
             raise ValueError("time_scale must be >= 0")
@@ -54,7 +57,7 @@ class Run:
         self.id = run_id or secrets.token_hex(6)
         self.bus = EventBus(self.id)
         self._given_services = services
-        self._interpreter_cls = interpreter_cls or _default_interpreter(program)
+        self._interpreter_cls = interpreter_cls or _default_interpreter(program, planner_pool)
         self._sim: Any = None
         self._registry: Any = None
         self.interpreter: Interpreter | None = None
@@ -197,7 +200,8 @@ class Run:
             self.bus.emit(RunEnded, status=o.status, error=o.error.to_json() if o.error else None)
         objects = {"picked": 0, "placed": 0}
         if self.interpreter is not None:
-            objects["placed"] = len(self.interpreter.vars.get("placed_objects") or [])
+            objects["placed"] = getattr(self.interpreter, "placed_count",
+                                        len(self.interpreter.vars.get("placed_objects") or []))
             objects["picked"] = getattr(self.interpreter, "picked_count", objects["placed"])
         self._result = {
             "status": o.status,
@@ -212,14 +216,14 @@ class Run:
         }
 
 
-def _default_interpreter(program: BackendProgram) -> type[Interpreter]:
+def _default_interpreter(program: BackendProgram, pool: Any = None) -> type[Interpreter]:
     if not any(r.kind == "plan" for r in program.routines.values()):
         return Interpreter
     try:
         from interpreter.preplan import PlanningInterpreter
     except ImportError:
         return Interpreter
-    return PlanningInterpreter
+    return PlanningInterpreter if pool is None else PlanningInterpreter.using(pool)
 
 
 async def run_program(program: BackendProgram, **options: Any) -> dict[str, Any]:

@@ -508,4 +508,9 @@ async def execute_step(ctx: Any, impl: Any, step: StepPlan) -> None:
             raise NodeError("E_ROBOT", "the robot stopped before the end of the trajectory")
     if impl.type == "MoveToPick":
         ctx.picked_count = getattr(ctx, "picked_count", 0) + len(step.objects)
+    before = ctx.vars.get("placed_objects")
     apply_state(ctx.set, ctx.vars, step.state_after)
+    after = ctx.vars.get("placed_objects")
+    if isinstance(before, list) and isinstance(after, list) and len(after) > len(before):
+        # counted here: placed_objects also shrinks (a pallet cleared, a belt moved on)
+        ctx.placed_count = getattr(ctx, "placed_count", 0) + len(after) - len(before)

@@ -446,6 +446,8 @@ class PlanningInterpreter(Interpreter):
         self.counts: dict[str, int] = {}
         #: Objects picked so far (MoveToPick).
         self.picked_count = 0
+        #: Objects placed so far (PlaceObject), including those taken away since.
+        self.placed_count = 0
         #: Seconds spent building the planner before the run started.
         self.planner_warm_s = 0.0
         self._shadow: _Shadow | None = None
