@@ -36,6 +36,8 @@ class AppConfig:
     """Built editor bundle (``web/dist``), served at ``/``."""
     seed_samples: bool = True
     """Copy the shipped sample programs into the workspace on start."""
+    warm_cells: tuple[str, ...] = ()
+    """Cells whose planner is built in the background at start (the first run is then quick)."""
 
 
 def create_app(config: AppConfig | None = None) -> FastAPI:
@@ -53,9 +55,12 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
             view = await asyncio.to_thread(Scene3D, loop)
         app.state.scene = view
         app.state.runs = runs.RunManager(view, app.state.store.root / "runs")
+        warming = [asyncio.create_task(app.state.runs.warm(c)) for c in cfg.warm_cells]
         try:
             yield
         finally:
+            for t in warming:
+                t.cancel()
             await app.state.runs.stop_all()
             if view is not None:
                 view.stop()

@@ -45,7 +45,9 @@ def run(args) -> int:
         print(f"kilobot serve: {e}", file=sys.stderr)
         return 2
     ws = Path(args.workspace).expanduser() if args.workspace else default_workspace()
-    app = create_app(AppConfig(workspace=ws, security=sec, scene3d=not args.no_3d))
+    # The default program (bin_picking) runs on ur5_bin: build its planner while the page loads.
+    app = create_app(AppConfig(workspace=ws, security=sec, scene3d=not args.no_3d,
+                               warm_cells=("ur5_bin",)))
 
     sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -76,9 +76,14 @@ class RunManager:
     """The runs of this server process."""
 
     def __init__(self, scene=None, records: Path | None = None):
+        from interpreter.preplan import PlannerPool
+
         self.runs: dict[str, ManagedRun] = {}
         self.scene = scene
         self.records = records
+        # One planner worker for every run of this server: its planners are built once per
+        # cell (the worker process starts on the first plan, or when warmed).
+        self.planner_pool = PlannerPool()
         if records is not None:
             self._load_records()
 
@@ -141,7 +146,8 @@ class RunManager:
                 "message": "the program has errors; fix them before running it",
                 "diagnostics": [_as_dict(d) for d in result.diagnostics]})
         run = Run(result.program, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
-                  preplan=req.preplan, max_steps=req.max_steps, run_id=uuid.uuid4().hex[:12])
+                  preplan=req.preplan, max_steps=req.max_steps, run_id=uuid.uuid4().hex[:12],
+                  planner_pool=self.planner_pool)
         rid = run.id
         m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
                        scene=req.scene, run=run, cell=program.get("cell"))
@@ -220,6 +226,17 @@ class RunManager:
                     await asyncio.wait_for(m.ended.wait(), 5)
             if m.pump and not m.pump.done():
                 m.pump.cancel()
+        self.planner_pool.close()
+
+    async def warm(self, cell_name: str) -> None:
+        """Build the planner of a cell in the worker now, so the first run starts at once."""
+        from planner.cell import load_cell
+
+        try:
+            seconds = await self.planner_pool.warm(load_cell(cell_name))
+            log.info("planner for cell %s ready in %.1f s", cell_name, seconds)
+        except Exception:
+            log.exception("cannot prepare the planner for cell %s", cell_name)
 
 
 def _alive_elsewhere(record: dict) -> bool:
