@@ -111,9 +111,12 @@ def initial_variables(cell: Any | None, user: dict[str, Any], jps: list[float] |
         "placed_objects": [],
     }
     if cell is not None:
+        from planner.pallet import new_state
+
         v[perception_var(cell.camera.id)] = None
         for p in cell.pallets:
-            v[pallet_var(p.name)] = {"pallet": p.name, "placed": [], "free_slots": None}
+            # pattern, placed boxes, free slots (LANGUAGE.md §3): an empty pallet
+            v[pallet_var(p.name)] = new_state(p)
     else:
         v[perception_var("camera")] = None
     v.update(copy.deepcopy(user))

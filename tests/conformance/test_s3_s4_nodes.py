@@ -222,7 +222,9 @@ def test_pallet_state_builtin():
                  "x:RoutineExit"], ["e.next>s", "s.next>x"], cell="ur10_palletizing")
     res = run(prog)
     assert res["status"] == "finished", res["error"]
-    assert isinstance(res["variables"]["st"], dict)
+    st = res["variables"]["st"]
+    assert st["pallet"] == "pallet" and st["boxes"] == []  # pattern, placed boxes, free slots
+    assert st["pattern"] and isinstance(st["free_slots"], list) and st["free_slots"]
 
 
 @pytest.mark.parametrize("name", BUILTINS)
