@@ -190,3 +190,22 @@ def test_pick_and_place_update_the_builtins_and_the_object_counts():
     assert res["robot"]["trajectories"] >= 2 and res["robot"]["motion_s"] > 0
     (rec,) = res["plans"]
     assert (rec["routine"], rec["invocation"], rec["result"]) == ("pick_place", 1, "ok")
+
+
+def test_preplanned_invocations_are_hits_when_the_inputs_still_match():
+    p = routine("p", ["e:PlanRoutineEntry", ("m", "MoveJoint", {"target": AWAY}),
+                      ("h", "MoveJoint", {"target": HOME}), "x:RoutineExit"],
+                ["e.next>m", "m.next>h", "h.next>x"], kind="plan")
+    m = routine("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "p"}),
+                         ("j", "RoutineInvoke", {"routine": "p"}),
+                         ("k", "RoutineInvoke", {"routine": "p"}), "x:RoutineExit"],
+                ["e.next>i", "i.done>j", "i.PlanFailure>x", "j.done>k", "j.PlanFailure>x",
+                 "k.done>x", "k.PlanFailure>x"])
+    # the robot's motions take half their real time: the shadow plans while they run
+    res = run(program(m, p), time_scale=0.5)
+    assert res["status"] == "finished", res["error"]
+    recs = res["plans"]
+    assert [(r["routine"], r["invocation"], r["result"]) for r in recs] == [
+        ("p", 1, "ok"), ("p", 2, "ok"), ("p", 3, "ok")]
+    assert [(r["preplanned"], r["hit"]) for r in recs[1:]] == [(True, True), (True, True)]
+    assert res["robot"]["trajectories"] == 6
