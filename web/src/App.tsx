@@ -2,10 +2,10 @@
 import {
   Background,
   Controls,
+  MarkerType,
   MiniMap,
   ReactFlow,
   type Connection,
-  type Edge,
   type EdgeChange,
   type NodeChange,
   useReactFlow,
@@ -14,7 +14,10 @@ import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import { api, ApiError, wsUrl } from "./api";
 import { FlowNode, type FlowNodeData, type KiloNode } from "./FlowNode";
 import { assertNever, type CellInfo, type Diagnostic, type ProgramInfo, type RunEvent, type SceneInfo, type ServerMessage } from "./generated/api";
+import { edgeTypes, type KiloEdge } from "./edges";
 import { freshId, nodePorts } from "./graph";
+import { backEdges, edgeKey, estimatedSize, layoutRoutine, needsLayout, NODE_WIDTH } from "./layout";
+import { summarize } from "./summary";
 import { ParamForm, targetParams } from "./ParamForm";
 import { Timeline, type PlanRow } from "./Timeline";
 import { emptyProgram, type Catalog, type Json, type NodeTypeInfo, type ProgramDoc, type ProgramEdge, type ProgramNode, type Routine } from "./types";
@@ -22,6 +25,56 @@ import { emptyProgram, type Catalog, type Json, type NodeTypeInfo, type ProgramD
 const nodeTypes = { kilo: FlowNode };
 const DEFAULT_PROGRAM = "bin_picking";
 const clone = <T,>(x: T): T => JSON.parse(JSON.stringify(x)) as T;
+/** Below this zoom card text is hard to read: the view scrolls instead of shrinking further. */
+const MIN_FIT_ZOOM = 0.75;
+const LAYOUT_KEY = "kilobot.ide.layout";
+
+interface PanelSizes { side: number; bottom: number; viewer: number }
+const DEFAULT_SIZES: PanelSizes = { side: 440, bottom: 210, viewer: 0.58 };
+function loadSizes(): PanelSizes {
+  try {
+    const s = JSON.parse(localStorage.getItem(LAYOUT_KEY) ?? "{}") as Partial<PanelSizes>;
+    return { ...DEFAULT_SIZES, ...s };
+  } catch {
+    return DEFAULT_SIZES;
+  }
+}
+
+/** A program with every routine that lacks node positions laid out automatically. */
+async function withLayout(doc: ProgramDoc, types: Map<string, NodeTypeInfo>): Promise<ProgramDoc> {
+  const next = clone(doc);
+  for (const r of next.routines) {
+    if (!needsLayout(r.nodes)) continue;
+    const pos = await layoutRoutine(next, r, types);
+    for (const n of r.nodes) n.position = pos.get(n.id);
+  }
+  return next;
+}
+
+/** A drag bar that resizes a panel; `onMove` gets the pointer offset since the press. */
+function Splitter(props: { dir: "col" | "row"; onStart: () => void; onMove: (d: number) => void; testid: string }) {
+  return (
+    <div
+      className={`splitter splitter-${props.dir}`}
+      data-testid={props.testid}
+      onPointerDown={(e) => {
+        e.preventDefault();
+        const el = e.currentTarget;
+        el.setPointerCapture(e.pointerId);
+        const x0 = e.clientX;
+        const y0 = e.clientY;
+        props.onStart();
+        const move = (m: PointerEvent) => props.onMove(props.dir === "col" ? m.clientX - x0 : m.clientY - y0);
+        const up = () => {
+          el.removeEventListener("pointermove", move);
+          el.removeEventListener("pointerup", up);
+        };
+        el.addEventListener("pointermove", move);
+        el.addEventListener("pointerup", up);
+      }}
+    />
+  );
+}
 
 type RunStatus = "idle" | "starting" | "running" | "paused" | "finished" | "failed" | "stopped";
 interface LogLine { t: number; level: string; text: string; routine?: string | null; node?: string | null }
@@ -41,18 +94,6 @@ interface RunState {
   result: Record<string, unknown> | null;
 }
 const idleRun = (): RunState => ({ id: null, status: "idle", active: null, preplan: null, robot: null, visited: new Set(), trace: [], variables: {}, log: [], plans: [], t: 0, error: null, result: null });
-
-function summarize(node: ProgramNode): string {
-  const p = node.params ?? {};
-  const parts: string[] = [];
-  for (const [k, v] of Object.entries(p)) {
-    if (v === null || typeof v === "object") continue;
-    parts.push(`${k}: ${String(v)}`);
-    if (parts.length >= 2) break;
-  }
-  const s = parts.join(", ");
-  return s.length > 48 ? s.slice(0, 45) + "…" : s;
-}
 
 function planRow(rows: PlanRow[], routine: string, invocation: number): [PlanRow[], PlanRow] {
   const key = `${routine}#${invocation}`;
@@ -190,6 +231,13 @@ export default function App() {
   const [show3d, setShow3d] = useState(() => new URLSearchParams(window.location.search).get("view3d") !== "0");
   const [sceneConnected, setSceneConnected] = useState(false);
   const [big3d, setBig3d] = useState(false);
+  const [sizes, setSizes] = useState<PanelSizes>(loadSizes);
+  const sizesAtPress = useRef(sizes);
+  const sideRef = useRef<HTMLElement | null>(null);
+  const flowRef = useRef<HTMLDivElement | null>(null);
+  useEffect(() => {
+    localStorage.setItem(LAYOUT_KEY, JSON.stringify(sizes));
+  }, [sizes]);
   const past = useRef<ProgramDoc[]>([]);
   const future = useRef<ProgramDoc[]>([]);
   const dragSnapshot = useRef<ProgramDoc | null>(null);
@@ -199,6 +247,36 @@ export default function App() {
   const wsRef = useRef<WebSocket | null>(null);
 
   const typeInfo = useMemo(() => new Map((catalog?.node_types ?? []).map((t) => [t.type, t])), [catalog]);
+  const typeInfoRef = useRef(typeInfo);
+  typeInfoRef.current = typeInfo;
+
+  /**
+   * Show the whole routine when it fits at a readable zoom; otherwise show its top (the entry) at
+   * the smallest readable zoom, and the rest of the flow is reached by scrolling.
+   */
+  const showRoutine = useCallback(() => {
+    const nodes = rf.getNodes();
+    const el = flowRef.current;
+    if (!nodes.length || !el) return;
+    const b = rf.getNodesBounds(nodes);
+    const w = el.clientWidth;
+    const h = el.clientHeight;
+    const pad = 40;
+    const fit = Math.min(1, (w - 2 * pad) / Math.max(b.width, 1), (h - 2 * pad) / Math.max(b.height, 1));
+    if (fit >= MIN_FIT_ZOOM) {
+      void rf.fitView({ padding: 0.08, maxZoom: 1, duration: 0 });
+      return;
+    }
+    const z = MIN_FIT_ZOOM;
+    const x = b.width * z <= w - 2 * pad ? (w - b.width * z) / 2 - b.x * z : pad - b.x * z;
+    const y = b.height * z <= h - 2 * pad ? (h - b.height * z) / 2 - b.y * z : pad - b.y * z;
+    void rf.setViewport({ x, y, zoom: z });
+  }, [rf]);
+  const showSoon = useCallback(() => {
+    // Twice: once the cards are drawn, and again once they have been measured.
+    setTimeout(showRoutine, 40);
+    setTimeout(showRoutine, 160);
+  }, [showRoutine]);
   const routine: Routine | undefined = program.routines.find((r) => r.name === activeRoutine) ?? program.routines[0];
 
   // ------------------------------------------------------------------ program edits (undoable)
@@ -250,8 +328,18 @@ export default function App() {
     setSelected(new Set());
     setActiveRoutine(doc.routines.find((r) => r.name === "main") ? "main" : doc.routines[0]?.name ?? "main");
     setConflict(null);
-    setTimeout(() => rf.fitView({ padding: 0.2 }), 50);
-  }, [rf]);
+    showSoon();
+    if (doc.routines.some((r) => needsLayout(r.nodes))) {
+      // Nodes without positions (a program written by hand or by a tool) are laid out on open.
+      withLayout(doc, typeInfoRef.current)
+        .then((laid) => {
+          if (programRef.current !== doc) return;
+          setProgram(laid);
+          showSoon();
+        })
+        .catch(() => undefined);
+    }
+  }, [showSoon]);
 
   // ------------------------------------------------------------------ start-up
   useEffect(() => {
@@ -272,6 +360,11 @@ export default function App() {
       })
       .catch((e: Error) => setMessage({ kind: "error", text: `cannot list programs: ${e.message}` }));
   }, [loadDocument]);
+
+  useEffect(() => {
+    // Cards grow once the catalog names their ports: show the routine again.
+    if (catalog) showSoon();
+  }, [catalog, showSoon]);
 
   const refreshPrograms = useCallback(() => api.programs().then((l) => setPrograms(l.programs)).catch(() => undefined), []);
 
@@ -337,29 +430,66 @@ export default function App() {
           unknown: !info && !!catalog,
           diagnostics: diagByNode.get(key) ?? [],
           state,
-          summary: summarize(n),
+          summary: summarize(n.params),
         },
       };
     });
   }, [routine, typeInfo, selected, measured, program, diagByNode, run, catalog]);
 
-  const rfEdges: Edge[] = useMemo(() => {
+  const rfEdges: KiloEdge[] = useMemo(() => {
     if (!routine) return [];
+    const infoOf = (n: ProgramNode) => typeInfo.get(n.type);
+    const byId = new Map(routine.nodes.map((n) => [n.id, n]));
+    const portsOf = new Map(routine.nodes.map((n) => [n.id, nodePorts(n, infoOf(n), program)]));
+    const box = (n: ProgramNode) => {
+      const m = measured[`${routine.name}/${n.id}`] ?? estimatedSize(n, portsOf.get(n.id) ?? []);
+      const [x, y] = n.position ?? [0, 0];
+      return { x, y, w: m.width || NODE_WIDTH, h: m.height };
+    };
+    const back = backEdges(
+      routine.nodes.map((n) => ({ id: n.id, width: 0, height: 0, ports: (portsOf.get(n.id) ?? []).map((p) => p.name), entry: n.type === "RoutineEntry" || n.type === "PlanRoutineEntry" })),
+      routine.edges,
+    );
+    // Each loop edge runs up its own lane, right of every card between its ends.
+    const lanes = new Map<string, number>();
+    const loops = routine.edges.filter((e) => back.has(edgeKey(e)) && byId.has(e.from) && byId.has(e.to));
+    loops.sort((a, b) => box(byId.get(a.from)!).y - box(byId.get(a.to)!).y - (box(byId.get(b.from)!).y - box(byId.get(b.to)!).y));
+    const used: { top: number; bottom: number; x: number }[] = [];
+    for (const e of loops) {
+      const s = box(byId.get(e.from)!);
+      const t = box(byId.get(e.to)!);
+      const top = Math.min(s.y, t.y);
+      const bottom = Math.max(s.y + s.h, t.y + t.h);
+      let x = Math.max(s.x + s.w, t.x + t.w);
+      for (const n of routine.nodes) {
+        const b = box(n);
+        if (b.y + b.h >= top && b.y <= bottom) x = Math.max(x, b.x + b.w);
+      }
+      x += 28;
+      for (const u of used) if (u.top <= bottom && u.bottom >= top && Math.abs(u.x - x) < 16) x = u.x + 16;
+      used.push({ top, bottom, x });
+      lanes.set(edgeKey(e), x);
+    }
     return routine.edges.map((e) => {
-      const from = routine.nodes.find((n) => n.id === e.from);
-      const ports = from ? nodePorts(from, typeInfo.get(from.type), program) : [];
+      const ports = portsOf.get(e.from) ?? [];
       const exc = e.exception || ports.find((p) => p.name === e.port)?.exception;
+      const loop = back.has(edgeKey(e));
+      const cls = [exc ? "edge-exception" : "", loop ? "edge-back" : ""].join(" ").trim();
+      const color = exc ? "#d33" : loop ? "#7b4de0" : "#6b7385";
       return {
         id: `${e.from}:${e.port}`,
+        type: loop ? "back" : "flow",
         source: e.from,
         sourceHandle: e.port,
         target: e.to,
         targetHandle: "in",
-        className: exc ? "edge-exception" : "",
+        className: cls,
+        markerEnd: { type: MarkerType.ArrowClosed, width: 16, height: 16, color },
+        data: { label: ports.length > 1 ? e.port : "", laneX: lanes.get(edgeKey(e)), cls },
         animated: !!(run.active && run.active.routine === routine.name && run.active.node === e.to && run.status === "running"),
       };
     });
-  }, [routine, typeInfo, program, run.active, run.status]);
+  }, [routine, typeInfo, program, measured, run.active, run.status]);
 
   const onNodesChange = useCallback(
     (changes: NodeChange<KiloNode>[]) => {
@@ -457,6 +587,18 @@ export default function App() {
     },
     [addNode, rf, typeInfo],
   );
+
+  /** Lay out the open routine (undoable), with the cards' measured sizes. */
+  const layoutActive = useCallback(async () => {
+    const doc = programRef.current;
+    const r = doc.routines.find((x) => x.name === activeRoutine);
+    if (!r) return;
+    const pos = await layoutRoutine(doc, r, typeInfo, (n, ports) => measured[`${r.name}/${n.id}`] ?? estimatedSize(n, ports));
+    editRoutine((rr) => {
+      for (const n of rr.nodes) n.position = pos.get(n.id) ?? n.position;
+    });
+    showSoon();
+  }, [activeRoutine, typeInfo, measured, editRoutine, showSoon]);
 
   // ------------------------------------------------------------------ copy / paste / keys
   const copy = useCallback(() => {
@@ -566,11 +708,12 @@ export default function App() {
       else if (mod && e.key.toLowerCase() === "v") paste();
       else if (mod && e.key.toLowerCase() === "s") { e.preventDefault(); void save(); }
       else if (mod && e.key.toLowerCase() === "a") { e.preventDefault(); setSelected(new Set(routine?.nodes.map((n) => n.id) ?? [])); }
-      else if (!mod && e.key === "f") rf.fitView({ padding: 0.2 });
+      else if (!mod && e.key === "f") showRoutine();
+      else if (!mod && e.key === "l") void layoutActive();
     };
     window.addEventListener("keydown", onKey);
     return () => window.removeEventListener("keydown", onKey);
-  }, [undo, redo, copy, paste, save, rf, routine]);
+  }, [undo, redo, copy, paste, save, showRoutine, layoutActive, routine]);
 
   // ------------------------------------------------------------------ routines
   const addRoutine = (kind: "routine" | "plan") => {
@@ -713,7 +856,7 @@ export default function App() {
       setTimeout(() => {
         const r = programRef.current.routines.find((x) => x.name === (routineName ?? activeRoutine));
         const n = r?.nodes.find((x) => x.id === nodeId);
-        if (n?.position) rf.setCenter(n.position[0] + 80, n.position[1] + 40, { zoom: 1.2, duration: 300 });
+        if (n?.position) rf.setCenter(n.position[0] + NODE_WIDTH / 2, n.position[1] + 40, { zoom: Math.max(rf.getZoom(), 1), duration: 300 });
       }, 30);
     },
     [program.routines, rf, activeRoutine],
@@ -799,7 +942,7 @@ export default function App() {
   const warnings = diagnostics.length - errors;
 
   return (
-    <div className="app">
+    <div className="app" style={{ "--side-w": `${sizes.side}px`, "--bottom-h": `${sizes.bottom}px` } as React.CSSProperties}>
       <header className="toolbar">
         <span className="brand">KiloBot IDE</span>
         <select data-testid="program-select" value={storedName ?? ""} onChange={(e) => e.target.value && openProgram(e.target.value)}>
@@ -828,7 +971,8 @@ export default function App() {
         <button onClick={copy} title="Copy (Ctrl+C)">Copy</button>
         <button onClick={paste} title="Paste (Ctrl+V)">Paste</button>
         <button data-testid="delete" onClick={deleteSelected} title="Delete (Del)">Delete</button>
-        <button data-testid="fit" onClick={() => rf.fitView({ padding: 0.2 })} title="Fit view (F)">Fit</button>
+        <button data-testid="fit" onClick={showRoutine} title="Show the routine (F); a long one is shown from its top at a readable zoom">Fit</button>
+        <button data-testid="layout" onClick={() => void layoutActive()} title="Arrange the routine's nodes top to bottom (L); undo restores them">Layout</button>
         <span className="sep" />
         <select data-testid="scene-select" value={scene} onChange={(e) => setScene(e.target.value)} title="Scene simulated by the run">
           <option value="">default scene</option>
@@ -895,7 +1039,7 @@ export default function App() {
       <main className="canvas">
         <div className="tabs" data-testid="routine-tabs">
           {program.routines.map((r) => (
-            <div key={r.name} className={`tab ${r.name === routine?.name ? "active" : ""} ${r.kind}`} data-testid={`tab-${r.name}`} onClick={() => { setActiveRoutine(r.name); setSelected(new Set()); setTimeout(() => rf.fitView({ padding: 0.2 }), 30); }}>
+            <div key={r.name} className={`tab ${r.name === routine?.name ? "active" : ""} ${r.kind}`} data-testid={`tab-${r.name}`} onClick={() => { setActiveRoutine(r.name); setSelected(new Set()); showSoon(); }}>
               {r.kind === "plan" ? "⚙ " : ""}
               {r.name}
               {diagnostics.some((d) => d.routine === r.name && d.severity === "error") && <span className="dot" />}
@@ -909,7 +1053,8 @@ export default function App() {
           <button data-testid="add-plan-routine" onClick={() => addRoutine("plan")}>+ plan-routine</button>
           <label className="follow"><input type="checkbox" checked={follow} onChange={(e) => setFollow(e.target.checked)} /> follow run</label>
         </div>
-        <div className="flow" data-testid="canvas" onDrop={onDrop} onDragOver={(e) => { e.preventDefault(); e.dataTransfer.dropEffect = "copy"; }}>
+        <div className="flow" ref={flowRef} data-testid="canvas" onDrop={onDrop} onDragOver={(e) => { e.preventDefault(); e.dataTransfer.dropEffect = "copy"; }}>
+          <RunBanner run={run} onFocus={focusNode} />
           <ReactFlow
             nodes={rfNodes}
             edges={rfEdges}
@@ -921,17 +1066,21 @@ export default function App() {
             isValidConnection={(c) => c.targetHandle === "in" || c.targetHandle === null}
             deleteKeyCode={["Delete", "Backspace"]}
             multiSelectionKeyCode={["Shift", "Control", "Meta"]}
-            fitView
-            minZoom={0.1}
+            edgeTypes={edgeTypes}
+            minZoom={0.2}
+            maxZoom={2}
+            defaultEdgeOptions={{ interactionWidth: 14 }}
             proOptions={{ hideAttribution: true }}
           >
-            <MiniMap pannable zoomable />
+            <MiniMap pannable zoomable nodeStrokeWidth={3} nodeColor={miniColor} />
             <Controls />
             <Background gap={20} />
           </ReactFlow>
         </div>
       </main>
-      <aside className="side">
+      <Splitter dir="col" testid="split-side" onStart={() => (sizesAtPress.current = sizes)} onMove={(d) => setSizes((z) => ({ ...z, side: Math.min(900, Math.max(280, sizesAtPress.current.side - d)) }))} />
+      <Splitter dir="row" testid="split-bottom" onStart={() => (sizesAtPress.current = sizes)} onMove={(d) => setSizes((z) => ({ ...z, bottom: Math.min(window.innerHeight - 200, Math.max(80, sizesAtPress.current.bottom - d)) }))} />
+      <aside className="side" ref={sideRef} style={{ "--viewer-h": `${Math.round(sizes.viewer * 100)}%` } as React.CSSProperties}>
         <section className="params" data-testid="params">
           {selNode ? (
             <>
@@ -965,7 +1114,18 @@ export default function App() {
             <ProgramPanel program={program} cells={cells} selectedCount={selected.size} onChange={commit} />
           )}
         </section>
-        <section className={`viewer ${big3d && show3d ? "big" : ""}`}>
+        {show3d && !big3d && (
+          <Splitter
+            dir="row"
+            testid="split-viewer"
+            onStart={() => (sizesAtPress.current = sizes)}
+            onMove={(d) => {
+              const h = sideRef.current?.clientHeight ?? 800;
+              setSizes((z) => ({ ...z, viewer: Math.min(0.85, Math.max(0.2, sizesAtPress.current.viewer - d / h)) }));
+            }}
+          />
+        )}
+        <section className={`viewer ${big3d && show3d ? "big" : ""} ${show3d ? "" : "hidden"}`}>
           <div className="viewer-head">
             3D view {sceneConnected ? "" : "(connecting…)"}
             <span>
@@ -1094,6 +1254,60 @@ function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; selectedC
         <div className="help">User variables and their initial values.</div>
       </div>
       <p className="muted">Select a node to edit its parameters. Drag nodes from the palette; connect an out-port (bottom) to a node's in-port (top). Red ports are exceptions.</p>
+    </div>
+  );
+}
+
+const miniColor = (n: { data?: Record<string, unknown> }) => {
+  const st = n.data?.state;
+  if (st === "active") return "#1f9d55";
+  if (st === "failed") return "#c62828";
+  const fam = String(n.data?.family ?? "");
+  return ({ control: "#b9a6f0", variables: "#9fd8b6", services: "#f2c48a", motion: "#9dbcf2", picking: "#e8a0bd" } as Record<string, string>)[fam] ?? "#c3c8d4";
+};
+
+/** What the run is doing, in one line over the canvas; a failure names the node (click: show it). */
+function RunBanner(props: { run: RunState; onFocus: (routine: string | null | undefined, node: string | null | undefined) => void }) {
+  const { run } = props;
+  if (run.status === "idle") return null;
+  const where = run.active ? `${run.active.routine} / ${run.active.node}` : "";
+  let text: string;
+  let cls = run.status;
+  let target: { routine?: string | null; node?: string | null } | null = null;
+  switch (run.status) {
+    case "starting":
+      text = "Starting the run…";
+      break;
+    case "running":
+    case "paused":
+      text = `${run.status === "running" ? "Running" : "Paused"}${where ? ` at ${where}` : ""} · ${run.t.toFixed(1)} s · ${run.trace.length} steps`;
+      if (run.active) target = run.active;
+      break;
+    case "finished":
+      text = `Finished in ${run.t.toFixed(1)} s · ${run.trace.length} steps`;
+      break;
+    case "stopped":
+      text = `Stopped after ${run.t.toFixed(1)} s`;
+      break;
+    case "failed": {
+      const e = run.error;
+      text = `Failed${e?.node ? ` at ${e.routine} / ${e.node}` : ""}: ${e?.message ?? "unknown error"}${e?.code ? ` (${e.code})` : ""}`;
+      if (e?.node) target = e;
+      cls = "failed";
+      break;
+    }
+    default:
+      text = run.status;
+  }
+  return (
+    <div
+      className={`run-banner run-${cls} ${target ? "clickable" : ""}`}
+      data-testid="run-banner"
+      title={target ? "Show this node" : undefined}
+      onClick={() => target && props.onFocus(target.routine, target.node)}
+    >
+      <span className="run-dot" />
+      {text}
     </div>
   );
 }

@@ -1,4 +1,5 @@
-// How one program node looks on the canvas: title, id, in-handle, one handle per out-port.
+// How one program node looks on the canvas: title, type and id, key parameters, one handle per
+// out-port (labelled) and the in-handle on top.
 import { Handle, Position, type Node, type NodeProps } from "@xyflow/react";
 import { memo } from "react";
 import type { Diagnostic } from "./generated/api";
@@ -14,7 +15,7 @@ export interface FlowNodeData extends Record<string, unknown> {
   unknown: boolean;
   diagnostics: Diagnostic[];
   state: "" | "active" | "preplan" | "failed" | "visited";
-  summary: string;
+  summary: string[];
 }
 
 export type KiloNode = Node<FlowNodeData, "kilo">;
@@ -35,13 +36,22 @@ function FlowNodeView({ id, data, selected }: NodeProps<KiloNode>) {
     <div className={cls} data-testid={`node-${id}`} data-node-id={id} data-state={data.state} data-diagnostics={data.diagnostics.length} title={data.diagnostics.map((d) => d.message).join("\n")}>
       {!data.entry && <Handle type="target" position={Position.Top} id="in" className="in-handle" data-testid={`in-${id}`} />}
       <div className="kilo-node-head">
-        <span className="kilo-node-title">{data.label || data.title}</span>
+        <span className="kilo-node-title" title={data.label || data.title}>{data.label || data.title}</span>
         {data.state === "preplan" && <span className="badge preplan">pre-plan</span>}
+        {data.state === "active" && <span className="badge active">running</span>}
+        {data.state === "failed" && <span className="badge failed">failed</span>}
       </div>
-      <div className="kilo-node-sub">
-        {data.type} · {id}
+      <div className="kilo-node-sub" title={`${data.type} · ${id}`}>
+        {data.label && data.label !== data.title ? `${data.title} · ` : ""}
+        {id}
       </div>
-      {data.summary && <div className="kilo-node-summary">{data.summary}</div>}
+      {data.summary.length > 0 && (
+        <div className="kilo-node-summary">
+          {data.summary.map((l, i) => (
+            <div key={i}>{l}</div>
+          ))}
+        </div>
+      )}
       {nodeLevel.length > 0 && (
         <div className="kilo-node-diag" data-testid={`node-diag-${id}`}>
           {nodeLevel[0].message}
