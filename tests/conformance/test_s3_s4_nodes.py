@@ -293,3 +293,18 @@ def test_parameters_that_do_not_fit_the_cell_are_bad_params(node, cell):
 ])
 def test_parameters_that_fit_the_cell(node, cell):
     ok(_plan_with(node, cell))
+
+
+def test_capture_leaves_through_no_objects_on_an_empty_scene(tmp_path):
+    scene = tmp_path / "empty.yaml"
+    scene.write_text("name: empty\ncell: ur5_bin\nobject_types:\n"
+                     "  - {name: cube, shape: {type: box, half_extents: [0.02, 0.02, 0.02]}}\n"
+                     "spawns: []\n")
+    prog = main(["e:RoutineEntry", "c:Capture",
+                 ("y", "SetVariable", {"var": "r", "value": "'ok'"}),
+                 ("n", "SetVariable", {"var": "r", "value": "camera_perception['objects']"}),
+                 "x:RoutineExit"], ["e.next>c", "c.ok>y", "c.no_objects>n", "y.next>x",
+                                    "n.next>x"])
+    res = run(prog, scene=str(scene))
+    assert res["status"] == "finished", res["error"]
+    assert res["variables"] == {"r": []}
