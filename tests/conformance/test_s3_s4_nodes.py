@@ -308,3 +308,14 @@ def test_capture_leaves_through_no_objects_on_an_empty_scene(tmp_path):
     res = run(prog, scene=str(scene))
     assert res["status"] == "finished", res["error"]
     assert res["variables"] == {"r": []}
+
+
+@pytest.mark.parametrize("node,wired,exception", [
+    (("c", "Capture", {"srv_id": "vibrator"}), ["c.ok>x", "c.no_objects>x"], "error"),
+    (("c", "DetectObjectFalling", {"port": 1}), ["c.ok>x"], "dropped"),
+])
+def test_unwired_exception_of_a_sugar_node_names_the_node(node, wired, exception):
+    res = run(main(["e:RoutineEntry", node, "x:RoutineExit"], ["e.next>c", *wired]))
+    assert res["status"] == "failed"
+    assert (res["error"]["routine"], res["error"]["node"]) == ("main", "c")
+    assert repr(exception) in res["error"]["message"]
