@@ -20,7 +20,7 @@ def _grid(program) -> list[np.ndarray]:
     r = next(r for r in program["routines"] if r["name"] == "pick_and_arrange")
     slots = sorted((n for n in r["nodes"] if n["type"] == "MoveToObjectPose"),
                    key=lambda n: int(n["id"].rsplit("_", 1)[1]))
-    return [np.array(n["params"]["target"]["position"]) for n in slots]
+    return [np.array(n["params"]["target"]["part_a"]["position"]) for n in slots]
 
 
 @pytest.mark.parametrize("preplan", [False, True], ids=["no_preplan", "preplan"])
@@ -48,6 +48,16 @@ def test_shaking_frees_the_leaning_parts_and_all_are_arranged(pool, preplan):
     print(f"\nfailure recovery ({'pre-planning' if preplan else 'no pre-planning'}): "
           f"{PARTS} parts arranged, {len(failures)} planning failures, "
           f"{v['shakes_total']} shakes")
+
+
+def test_default_scene_of_the_cell_is_arranged_too(pool):
+    """Without a scene the run uses the cell's first one (twenty parts of two kinds)."""
+    o = run_sample("planning_failure_recovery", preplan=False, pool=pool)
+    assert o.result["status"] == "finished", o.result["error"]
+    parts = [x for x in o.world.snapshot()["objects"] if x["placed"]]
+    assert o.result["variables"]["placed"] == len(parts) == len(o.world.objects)
+    assert {x["type"] for x in parts} == {"part_a", "part_b"}
+    assert o.world.interpenetrations() == []
 
 
 def test_stops_with_a_clear_reason_after_the_retry_limit(pool):
