@@ -209,3 +209,18 @@ def test_preplanned_invocations_are_hits_when_the_inputs_still_match():
         ("p", 1, "ok"), ("p", 2, "ok"), ("p", 3, "ok")]
     assert [(r["preplanned"], r["hit"]) for r in recs[1:]] == [(True, True), (True, True)]
     assert res["robot"]["trajectories"] == 6
+
+
+def test_move_to_pick_failure_names_the_node_and_the_constraint():
+    p = routine("p", ["e:PlanRoutineEntry", ("g", "MoveToPick", {"filters": {"types": ["gear"]}}),
+                      "x:RoutineExit"], ["e.next>g", "g.next>x"], kind="plan")
+    m = routine("main", ["e:RoutineEntry", "c:Capture", ("i", "RoutineInvoke", {"routine": "p"}),
+                         ("f", "SetVariable", {"var": "r", "value": "'PlanFailure'"}),
+                         "x:RoutineExit"],
+                ["e.next>c", "c.ok>i", "c.no_objects>x", "i.done>x", "i.PlanFailure>f",
+                 "f.next>x"])
+    res = run(program(m, p), scene="bin_parts")
+    assert res["status"] == "finished" and res["variables"] == {"r": "PlanFailure"}
+    (rec,) = res["plans"]
+    assert "MoveToPick" in rec["result"] and "'g'" in rec["result"]
+    assert "20 objects" in rec["result"] and "type filter" in rec["result"]
