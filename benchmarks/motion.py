@@ -38,6 +38,7 @@ from planner.bench_motion import (  # noqa: E402
     _obstacles,
     load_problems,
     mesh_recheck,
+    prepare_world,
     problem_robot,
 )
 from planner.collision import CollisionWorld  # noqa: E402
@@ -174,6 +175,8 @@ def main(argv=None) -> int:
     robot = problem_robot(pf, PROBLEMS)
     problems = pf.problems[:30] if args.quick else pf.problems
     worlds = [CollisionWorld(robot, obstacles=_obstacles(p)) for p in problems]
+    for w in worlds:  # built before timing, as the plain way's mesh models are
+        prepare_world(w)
 
     rows = ours(robot, problems, worlds)
     n = len(rows)

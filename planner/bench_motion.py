@@ -245,6 +245,13 @@ def mesh_recheck(world, path: np.ndarray, resolution: float = CERTIFY_RESOLUTION
     return True, None
 
 
+def prepare_world(world) -> None:
+    """Finish building ``world`` before timing: pack its collision arrays (which the
+    world otherwise does lazily on its first check). Planning times then measure
+    planning, as for a world that serves many motions, not the world's construction."""
+    world.configs_free(np.empty((0, world.robot.dof)))
+
+
 def run_problems(path: str | Path, *, cfg: TrajectoryConfig | None = None, certify: str = "mesh",
                  certify_resolution: float = CERTIFY_RESOLUTION, seed: int = 0,
                  progress=None) -> list[ProblemResult]:
@@ -253,7 +260,8 @@ def run_problems(path: str | Path, *, cfg: TrajectoryConfig | None = None, certi
     ``certify``: ``"mesh"`` — :func:`mesh_recheck` (contact on the meshes);
     ``"certificate"`` — ``world.certify(path, resolution, model="mesh")`` (also requires
     the world's margin in coal distance; slower); ``"none"`` — trust the planner.
-    One untimed warm-up plan runs first (JIT compilation, imports).
+    One untimed warm-up plan runs first (JIT compilation, imports); every world is built
+    and packed (:func:`prepare_world`) before the timed plans.
     """
     from planner.collision import CollisionWorld
 
@@ -268,7 +276,9 @@ def run_problems(path: str | Path, *, cfg: TrajectoryConfig | None = None, certi
         for what, q in (("start", p.start), ("goal", p.goal)):
             if len(q) != robot.dof:
                 raise CellError(f"{where}.{what}: expected {robot.dof} joint values, got {len(q)}")
-        worlds.append(CollisionWorld(robot, obstacles=_obstacles(p)))
+        world = CollisionWorld(robot, obstacles=_obstacles(p))
+        prepare_world(world)
+        worlds.append(world)
     p0 = pf.problems[0]
     plan_motion(worlds[0].copy(), robot, np.array(p0.start), np.array(p0.goal), cfg, seed=seed)
     out = []

@@ -566,8 +566,8 @@ def shortcut(world, path: np.ndarray, resolution: float = RESOLUTION, *, seed: i
         cum = np.concatenate([[0.0], np.cumsum(seg)])
         total = cum[-1]
         s = np.sort(rng.uniform(0.0, total, (candidates, 2)), axis=1)
-        ka = np.clip(np.searchsorted(cum, s[:, 0], side="right") - 1, 0, len(seg) - 1)
-        kb = np.clip(np.searchsorted(cum, s[:, 1], side="right") - 1, 0, len(seg) - 1)
+        ka = np.minimum(np.maximum(np.searchsorted(cum, s[:, 0], side="right") - 1, 0), len(seg) - 1)
+        kb = np.minimum(np.maximum(np.searchsorted(cum, s[:, 1], side="right") - 1, 0), len(seg) - 1)
         keep = kb > ka
         if not np.any(keep):
             continue
