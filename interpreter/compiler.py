@@ -565,6 +565,11 @@ class _Compiler:
         for p in self.routines.values():
             if p.kind != "plan":
                 continue
+            for nid, n in p.nodes.items():
+                if n.impl is not None and n.impl.op == 2 and n.impl.params.name == "PlanFailure":
+                    self.err("E_BAD_PARAM", "RoutineExit parameter name: `PlanFailure` is the "
+                             "port an invocation of a plan-routine leaves through when no plan "
+                             "is found; give this exit another name", p.name, nid)
             c = self._cycle_node(p)
             if c is not None:
                 self.err("E_LOOP_IN_PLAN_ROUTINE", "plan-routines contain no loop; a path "

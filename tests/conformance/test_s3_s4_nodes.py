@@ -319,3 +319,17 @@ def test_unwired_exception_of_a_sugar_node_names_the_node(node, wired, exception
     assert res["status"] == "failed"
     assert (res["error"]["routine"], res["error"]["node"]) == ("main", "c")
     assert repr(exception) in res["error"]["message"]
+
+
+def test_a_plan_routine_exit_cannot_be_called_plan_failure():
+    sub = _sub("plan")
+    sub["nodes"][2]["params"]["name"] = "PlanFailure"
+    (d,) = find(program(_caller(["PlanFailure", "no"]), sub), "E_BAD_PARAM")
+    assert (d.routine, d.node) == ("sub", "x")
+    ok(program(_caller(["PlanFailure", "no"]), _sub_named("PlanFailure")))
+
+
+def _sub_named(exit_name):
+    sub = _sub()
+    sub["nodes"][2]["params"]["name"] = exit_name
+    return sub
