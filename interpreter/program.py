@@ -114,8 +114,12 @@ def load_program(path: str | Path) -> Program:
 
 
 def program_to_json(program: Program) -> dict[str, Any]:
-    """The JSON value of a program, editor-only fields and unknown keys included."""
-    return program.model_dump(mode="json", by_alias=True, exclude_unset=True)
+    """The JSON value of a program, editor-only fields and unknown keys included.
+
+    The format version is always written, also when it was left to its default.
+    """
+    data = program.model_dump(mode="json", by_alias=True, exclude_unset=True)
+    return {"format": program.format, **{k: v for k, v in data.items() if k != "format"}}
 
 
 def save_program(program: Program, path: str | Path) -> None:

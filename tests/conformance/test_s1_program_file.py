@@ -143,3 +143,15 @@ def test_edge_stays_in_its_routine():
     prog = program(routine("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "sub"}),
                                     "x:RoutineExit"], ["e.next>i", "i.done>x", "i.done>sub"]), sub)
     assert not compile_program(prog).ok
+
+
+def test_a_program_built_in_python_saves_with_its_format(tmp_path):
+    from interpreter.program import Program
+
+    prog = Program(cell="ur5_bin", routines=[routine("main", [
+        {"id": "e", "type": "RoutineEntry"}, {"id": "x", "type": "RoutineExit"}],
+        ["e.next>x"])])
+    assert compile_program(prog).ok
+    save_program(prog, tmp_path / "p.json")
+    assert json.loads((tmp_path / "p.json").read_text())["format"] == "kilobot.program/1"
+    assert cli(["check", str(tmp_path / "p.json")]) == 0
