@@ -217,3 +217,12 @@ def test_run_flags_parse():
                                    "--json"])
     assert (a.program, a.scene, a.seed, a.time_scale, a.no_preplan, a.max_steps, a.json) == (
         "p.json", "bin_parts", 4, 0.5, True, 7, True)
+
+
+def test_http_run_of_a_program_with_errors_lists_the_diagnostics(client):
+    r = client.post("/api/runs", json={"program": BROKEN, "time_scale": 0})
+    assert r.status_code == 422
+    ds = r.json()["detail"]["diagnostics"]
+    assert ds and all(set(d) == DIAG_KEYS for d in ds)
+    assert ("E_BAD_EXPRESSION", "main", "b") in {(d["code"], d["routine"], d["node"]) for d in ds}
+    assert client.get("/api/runs/no-such-run").status_code == 404
