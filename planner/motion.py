@@ -84,7 +84,7 @@ SHORTCUT_ROUNDS = 3
 SHORTCUT_CANDIDATES = 8
 """Random shortcut candidates drawn per round."""
 
-SHORTCUT_PATIENCE = 2
+SHORTCUT_PATIENCE = 1
 """Shortcutting stops after this many rounds in a row without a shorter path."""
 
 RRT_RANGE = 1.5
