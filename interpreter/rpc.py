@@ -35,14 +35,15 @@ log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[dict[str, Any]], Any]
 
-HEARTBEAT_INTERVAL_S = 0.25
+HEARTBEAT_INTERVAL_S = 0.2
 """Seconds between the client's WebSocket pings (its heartbeat)."""
 
-HEARTBEAT_TIMEOUT_S = 0.75
+HEARTBEAT_TIMEOUT_S = 0.6
 """A ping not answered within this many seconds declares the connection lost.
 
 A connection cut without a close (cable pulled, peer frozen) is thus noticed within
-``HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S`` = 1 s; a killed peer is noticed at once
+``HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S`` = 0.8 s (under 1 s with scheduling
+delays on a loaded machine); a killed peer is noticed at once
 (its socket closes). Time the event loop itself was blocked is not counted, so a busy
 loop does not declare a healthy connection lost.
 """
