@@ -59,8 +59,9 @@ def ours(robot, problems, worlds):
         cpu = time.process_time() - t
         ok = res.ok and mesh_recheck(w, res.path, 0.005)[0]
         rows.append({"ok": ok, "cpu": cpu, "wall": res.planning_s, "res": res,
-                     "method": res.stats.get("method"), "endpoints": res.reason and (
-                         "start in collision" in res.reason or "target in" in res.reason)})
+                     "method": res.stats.get("method"), "model": res.stats.get("model", "spheres"),
+                     "endpoints": not (w.config_free(np.array(p.start))
+                                       and w.config_free(np.array(p.goal)))})
     return rows
 
 
@@ -185,10 +186,10 @@ def main(argv=None) -> int:
     med_cpu = statistics.median(r["cpu"] for r in rows)
     rrt = [r for r in rows if r["method"] == "rrtconnect"]
     print(f"Planned motion, UR5 among 10 obstacles, {n} problems ({PROBLEMS.name})")
-    print(f"  ours:  solved {len(solved)}/{n} within 1 s (mesh re-checked); "
-          f"{n - len(feasible)} have start/goal in collision on the sphere model")
-    print(f"         solved {len(solved)}/{len(feasible)} = "
-          f"{100 * len(solved) / max(1, len(feasible)):.0f}% of problems with free endpoints")
+    print(f"  ours:  solved {len(solved)}/{n} = {100 * len(solved) / n:.0f}% within 1 s "
+          f"(mesh re-checked); {n - len(feasible)} have start/goal in collision on the sphere "
+          f"model; {sum(r['model'] == 'spheres+mesh' for r in solved)} solved with the meshes "
+          f"where the spheres touch")
     print(f"         median {med_cpu * 1e3:.2f} ms CPU per problem "
           f"(wall {statistics.median(r['wall'] for r in rows) * 1e3:.2f} ms); "
           f"direct line {sum(r['method'] == 'direct' for r in rows)}, RRTConnect {len(rrt)}")

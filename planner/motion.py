@@ -6,8 +6,17 @@
   crossings and singular configurations (manipulability below a threshold)
   are refused with a reason.
 * ``planned``: the direct joint line if it is free (one batched check), otherwise
-  OMPL RRTConnect within ``max_planning_s`` followed by *bounded* shortcutting
-  (batched checks of random shortcuts, an iteration bound, then a final check).
+  OMPL RRTConnect within ``max_planning_s`` (one motion-validator call per edge),
+  followed by *bounded* shortcutting (a greedy pass, then a few rounds of random
+  shortcuts, stopping at the first round without gain). The sphere model is
+  conservative and can close gaps the meshes leave open: an endpoint it calls
+  colliding, or a search that finds nothing within half the budget, switches to a
+  check that asks the meshes (coal, with the world's margin) wherever the spheres
+  touch (certificate model ``"spheres+mesh"``).
+
+OMPL's random seed is process-global and can be set once: ``seed`` seeds it on the first
+planned search of the process (see :class:`_OMPL`), so repeated searches are not
+reproducible one by one; shortcutting is seeded per call.
 
 Every result is time-parameterised against the robot's limits scaled by
 ``speed`` / ``acceleration`` (:mod:`planner.timing`). Failures are data: a
@@ -145,8 +154,9 @@ class MotionResult:
     kind: str = "joint"
     """The trajectory kind that produced it."""
     stats: dict = field(default_factory=dict)
-    """Details: ``method`` (``direct``/``rrtconnect``), path length before and after
-    shortcutting, shortcut rounds and time, OMPL time, time parameterisation time…"""
+    """Details: ``method`` (``direct``/``rrtconnect``), ``model`` (``spheres`` or
+    ``spheres+mesh``), path length before and after shortcutting, shortcut rounds and
+    time, OMPL time, time parameterisation time…"""
 
 
 def path_length(path: np.ndarray) -> float:
@@ -286,7 +296,8 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
     direct = np.stack([q0, target])
     if world is None or check.path_free(direct, resolution):
         return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
-                       length_before=path_length(direct), length_after=path_length(direct))
+                       length_before=path_length(direct), length_after=path_length(direct),
+                       model=getattr(check, "model", "spheres") if check is not None else None)
     if kind == "joint":
         frac, pair = _first_collision(world, direct, resolution)
         return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
