@@ -75,18 +75,6 @@ SPHERE_SHARE = 0.5
 """Share of ``max_planning_s`` after which the search on the sphere model alone gives way to
 one that asks the meshes where the spheres touch (the conservative spheres can close gaps)."""
 
-BATCHED_CHECKS = False
-"""``planned`` checks paths with :class:`_Batched` instead of ``CollisionWorld.path_free``.
-Off: on the benchmark problems it measured slower overall (colliding edges, the most
-common in RRTConnect, stop earlier in ``path_free``'s bisection)."""
-
-PROBE_STRIDE = 8
-"""Batched path checks first probe the path at this multiple of the resolution."""
-
-COARSE_FACTOR = 1.0
-"""``planned`` searches and shortcuts at this multiple of the motion's resolution, then
-checks the result once at the motion's resolution (and repairs it if that fails)."""
-
 SHORTCUT_ROUNDS = 3
 """Rounds of random shortcutting after RRTConnect (the bound on its work)."""
 
@@ -279,7 +267,7 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                          "joint turn than the target joints", t0, kind)
         return res
     world = _world_for_tool(world, tool) if cfg.collision else None
-    check = (_Batched(world) if BATCHED_CHECKS else world) if world is not None else None
+    check = world
     if world is not None:
         for q, what in ((q0, "start"), (target, "target")):
             if world.config_free(q):
@@ -309,14 +297,13 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
     stages = [(BOX_SHARE, lo, hi), (SPHERE_SHARE, robot.lower, robot.upper), (1.0, None, None)]
     if isinstance(check, _MeshFallback):  # an endpoint needs the meshes: every stage uses them
         stages = [(BOX_SHARE, lo, hi), (1.0, robot.lower, robot.upper)]
-    coarse = resolution * COARSE_FACTOR
     raw, ompl_s = None, 0.0
     for share, a, b in stages:
         if a is None:
             check = _MeshFallback(world)
             a, b = robot.lower, robot.upper
         budget = share * cfg.max_planning_s - (time.perf_counter() - t0)
-        raw, spent = _rrtconnect(check, robot, q0, target, budget, coarse, seed, a, b)
+        raw, spent = _rrtconnect(check, robot, q0, target, budget, resolution, seed, a, b)
         ompl_s += spent
         if raw is not None:
             break
@@ -330,76 +317,17 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
     before = path_length(raw)
     t_sc = time.perf_counter()
     remaining = cfg.max_planning_s - (t_sc - t0)
-    path, iters = shortcut(check, raw, coarse, seed=seed, rounds=SHORTCUT_ROUNDS,
+    path, iters = shortcut(check, raw, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
                            candidates=SHORTCUT_CANDIDATES,
                            max_s=max(0.0, min(0.05, 0.25 * remaining)))
     shortcut_s = time.perf_counter() - t_sc
-    repaired = 0
-    # Searched and shortened at the coarse resolution: one batched check of the result at
-    # the motion's resolution; if that fails, repair at the motion's resolution (shortcut
-    # the search's path again, or search again).
-    if coarse != resolution and not check.path_free(path, resolution):
-        repaired = 1
-        path = None
-        if check.path_free(raw, resolution):
-            path, _ = shortcut(check, raw, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
-                               candidates=SHORTCUT_CANDIDATES, max_s=0.05)
-        else:
-            budget = cfg.max_planning_s - (time.perf_counter() - t0)
-            raw2, spent = _rrtconnect(check, robot, q0, target, budget, resolution, seed,
-                                      robot.lower, robot.upper)
-            ompl_s += spent
-            if raw2 is not None:
-                path, _ = shortcut(check, raw2, resolution, seed=seed, rounds=SHORTCUT_ROUNDS,
-                                   candidates=SHORTCUT_CANDIDATES, max_s=0.05)
-        if path is None:
-            return _fail("planned: the path found at the coarse resolution collides at the "
-                         f"motion's resolution and no repair was found within "
-                         f"{cfg.max_planning_s:g} s", t0, kind, method="rrtconnect",
-                         ompl_s=ompl_s)
-    # Otherwise every segment of the result is a checked segment (an RRTConnect edge or an
-    # accepted shortcut) or a piece of one ending at a checked configuration.
+    # No final re-check needed: every segment of the result is a checked segment (an
+    # RRTConnect edge or an accepted shortcut) or a piece of one ending at a checked
+    # configuration, so consecutive checked configurations stay within `resolution`.
     return _finish(check, robot, path, cfg, t0, kind, resolution, method="rrtconnect",
                    ompl_s=ompl_s, length_before=before, length_after=path_length(path),
                    waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s,
-                   model=model, repaired=repaired)
-
-
-class _Batched:
-    """The sphere model's checks with paths checked in batches (``configs_free``).
-
-    A path is first probed by ``CollisionWorld.path_free`` at ``PROBE_STRIDE`` times the
-    resolution (bisection order: most colliding paths stop here after a few
-    configurations), then densified at the resolution and checked whole in one batch:
-    the same configurations as ``CollisionWorld.path_free``, for less time per
-    configuration on the free paths that dominate shortcutting and final checks.
-    """
-
-    model = "spheres"
-
-    def __init__(self, world):
-        self.world = world
-        self.margin = world.margin
-        self.config_free = world.config_free
-        self.configs_free = world.configs_free
-        self._path_free = world.path_free
-
-    def path_free(self, path, resolution: float = RESOLUTION) -> bool:
-        """Whether a polyline is free at ``resolution`` (configurations as :func:`_densify`)."""
-        P = np.asarray(path, dtype=float)
-        if not self._path_free(P, resolution * PROBE_STRIDE):
-            return False
-        if len(P) == 2:
-            a, b = P
-            n = max(1, math.ceil(np.abs(b - a).max() / resolution - 1e-12))
-            Q = a + (np.arange(n + 1)[:, None] / n) * (b - a)
-        else:
-            Q = _densify(P, resolution)
-        return bool(self.configs_free(Q).all())
-
-    def segment_free(self, q0, q1, resolution: float = RESOLUTION) -> bool:
-        """Whether the joint line q0 → q1 is free at ``resolution``."""
-        return self.path_free(np.stack([q0, q1]), resolution)
+                   model=model)
 
 
 class _MeshFallback:
