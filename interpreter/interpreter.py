@@ -21,6 +21,7 @@ is the hook where plan-routine invocations go.
 from __future__ import annotations
 
 import asyncio
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -36,8 +37,11 @@ YIELD_EVERY = 1024
 OVERRUN_FACTOR = 1.2
 """A trajectory must be confirmed within its duration (× time_scale) × this factor…"""
 
-OVERRUN_SLACK_S = 0.5
-"""…plus this many seconds, else it is stopped and reported as timed out (MoveIt's rule)."""
+OVERRUN_SLACK_S = float(os.environ.get("KILOBOT_OVERRUN_SLACK_S", "0.5"))
+"""…plus this many seconds, else it is stopped and reported as timed out (MoveIt's rule).
+
+``KILOBOT_OVERRUN_SLACK_S`` changes it, e.g. for a robot controller that confirms late or a
+simulation sharing an overloaded machine with other work."""
 
 
 def execution_budget(params: Any, time_scale: float) -> float | None:

@@ -60,7 +60,10 @@ def server(tmp_path_factory):
     log = open(ws.parent / "serve.log", "w")  # noqa: SIM115 - closed at teardown
     proc = subprocess.Popen(
         [sys.executable, "-m", "app.cli", "serve", "--port", str(port), "--workspace", str(ws)],
-        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
+        cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
+        # The browser shares the machine with the server: allow late confirmations of the
+        # simulated robot (the overrun rule itself is tested in tests/reliability).
+        env={**os.environ, "KILOBOT_OVERRUN_SLACK_S": "5"})
     url = f"http://127.0.0.1:{port}/"
     deadline = time.monotonic() + 90
     while True:
