@@ -39,6 +39,16 @@ def _scale(text: str) -> float:
     return v
 
 
+def _not_started(code: str, routine: str | None, node: str | None, message: str,
+                 variables: dict) -> dict:
+    """The run result of LANGUAGE.md §8 for a run that never started (diagnostics: stderr)."""
+    return {"status": "failed",
+            "error": {"code": code, "routine": routine, "node": node, "message": message},
+            "steps": 0, "wall_s": 0.0, "plans": [],
+            "robot": {"motion_s": 0.0, "trajectories": 0},
+            "objects": {"picked": 0, "placed": 0}, "variables": variables}
+
+
 def register(sub) -> None:
     p = sub.add_parser("run", help="run a program against the simulated services")
     p.add_argument("program", help="program file (JSON)")
@@ -57,21 +67,18 @@ def run(args) -> int:
     try:
         compiled = compile_file(args.program)
     except ProgramError as e:
+        if args.json:
+            print(json.dumps(_not_started("E_FORMAT", None, None, str(e), {}), indent=2))
         print(str(e), file=sys.stderr)
         return 2
     if not compiled.ok:
         if args.json:
-            # The run result of §8, for a run that never started; diagnostics go to stderr.
             err = compiled.errors[0]
             src = compiled.source if isinstance(compiled.source, dict) else {}
             user = src.get("variables") if isinstance(src.get("variables"), dict) else {}
-            print(json.dumps({
-                "status": "failed",
-                "error": {"code": "E_COMPILE", "routine": err.routine, "node": err.node,
-                          "message": f"{len(compiled.errors)} compile error(s); first: {err}"},
-                "steps": 0, "wall_s": 0.0, "plans": [],
-                "robot": {"motion_s": 0.0, "trajectories": 0},
-                "objects": {"picked": 0, "placed": 0}, "variables": user}, indent=2))
+            print(json.dumps(_not_started(
+                "E_COMPILE", err.routine, err.node,
+                f"{len(compiled.errors)} compile error(s); first: {err}", user), indent=2))
         for d in compiled.diagnostics:
             print(f"{args.program}: {d}", file=sys.stderr)
         return 1

@@ -226,3 +226,12 @@ def test_http_run_of_a_program_with_errors_lists_the_diagnostics(client):
     assert ds and all(set(d) == DIAG_KEYS for d in ds)
     assert ("E_BAD_EXPRESSION", "main", "b") in {(d["code"], d["routine"], d["node"]) for d in ds}
     assert client.get("/api/runs/no-such-run").status_code == 404
+
+
+def test_run_of_a_file_that_is_not_json(tmp_path, capsys):
+    path = write(tmp_path, "{nope")
+    assert cli(["run", path, "--json", "--time-scale", "0"]) == 2
+    res = _json(capsys)
+    _check_result(res)
+    assert res["status"] == "failed" and res["error"]["code"] == "E_FORMAT"
+    assert cli(["run", str(tmp_path / "missing.json")]) == 2
