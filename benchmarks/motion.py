@@ -4,8 +4,10 @@ Planned motions on ``benchmarks/problems/ur5_random.json`` (100 UR5 problems amo
 obstacles):
 
 * ours — :func:`planner.motion.plan_motion` (kind ``planned``): the direct line in one
-  batched check, else OMPL RRTConnect with batched segment checks on the sphere model,
-  then bounded shortcutting; each path re-checked on the meshes before it counts;
+  batched check, else OMPL RRTConnect with batched segment checks on the sphere model
+  (and on the meshes where the spheres touch, when an endpoint needs it or the spheres
+  find nothing within half the budget), then bounded shortcutting; each path re-checked
+  on the meshes before it counts. Worlds are built and packed before timing;
 * plain — OMPL RRTConnect with a Python validity callback on the meshes (pinocchio +
   coal, no broadphase), OMPL's own discrete motion checks at the same resolution, and
   unbounded ``simplifySolution``.
