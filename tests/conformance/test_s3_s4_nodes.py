@@ -259,10 +259,11 @@ def test_pallet_state_is_readonly_too():
     assert find(prog, "E_READONLY_VARIABLE")
 
 
-def test_builtins_may_be_read():
-    assert compile_program(main(["e:RoutineEntry",
-                                 ("s", "SetVariable", {"var": "q", "value": "jps[0]"}),
-                                 "x:RoutineExit"], ["e.next>s", "s.next>x"])).ok
+@pytest.mark.parametrize("name", BUILTINS)
+def test_builtins_may_be_read_without_any_diagnostic(name):
+    prog = main(["e:RoutineEntry", ("s", "SetVariable", {"var": "q", "value": name}),
+                 "x:RoutineExit"], ["e.next>s", "s.next>x"])
+    assert compile_program(prog).diagnostics == []
 
 
 def _plan_with(node, cell="ur5_bin"):
