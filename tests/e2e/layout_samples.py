@@ -18,7 +18,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 WEB = ROOT / "web"
-BUNDLE = WEB / "node_modules" / ".cache" / "layout-positions.mjs"
+BUNDLE = WEB / "node_modules" / ".cache" / "layout-positions" / "layout-positions.mjs"
 
 
 def positions(catalog: Path, program: Path) -> dict[str, dict[str, list[int]]]:

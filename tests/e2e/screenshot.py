@@ -19,6 +19,18 @@ from pathlib import Path
 
 from tests.e2e.conftest import CHROMIUM, FLAGS, ROOT, _free_port
 
+_CLOSE_NOTICES = """() => {
+  for (const el of document.querySelectorAll('div')) {
+    if (!(el.textContent || '').startsWith('Software WebGL')) continue;
+    let p = el;
+    for (let i = 0; p && i < 6; i++, p = p.parentElement) {
+      const b = p.querySelector('button');
+      if (b) { b.click(); return true; }
+    }
+  }
+  return false;
+}"""
+
 
 def _serve(workspace: Path) -> tuple[subprocess.Popen, str]:
     port = _free_port()
@@ -76,6 +88,11 @@ def main(argv: list[str] | None = None) -> int:
                         "() => !document.querySelector('.viewer-head').textContent"
                         ".includes('connecting')")
                     page.wait_for_timeout(4000)
+                    # viser warns about software WebGL (SwiftShader): close its notice.
+                    for fr in page.frames:
+                        if "viser" in fr.url:
+                            fr.evaluate(_CLOSE_NOTICES)
+                    page.wait_for_timeout(500)
                 if args.routine:
                     page.click(f"[data-testid=tab-{args.routine}]")
                     page.wait_for_timeout(500)

@@ -285,6 +285,15 @@ def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, serve
     page.click("[data-testid=bottom-problems]")
     err = page.locator("[data-testid=run-error]").inner_text()
     assert "main/check" in err
+    # The run banner names the failing node; a click selects it and shows its parameters.
+    banner = page.locator("[data-testid=run-banner]")
+    assert "main / check" in banner.inner_text()
+    page.locator("[data-testid=node-inv]").click()
+    banner.click()
+    page.wait_for_selector("[data-testid=param-condition]")
+    # The invoke's PlanFailure edge is drawn as an exception edge.
+    assert "edge-exception" in page.locator(
+        ".react-flow__edge[data-id='inv:PlanFailure']").get_attribute("class")
 
 
 def test_export_and_import_a_program_file(page, server, tmp_path):
@@ -314,3 +323,78 @@ def test_export_and_import_a_program_file(page, server, tmp_path):
     bad.write_text("[1, 2]")
     page.set_input_files("[data-testid=import]", str(bad))
     page.wait_for_selector("[data-testid=message]:has-text('cannot import bad.json')")
+
+
+def card_boxes(page) -> dict[str, dict]:
+    """Screen boxes of the node cards on the canvas."""
+    return page.eval_on_selector_all(
+        ".kilo-node", "els => Object.fromEntries(els.map(e => [e.dataset.nodeId, "
+        "(({x, y, width, height}) => ({x, y, width, height}))(e.getBoundingClientRect())]))")
+
+
+def overlapping(boxes: dict[str, dict]) -> list[tuple[str, str]]:
+    items = sorted(boxes.items())
+    out = []
+    for i, (a, p) in enumerate(items):
+        for b, q in items[i + 1:]:
+            if (p["x"] < q["x"] + q["width"] and q["x"] < p["x"] + p["width"]
+                    and p["y"] < q["y"] + q["height"] and q["y"] < p["y"] + p["height"]):
+                out.append((a, b))
+    return out
+
+
+def zoom(page) -> float:
+    t = page.eval_on_selector(".react-flow__viewport", "e => e.style.transform")
+    return float(re.search(r"scale\(([\d.]+)\)", t).group(1))
+
+
+def test_layout_readable_zoom_loops_and_panels(page, server):
+    # A program without positions is laid out on open: no two cards overlap.
+    prog = counter_program("unplaced")
+    for n in prog["routines"][0]["nodes"]:
+        del n["position"]
+    server.api("PUT", "api/programs/unplaced", {"program": prog, "revision": 0})
+    open_ide(page, server, "unplaced")
+    page.wait_for_function(
+        "() => new Set([...document.querySelectorAll('.react-flow__node')]"
+        ".map(e => e.style.transform)).size === 6", timeout=LONG)
+    assert overlapping(card_boxes(page)) == []
+    # The loop edge (check:true → inc) is told apart; the branch's edges are labelled.
+    assert "edge-back" in page.locator(".react-flow__edge[data-id='check:true']").get_attribute(
+        "class")
+    labels = page.locator(".edge-label").all_inner_texts()
+    assert "true" in labels and "false" in labels
+    # Pile every card on one spot, then "Layout" spreads them again (and undo restores).
+    piled = counter_program("piled")
+    for n in piled["routines"][0]["nodes"]:
+        n["position"] = [0, 0]
+    server.api("PUT", "api/programs/piled", {"program": piled, "revision": 0})
+    open_ide(page, server, "piled")
+    wait_compiled(page)
+    assert len(overlapping(card_boxes(page))) > 0
+    page.click("[data-testid=layout]")
+    page.wait_for_function(
+        "() => new Set([...document.querySelectorAll('.react-flow__node')]"
+        ".map(e => e.style.transform)).size === 6", timeout=LONG)
+    page.wait_for_timeout(300)
+    assert overlapping(card_boxes(page)) == []
+    # A long routine is not shrunk below a readable zoom: the view shows its top instead.
+    name = shipped_sample()
+    if name is not None:
+        open_ide(page, server, name)
+        page.wait_for_timeout(500)
+        page.click("[data-testid=fit]")
+        page.wait_for_timeout(300)
+        assert zoom(page) >= 0.74
+        entry = page.locator("[data-testid=node-entry]").bounding_box()
+        canvas = page.locator("[data-testid=canvas]").bounding_box()
+        assert canvas["y"] <= entry["y"] <= canvas["y"] + canvas["height"] / 2
+    # The right-hand panel is resized by dragging its edge.
+    before = page.locator(".side").bounding_box()["width"]
+    bar = page.locator("[data-testid=split-side]").bounding_box()
+    page.mouse.move(bar["x"] + bar["width"] / 2, bar["y"] + 200)
+    page.mouse.down()
+    page.mouse.move(bar["x"] - 100, bar["y"] + 200, steps=8)
+    page.mouse.up()
+    after = page.locator(".side").bounding_box()["width"]
+    assert after == pytest.approx(before + 100 + bar["width"] / 2, abs=6)

@@ -269,7 +269,7 @@ export default function App() {
     }
     const z = MIN_FIT_ZOOM;
     const x = b.width * z <= w - 2 * pad ? (w - b.width * z) / 2 - b.x * z : pad - b.x * z;
-    const y = b.height * z <= h - 2 * pad ? (h - b.height * z) / 2 - b.y * z : pad - b.y * z;
+    const y = b.height * z <= h - 2 * pad ? (h - b.height * z) / 2 - b.y * z : pad + 16 - b.y * z;
     void rf.setViewport({ x, y, zoom: z });
   }, [rf]);
   const showSoon = useCallback(() => {
@@ -872,14 +872,26 @@ export default function App() {
     pending.current = [];
     if (!batch.length) return;
     setRun((s) => batch.reduce(reduceRun, s));
+    if (batch.some((e) => e.type === "run_ended" && e.status === "failed")) setBottomTab("problems");
     if (follow) {
       const last = [...batch].reverse().find((e) => e.type === "node_entered");
       if (last && last.type === "node_entered") {
         const r = last.routine;
         setActiveRoutine((cur) => (programRef.current.routines.some((x) => x.name === r) ? r : cur));
+        // Keep the running node in sight: pan (at the same zoom) when it is off screen.
+        const n = programRef.current.routines.find((x) => x.name === r)?.nodes.find((x) => x.id === last.node);
+        const box = flowRef.current?.getBoundingClientRect();
+        if (n?.position && box) {
+          const [x, y] = n.position;
+          const a = rf.flowToScreenPosition({ x, y });
+          const b = rf.flowToScreenPosition({ x: x + NODE_WIDTH, y: y + 80 });
+          if (a.x < box.left || a.y < box.top + 40 || b.x > box.right || b.y > box.bottom) {
+            void rf.setCenter(x + NODE_WIDTH / 2, y + 60, { zoom: rf.getZoom(), duration: 200 });
+          }
+        }
       }
     }
-  }, [follow]);
+  }, [follow, rf]);
   const handleEvent = useCallback(
     (ev: RunEvent | ServerMessage) => {
       pending.current.push(ev);

@@ -1,7 +1,6 @@
 // Auto-layout of a routine (ELK layered, top to bottom, out-ports in their drawn order) and the
 // loop edges that go back up the flow.
-import ELK from "elkjs/lib/elk.bundled.js";
-import type { ElkNode } from "elkjs/lib/elk-api";
+import type { ELK, ElkNode } from "elkjs/lib/elk-api";
 import { nodePorts } from "./graph";
 import { summarize } from "./summary";
 import type { CatalogPort, NodeTypeInfo, ProgramDoc, ProgramNode, Routine } from "./types";
@@ -80,7 +79,16 @@ export function backEdges(nodes: LayoutNode[], edges: LayoutEdge[]): Set<string>
   return back;
 }
 
-let elk: InstanceType<typeof ELK> | null = null;
+let elk: ELK | null = null;
+
+/** The layout engine, loaded on first use (it is large, and most sessions never need it). */
+async function engine(): Promise<ELK> {
+  if (!elk) {
+    const { default: Elk } = await import("elkjs/lib/elk.bundled.js");
+    elk = new Elk();
+  }
+  return elk;
+}
 
 /**
  * Positions (top-left corners, px) of every node: a layered top-to-bottom layout of the forward
@@ -137,8 +145,7 @@ export async function autoLayout(nodes: LayoutNode[], edges: LayoutEdge[]): Prom
       .filter((e) => byId.get(e.from)!.ports.includes(e.port))
       .map((e, i) => ({ id: `e${i}`, sources: [`${e.from}::${e.port}`], targets: [`${e.to}::in`] })),
   };
-  elk = elk ?? new ELK();
-  const out = await elk.layout(graph);
+  const out = await (await engine()).layout(graph);
   const pos = new Map<string, [number, number]>();
   let minX = Infinity;
   let minY = Infinity;

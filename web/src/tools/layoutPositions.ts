@@ -1,6 +1,6 @@
 // Auto-layout positions of program files, computed by the editor's own layout (Node, no DOM):
 //   node layout-positions.mjs CATALOG.json PROGRAM.json... > positions.json
-// prints {file: {routine: {node: [x, y]}}}; tests/e2e/layout_samples.py writes them into the files.
+// (bundled into node_modules/.cache/layout-positions/) prints {file: {routine: {node: [x, y]}}}; tests/e2e/layout_samples.py writes them into the files.
 // @ts-expect-error -- Node's fs at run time; the editor's build has no Node type definitions.
 import { readFileSync } from "node:fs";
 import { layoutRoutine } from "../layout";
