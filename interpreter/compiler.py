@@ -186,6 +186,8 @@ class _FRoutine:
 
 
 _NODES = TypeAdapter(list[Node])
+#: Node fields only the editor uses (LANGUAGE.md §1).
+_EDITOR_FIELDS = frozenset({"position", "label", "comment", "collapsed"})
 _EDGES = TypeAdapter(list[Edge])
 
 
@@ -307,9 +309,17 @@ class _Compiler:
                 try:
                     spec = Node.model_validate(n)
                 except ValidationError as e:
+                    bad = {er["loc"][0] for er in e.errors() if er["loc"]}
+                    if not (bad and bad <= _EDITOR_FIELDS):
+                        for er in e.errors():
+                            self.err("E_FORMAT", f"nodes[{j}]: {_loc(er)}: {er['msg']}", name,
+                                     nid)
+                        continue
+                    # editor-only fields never change behaviour: a malformed one is ignored
+                    spec = Node.model_validate({k: v for k, v in n.items() if k not in bad})
                     for er in e.errors():
-                        self.err("E_FORMAT", f"nodes[{j}]: {_loc(er)}: {er['msg']}", name, nid)
-                    continue
+                        self.warn("W_EDITOR_FIELD", f"nodes[{j}]: {_loc(er)}: {er['msg']} "
+                                  "(editor-only; ignored)", name, nid)
             if spec.id in fr.nodes:
                 self.err("E_DUPLICATE_NODE_ID", f"node id {spec.id!r} is used twice", name,
                          spec.id)

@@ -155,3 +155,12 @@ def test_a_program_built_in_python_saves_with_its_format(tmp_path):
     save_program(prog, tmp_path / "p.json")
     assert json.loads((tmp_path / "p.json").read_text())["format"] == "kilobot.program/1"
     assert cli(["check", str(tmp_path / "p.json")]) == 0
+
+
+def test_a_malformed_editor_only_field_does_not_stop_the_program():
+    prog = _counting({})
+    prog["routines"][0]["nodes"][1].update({"position": [1, 2, 3], "label": 5})
+    r = compile_program(prog)
+    assert r.ok and {d.severity for d in r.diagnostics} == {"warning"}
+    assert {(d.routine, d.node) for d in r.diagnostics} == {("main", "s")}
+    assert run(prog)["variables"] == {"n": 4}
