@@ -123,7 +123,8 @@ class RunInfo(BaseModel):
 
     run_id: str = Field(..., description="Run id, used in every run URL.")
     status: str = Field(
-        ..., description="`starting`, `running`, `paused`, `finished`, `failed` or `stopped`.")
+        ..., description="`starting`, `running`, `paused`, `finished`, `failed`, `stopped`, or "
+                         "`aborted` (the server stopped while the run was going).")
     program: str = Field(..., description="Name of the program being run.")
     scene: str | None = Field(None, description="Scene simulated.")
     events: int = Field(0, description="Events emitted so far.")

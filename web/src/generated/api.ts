@@ -281,7 +281,7 @@ export interface RunEnded {
 export interface RunInfo {
   /** Run id, used in every run URL. */
   run_id: string;
-  /** `starting`, `running`, `paused`, `finished`, `failed` or `stopped`. */
+  /** `starting`, `running`, `paused`, `finished`, `failed`, `stopped`, or `aborted` (the server stopped while the run was going). */
   status: string;
   /** Name of the program being run. */
   program: string;
