@@ -1,0 +1,1 @@
+"""Conformance suite: every concrete statement of LANGUAGE.md, section by section."""
