@@ -164,3 +164,16 @@ def test_a_malformed_editor_only_field_does_not_stop_the_program():
     assert r.ok and {d.severity for d in r.diagnostics} == {"warning"}
     assert {(d.routine, d.node) for d in r.diagnostics} == {("main", "s")}
     assert run(prog)["variables"] == {"n": 4}
+
+
+def test_run_with_a_cell_path_relative_to_the_program(tmp_path, capsys):
+    (tmp_path / "cells").mkdir()
+    src = samples_dir() / "cells" / "ur5_bin.yaml"
+    (tmp_path / "cells" / "mine.yaml").write_text(src.read_text())
+    prog = main(["e:RoutineEntry", ("s", "SetVariable", {"var": "c",
+                                                         "value": "static_env['cell']"}),
+                 "x:RoutineExit"], ["e.next>s", "s.next>x"])
+    prog["cell"] = "cells/mine.yaml"
+    path = write(tmp_path, prog)
+    assert cli(["run", path, "--json", "--time-scale", "0"]) == 0
+    assert json.loads(capsys.readouterr().out)["status"] == "finished"
