@@ -54,11 +54,13 @@ def ours(robot, problems, worlds):
     cfg = TrajectoryConfig(kind="planned", max_planning_s=1.0)
     plan_motion(worlds[0].copy(), robot, np.array(problems[0].start),
                 np.array(problems[0].goal), cfg)  # warm-up (JIT, imports)
-    rows = []
+    timed = []
     for i, (p, w) in enumerate(zip(problems, worlds, strict=True)):
         t = time.process_time()
         res = plan_motion(w, robot, np.array(p.start), np.array(p.goal), cfg, seed=i)
-        cpu = time.process_time() - t
+        timed.append((res, time.process_time() - t))
+    rows = []  # re-checked after all plans: a re-check between plans slows the next one
+    for (res, cpu), p, w in zip(timed, problems, worlds, strict=True):
         ok = res.ok and mesh_recheck(w, res.path, 0.005)[0]
         rows.append({"ok": ok, "cpu": cpu, "wall": res.planning_s, "res": res,
                      "method": res.stats.get("method"), "model": res.stats.get("model", "spheres"),

@@ -261,7 +261,8 @@ def run_problems(path: str | Path, *, cfg: TrajectoryConfig | None = None, certi
     ``"certificate"`` — ``world.certify(path, resolution, model="mesh")`` (also requires
     the world's margin in coal distance; slower); ``"none"`` — trust the planner.
     One untimed warm-up plan runs first (JIT compilation, imports); every world is built
-    and packed (:func:`prepare_world`) before the timed plans.
+    and packed (:func:`prepare_world`) before the timed plans, and every path is
+    re-checked after all plans (``progress`` is called during the re-checks).
     """
     from planner.collision import CollisionWorld
 
@@ -281,9 +282,13 @@ def run_problems(path: str | Path, *, cfg: TrajectoryConfig | None = None, certi
         worlds.append(world)
     p0 = pf.problems[0]
     plan_motion(worlds[0].copy(), robot, np.array(p0.start), np.array(p0.goal), cfg, seed=seed)
+    # every plan first, then every re-check: a mesh re-check between two plans leaves the
+    # next one measurably slower (about 0.6 ms here: cold caches), which is not planning
+    results = [plan_motion(world, robot, np.array(p.start), np.array(p.goal), cfg,
+                           seed=seed + i)
+               for i, (p, world) in enumerate(zip(pf.problems, worlds, strict=True))]
     out = []
-    for i, (p, world) in enumerate(zip(pf.problems, worlds, strict=True)):
-        res = plan_motion(world, robot, np.array(p.start), np.array(p.goal), cfg, seed=seed + i)
+    for p, world, res in zip(pf.problems, worlds, results, strict=True):
         r = ProblemResult(p.name, False, res.planning_s, None, None, res.stats.get("method"),
                           res.reason)
         if res.ok:
