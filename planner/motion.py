@@ -407,12 +407,14 @@ def _motion_validator_class():
 
         class SegmentValidator(ob.MotionValidator):
             path_free = None
-            dof = 0
+            joints = range(0)
             resolution = RESOLUTION
 
             def checkMotion(self, s1, s2) -> bool:  # noqa: N802 (OMPL's name)
-                d = self.dof
-                return bool(self.path_free(np.array([s1[0:d], s2[0:d]]), self.resolution))
+                # indexing joint by joint: a slice of an OMPL state is several times slower
+                r = self.joints
+                return bool(self.path_free(np.array([[s1[i] for i in r], [s2[i] for i in r]]),
+                                           self.resolution))
 
         _OMPL.validator = SegmentValidator
     return _OMPL.validator
@@ -441,14 +443,16 @@ def _rrtconnect(check, robot, q0, q1, budget_s: float, resolution: float, seed: 
     config_free = check.config_free
     path_free = check.path_free
 
+    joints = range(dof)
+
     def valid(state) -> bool:
-        return bool(config_free(np.array(state[0:dof])))
+        return bool(config_free(np.array([state[i] for i in joints])))
 
     ss.setStateValidityChecker(valid)
     si = ss.getSpaceInformation()
 
     mv = _motion_validator_class()(si)
-    mv.path_free, mv.dof, mv.resolution = path_free, dof, resolution
+    mv.path_free, mv.joints, mv.resolution = path_free, range(dof), resolution
     si.setMotionValidator(mv)
     start, goal = space.allocState(), space.allocState()
     for i in range(dof):
