@@ -30,7 +30,7 @@ const MIN_FIT_ZOOM = 0.75;
 const LAYOUT_KEY = "kilobot.ide.layout";
 
 interface PanelSizes { side: number; bottom: number; viewer: number }
-const DEFAULT_SIZES: PanelSizes = { side: 440, bottom: 210, viewer: 0.58 };
+const DEFAULT_SIZES: PanelSizes = { side: 440, bottom: 190, viewer: 0.58 };
 function loadSizes(): PanelSizes {
   try {
     const s = JSON.parse(localStorage.getItem(LAYOUT_KEY) ?? "{}") as Partial<PanelSizes>;
@@ -268,7 +268,10 @@ export default function App() {
       return;
     }
     const z = MIN_FIT_ZOOM;
-    const x = b.width * z <= w - 2 * pad ? (w - b.width * z) / 2 - b.x * z : pad - b.x * z;
+    // Too wide: centre on the entry, where a reader starts.
+    const entry = nodes.find((n) => (n.data as FlowNodeData).entry);
+    const ex = entry ? entry.position.x + (entry.measured?.width ?? NODE_WIDTH) / 2 : b.x + b.width / 2;
+    const x = b.width * z <= w - 2 * pad ? (w - b.width * z) / 2 - b.x * z : Math.min(pad - b.x * z, Math.max(w - pad - (b.x + b.width) * z, w / 2 - ex * z));
     const y = b.height * z <= h - 2 * pad ? (h - b.height * z) / 2 - b.y * z : pad + 16 - b.y * z;
     void rf.setViewport({ x, y, zoom: z });
   }, [rf]);
@@ -1084,7 +1087,7 @@ export default function App() {
             defaultEdgeOptions={{ interactionWidth: 14 }}
             proOptions={{ hideAttribution: true }}
           >
-            <MiniMap pannable zoomable nodeStrokeWidth={3} nodeColor={miniColor} />
+            <MiniMap pannable zoomable nodeStrokeWidth={3} nodeColor={miniColor} style={{ width: 150, height: 110 }} />
             <Controls />
             <Background gap={20} />
           </ReactFlow>
