@@ -216,7 +216,7 @@ def _certificate(world, path: np.ndarray, resolution: float):
     n = 1 + int(np.maximum(steps, 1).sum()) if len(P) > 1 else 1
     return Certificate(
         ok=True, resolution=resolution, margin=world.margin, min_clearance=world.margin,
-        model=getattr(world, "model", "spheres"), checked_configs=n, first_collision=None,
+        model=_model_of(world), checked_configs=n, first_collision=None,
     )
 
 
@@ -278,14 +278,17 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                     check = _MeshFallback(world)
                 if check.config_free(q):
                     continue
-                return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): "
-                             f"{_pair_text(world, q)}", t0, kind)
+                pairs = world.mesh_model().colliding_pairs(q)
+                pair = " ↔ ".join(pairs[0]) if pairs else \
+                    f"closer than the margin (spheres: {_pair_text(world, q)})"
+                return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): {pair}",
+                             t0, kind)
             return _fail(f"{what} in collision: {_pair_text(world, q)}", t0, kind)
     direct = np.stack([q0, target])
     if world is None or check.path_free(direct, resolution):
         return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
                        length_before=path_length(direct), length_after=path_length(direct),
-                       model=getattr(check, "model", "spheres") if check is not None else None)
+                       model=_model_of(check) if check is not None else None)
     if kind == "joint":
         frac, pair = _first_collision(world, direct, resolution)
         return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
@@ -307,7 +310,7 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
         ompl_s += spent
         if raw is not None:
             break
-    model = getattr(check, "model", "spheres")
+    model = _model_of(check)
     if raw is None:
         return _fail(
             f"planned: no collision-free path found within {cfg.max_planning_s:g} s "
@@ -328,6 +331,11 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                    ompl_s=ompl_s, length_before=before, length_after=path_length(path),
                    waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s,
                    model=model)
+
+
+def _model_of(check) -> str:
+    """The collision model a check used: ``"spheres+mesh"`` or ``"spheres"``."""
+    return _MeshFallback.model if isinstance(check, _MeshFallback) else "spheres"
 
 
 class _MeshFallback:
