@@ -383,6 +383,8 @@ def test_layout_readable_zoom_loops_and_panels(page, server):
     if name is not None:
         open_ide(page, server, name)
         page.wait_for_timeout(500)
+        # The shipped samples are laid out: their cards do not overlap.
+        assert overlapping(card_boxes(page)) == []
         page.click("[data-testid=fit]")
         page.wait_for_timeout(300)
         assert zoom(page) >= 0.74

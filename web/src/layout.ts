@@ -24,11 +24,12 @@ export interface LayoutEdge {
 export const edgeKey = (e: LayoutEdge) => `${e.from}:${e.port}`;
 
 /** Card width of every node on the canvas (px); the CSS uses the same figure. */
-export const NODE_WIDTH = 220;
+export const NODE_WIDTH = 240;
 
-/** Height of a card before it has been measured: head, subtitle, summary lines, ports. */
+/** Height of a card before it has been measured (matches app.css): head, summary lines, ports. */
 export function estimateHeight(summaryLines: number, hasPorts: boolean, hasDiagnostic = false): number {
-  return 7 + 22 + 14 + (summaryLines ? 5 + summaryLines * 15 : 0) + (hasPorts ? 27 : 4) + (hasDiagnostic ? 17 : 0);
+  // Measured in Chromium: 60 px of borders, title, subtitle and port-row padding.
+  return 60 + (hasPorts ? 15 : 0) + (summaryLines ? 5 + summaryLines * 16 : 0) + (hasDiagnostic ? 17 : 0);
 }
 
 /**

@@ -2,7 +2,7 @@
 import type { Json } from "./types";
 
 const MAX_LINES = 3;
-const MAX_CHARS = 34;
+const MAX_CHARS = 36;
 
 const num = (v: number) => (Number.isInteger(v) ? String(v) : v.toFixed(3).replace(/0+$/, "").replace(/\.$/, ""));
 
