@@ -32,6 +32,15 @@ _CLOSE_NOTICES = """() => {
 }"""
 
 
+_ACTIVE_IN_VIEW = """() => {
+  const a = document.querySelector('.kilo-node.state-active');
+  const c = document.querySelector('[data-testid=canvas]').getBoundingClientRect();
+  if (!a) return false;
+  const r = a.getBoundingClientRect();
+  return r.top > c.top + 40 && r.bottom < c.bottom - 20;
+}"""
+
+
 def _serve(workspace: Path) -> tuple[subprocess.Popen, str]:
     port = _free_port()
     proc = subprocess.Popen(
@@ -102,6 +111,11 @@ def main(argv: list[str] | None = None) -> int:
                     page.wait_for_selector("[data-testid=trace-item]")
                     page.click("[data-testid=bottom-timeline]")
                     page.wait_for_timeout(int(args.after * 1000))
+                    # Shoot when the running node is on screen (the view follows the run).
+                    for _ in range(40):
+                        if page.evaluate(_ACTIVE_IN_VIEW):
+                            break
+                        page.wait_for_timeout(250)
                 page.screenshot(path=args.out)
                 browser.close()
         finally:
