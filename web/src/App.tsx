@@ -1268,7 +1268,7 @@ function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; selectedC
         />
         <div className="help">User variables and their initial values.</div>
       </div>
-      <p className="muted">Select a node to edit its parameters. Drag nodes from the palette; connect an out-port (bottom) to a node's in-port (top). Red ports are exceptions.</p>
+      <p className="muted">Select a node to edit its parameters. Drag nodes from the palette; connect an out-port (bottom) to a node's in-port (top). Red ports and dashed red edges are exceptions; purple edges loop back up. Layout (L) arranges the routine, Fit (F) shows it. Drag the panels' edges to resize them.</p>
     </div>
   );
 }
