@@ -453,26 +453,30 @@ export default function App() {
       routine.nodes.map((n) => ({ id: n.id, width: 0, height: 0, ports: (portsOf.get(n.id) ?? []).map((p) => p.name), entry: n.type === "RoutineEntry" || n.type === "PlanRoutineEntry" })),
       routine.edges,
     );
-    // Each loop edge runs up its own lane, right of every card between its ends.
+    // The loop edges into one node share a lane, right of every card between their ends.
     const lanes = new Map<string, number>();
     const loops = routine.edges.filter((e) => back.has(edgeKey(e)) && byId.has(e.from) && byId.has(e.to));
-    loops.sort((a, b) => box(byId.get(a.from)!).y - box(byId.get(a.to)!).y - (box(byId.get(b.from)!).y - box(byId.get(b.to)!).y));
-    const used: { top: number; bottom: number; x: number }[] = [];
+    const spans = new Map<string, { top: number; bottom: number; right: number }>();
     for (const e of loops) {
-      const s = box(byId.get(e.from)!);
+      const a = box(byId.get(e.from)!);
       const t = box(byId.get(e.to)!);
-      const top = Math.min(s.y, t.y);
-      const bottom = Math.max(s.y + s.h, t.y + t.h);
-      let x = Math.max(s.x + s.w, t.x + t.w);
+      const sp = spans.get(e.to) ?? { top: t.y, bottom: t.y + t.h, right: t.x + t.w };
+      spans.set(e.to, { top: Math.min(sp.top, a.y), bottom: Math.max(sp.bottom, a.y + a.h), right: Math.max(sp.right, a.x + a.w) });
+    }
+    const used: { top: number; bottom: number; x: number }[] = [];
+    const laneOf = new Map<string, number>();
+    for (const [to, sp] of [...spans].sort((p, q) => p[1].bottom - p[1].top - (q[1].bottom - q[1].top))) {
+      let x = sp.right;
       for (const n of routine.nodes) {
         const b = box(n);
-        if (b.y + b.h >= top && b.y <= bottom) x = Math.max(x, b.x + b.w);
+        if (b.y + b.h >= sp.top && b.y <= sp.bottom) x = Math.max(x, b.x + b.w);
       }
       x += 28;
-      for (const u of used) if (u.top <= bottom && u.bottom >= top && Math.abs(u.x - x) < 16) x = u.x + 16;
-      used.push({ top, bottom, x });
-      lanes.set(edgeKey(e), x);
+      for (const u of [...used].sort((p, q) => p.x - q.x)) if (u.top <= sp.bottom && u.bottom >= sp.top && u.x + 16 > x) x = u.x + 16;
+      used.push({ top: sp.top, bottom: sp.bottom, x });
+      laneOf.set(to, x);
     }
+    for (const e of loops) lanes.set(edgeKey(e), laneOf.get(e.to)!);
     return routine.edges.map((e) => {
       const ports = portsOf.get(e.from) ?? [];
       const exc = e.exception || ports.find((p) => p.name === e.port)?.exception;
