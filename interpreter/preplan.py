@@ -83,19 +83,27 @@ def _cell_key(cell: Any) -> str:
 def _build_planner(cell: Any, seed: int) -> Any:
     import numpy as np
 
-    from planner.actions import MoveJoint
+    from planner.actions import MoveJoint, RelativeMove
+    from planner.geometry import Pose
+    from planner.ik import ik, ik_batch
     from planner.motion import TrajectoryConfig
     from planner.robot import load_robot
     from planner.solve import Planner, PlanState
 
     planner = Planner(load_robot(cell), seed=seed)
-    # one small plan compiles the collision kernels now, not in the first real plan's budget
+    # One small plan compiles the collision and IK kernels now (seconds on a fresh install),
+    # not inside the first real plan's time budget; whether it succeeds does not matter.
     home = [float(v) for v in planner.robot.home]
     near = list(home)
     near[0] += 0.05
     planner.solve(PlanState(jps=np.asarray(home)),
-                  [MoveJoint("warm", target=near, cfg=TrajectoryConfig(kind="planned"))],
+                  [MoveJoint("warm", target=near, cfg=TrajectoryConfig(kind="planned")),
+                   RelativeMove("warm_up", offset=Pose(position=(0.0, 0.0, 0.01)),
+                                frame="world", cfg=TrajectoryConfig(kind="linear"))],
                   time_budget_s=120.0)
+    T = planner.robot.fk_tcp(planner.robot.home, 0)
+    ik(planner.robot, T, 0)
+    ik_batch(planner.robot, T[None], 0)
     return planner
 
 

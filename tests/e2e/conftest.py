@@ -87,8 +87,10 @@ def server(tmp_path_factory):
     log.close()
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def browser():
+    # Module scope: Playwright's sync API keeps an event loop running in this thread until
+    # it stops, which would break every asyncio test that pytest runs after the e2e module.
     if not Path(CHROMIUM).exists():
         pytest.fail(f"Chromium not found at {CHROMIUM}: apt-get install -y chromium fonts-liberation")
     from playwright.sync_api import sync_playwright
