@@ -390,17 +390,25 @@ def resolve_sample(name_or_path: str, kind: str) -> Path:
     raise CellError(f"no {kind[:-1]} named {name_or_path!r} (looked in {kind}/ and as a path)")
 
 
-def load_cell(name_or_path: str | Path) -> Cell:
-    """Load and validate a cell by name (``samples/cells/<name>.yaml``) or path."""
-    path = resolve_sample(str(name_or_path), "cells")
+def load_sample_file(name_or_path: str | Path, kind: str, model: type[BaseModel]):
+    """Load a ``samples/<kind>/`` file by name (or a path) and validate it with ``model``.
+
+    The model gets the file's path as ``source``. Raises :class:`CellError` naming the
+    file and, for invalid content, every bad field.
+    """
+    path = resolve_sample(str(name_or_path), kind)
     data = read_data_file(path)
     if not isinstance(data, dict):
-        raise CellError(f"{path}: a cell file must be a mapping at the top level")
+        raise CellError(f"{path}: a {kind[:-1]} file must be a mapping at the top level")
     try:
-        cell = Cell.model_validate({**data, "source": str(path)})
+        return model.model_validate({**data, "source": str(path)})
     except ValidationError as e:
         raise CellError(format_validation_error(e, str(path))) from None
-    return cell
+
+
+def load_cell(name_or_path: str | Path) -> Cell:
+    """Load and validate a cell by name (``samples/cells/<name>.yaml``) or path."""
+    return load_sample_file(name_or_path, "cells", Cell)
 
 
 def list_cells() -> list[Path]:

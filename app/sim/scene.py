@@ -12,17 +12,14 @@ import re
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from interpreter.protocol import Grasp, Symmetry
 from planner.cell import (
     BoxShape,
     Cell,
-    CellError,
     CylinderShape,
-    format_validation_error,
-    read_data_file,
-    resolve_sample,
+    load_sample_file,
     samples_dir,
 )
 
@@ -192,14 +189,7 @@ class Scene(_Strict):
 
 def load_scene(name_or_path: str | Path) -> Scene:
     """Load and validate a scene by name (``samples/scenes/<name>.yaml``) or path."""
-    path = resolve_sample(str(name_or_path), "scenes")
-    data = read_data_file(path)
-    if not isinstance(data, dict):
-        raise CellError(f"{path}: a scene file must be a mapping at the top level")
-    try:
-        return Scene.model_validate({**data, "source": str(path)})
-    except ValidationError as e:
-        raise CellError(format_validation_error(e, str(path))) from None
+    return load_sample_file(name_or_path, "scenes", Scene)
 
 
 def list_scenes() -> list[Path]:
