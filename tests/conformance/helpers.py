@@ -13,34 +13,11 @@ from pathlib import Path
 from typing import Any
 
 from interpreter.compiler import compile_program
+from tests.interpreter.progs import R as routine  # compact routine notation, shared
 
 FIXTURES = Path(__file__).parent / "fixtures"
 RESULT_KEYS = {"status", "error", "steps", "wall_s", "plans", "robot", "objects", "variables"}
 DIAG_KEYS = {"severity", "code", "routine", "node", "port", "message"}
-
-
-def routine(name: str, nodes: list, edges: list[str], kind: str = "routine") -> dict[str, Any]:
-    """A routine from compact node and edge notations."""
-    ns = []
-    for n in nodes:
-        if isinstance(n, dict):
-            ns.append(n)
-        elif isinstance(n, str):
-            nid, typ = n.split(":")
-            ns.append({"id": nid, "type": typ})
-        else:
-            nid, typ, *params = n
-            ns.append({"id": nid, "type": typ, "params": params[0] if params else {}})
-    es = []
-    for e in edges:
-        exc = "!>" in e
-        left, to = e.split("!>" if exc else ">")
-        frm, port = left.rsplit(".", 1)
-        d = {"from": frm, "port": port, "to": to}
-        if exc:
-            d["exception"] = True
-        es.append(d)
-    return {"name": name, "kind": kind, "nodes": ns, "edges": es}
 
 
 def program(*routines: dict, variables: dict | None = None, cell: str = "ur5_bin") -> dict:
