@@ -86,11 +86,13 @@ def _load(name: str) -> dict:
     return json.loads((PROGRAMS / f"{name}.json").read_text())
 
 
-def _routine(p: dict, name: str) -> dict:
+def routine_of(p: dict, name: str) -> dict:
+    """The routine called ``name`` of program ``p``."""
     return next(r for r in p["routines"] if r["name"] == name)
 
 
-def _rewire(r: dict, frm: str, port: str, to: str) -> None:
+def rewire(r: dict, frm: str, port: str, to: str) -> None:
+    """Point the edge leaving ``frm.port`` of routine ``r`` at ``to``."""
     for e in r["edges"]:
         if e["from"] == frm and e["port"] == port:
             e["to"] = to
@@ -98,13 +100,13 @@ def _rewire(r: dict, frm: str, port: str, to: str) -> None:
     raise KeyError(f"{r['name']}: no edge {frm}.{port}")
 
 
-def _limit_picks(p: dict, picks: int) -> dict:
+def limit_picks(p: dict, picks: int) -> dict:
     """bin_picking ending after ``picks`` parts."""
     p = copy.deepcopy(p)
-    m = _routine(p, "main")
+    m = routine_of(p, "main")
     m["nodes"].append({"id": "enough", "type": "CounterBranch",
                        "params": {"counter_var": "picked", "limit": picks}})
-    _rewire(m, "count", "next", "enough")
+    rewire(m, "count", "next", "enough")
     m["edges"] += [{"from": "enough", "port": "below", "to": "more"},
                    {"from": "enough", "port": "reached", "to": "done"}]
     return p
@@ -113,18 +115,18 @@ def _limit_picks(p: dict, picks: int) -> dict:
 def _fresh_image(p: dict) -> dict:
     """A new image before every pick (the perception result is known only upon execution)."""
     p = copy.deepcopy(p)
-    _rewire(_routine(p, "main"), "more", "true", "cap")
+    rewire(routine_of(p, "main"), "more", "true", "cap")
     return p
 
 
 def _image_then_home(p: dict) -> dict:
     """A new image before every pick, then a move home (a lone MoveJoint) before the pick."""
     p = _fresh_image(p)
-    m = _routine(p, "main")
+    m = routine_of(p, "main")
     m["nodes"].append({"id": "home", "type": "MoveJoint", "params": {
         "target": [0.0, -1.57, 1.57, -1.57, -1.57, 0.0],
         "trajectory_config": {"kind": "planned"}}, "label": "Home while the image is used"})
-    _rewire(m, "cap", "ok", "home")
+    rewire(m, "cap", "ok", "home")
     m["edges"].append({"from": "home", "port": "next", "to": "slot"})
     return p
 
@@ -132,11 +134,11 @@ def _image_then_home(p: dict) -> dict:
 def _one_image(p: dict, after: list[tuple[str, str]], invoke: str) -> dict:
     """A sample changed to pick again from the same image while it still shows objects."""
     p = copy.deepcopy(p)
-    m = _routine(p, "main")
+    m = routine_of(p, "main")
     m["nodes"].append({"id": "more", "type": "Branch", "params": {
         "condition": 'len(camera_perception["objects"]) > 0'}})
     for frm, port in after:
-        _rewire(m, frm, port, "more")
+        rewire(m, frm, port, "more")
     m["edges"] += [{"from": "more", "port": "true", "to": invoke},
                    {"from": "more", "port": "false", "to": "cap"}]
     p["name"] += "_one_image"
@@ -193,13 +195,13 @@ class Problem:
 def problems() -> list[Problem]:
     bp = _load("bin_picking")
     return [
-        Problem("bin", "bin picking (sample), 10 parts", _limit_picks(bp, 10), "bin_parts"),
-        Problem("bin_fresh", "bin picking, new image per part", _limit_picks(_fresh_image(bp), 6),
+        Problem("bin", "bin picking (sample), 10 parts", limit_picks(bp, 10), "bin_parts"),
+        Problem("bin_fresh", "bin picking, new image per part", limit_picks(_fresh_image(bp), 6),
                 "bin_parts", ready_early=False, note="AvailableUponExecution"),
-        Problem("bin_home", "new image, move home, then pick", _limit_picks(
+        Problem("bin_home", "new image, move home, then pick", limit_picks(
             _image_then_home(bp), 6), "bin_parts", ready_early=False,
                 note="picks planned during the home move"),
-        Problem("bin_fast", "bin picking, robot 5x faster", _limit_picks(bp, 8), "bin_parts",
+        Problem("bin_fast", "bin picking, robot 5x faster", limit_picks(bp, 8), "bin_parts",
                 scale_factor=0.2, note="planning longer than motion"),
         Problem("tour", "joint tour, 3 planned moves", _joint_tour(), "bin_parts"),
         Problem("stations", "motion planning stations (sample)",

@@ -1,13 +1,13 @@
 """Pre-planning: same outcome as without it, mispredictions recovered, clean stop."""
 
 import asyncio
-import copy
 import json
 import time
 
 import pytest
 
 from app.runner import Run
+from benchmarks.preplanning import limit_picks, rewire, routine_of
 from interpreter.compiler import compile_program
 from interpreter.preplan import PlannerPool, PlanningInterpreter
 from planner.cell import samples_dir
@@ -22,28 +22,9 @@ def pool():
     p.close()
 
 
-def _routine(prog, name):
-    return next(r for r in prog["routines"] if r["name"] == name)
-
-
-def _rewire(routine, frm, port, to):
-    for e in routine["edges"]:
-        if e["from"] == frm and e["port"] == port:
-            e["to"] = to
-            return
-    raise KeyError((frm, port))
-
-
 def limited(picks=4):
     """bin_picking, ending after ``picks`` parts."""
-    p = copy.deepcopy(SAMPLE)
-    m = _routine(p, "main")
-    m["nodes"].append({"id": "enough", "type": "CounterBranch",
-                       "params": {"counter_var": "picked", "limit": picks}})
-    _rewire(m, "count", "next", "enough")
-    m["edges"] += [{"from": "enough", "port": "below", "to": "more"},
-                   {"from": "enough", "port": "reached", "to": "done"}]
-    return p
+    return limit_picks(SAMPLE, picks)
 
 
 def compiled(p):
@@ -96,8 +77,8 @@ def test_same_outcome_and_trajectories_with_and_without_preplanning(pool):
 def test_wrong_exception_guess_is_recovered(pool):
     # no suction: every part falls off, but the shadow guesses it stays held
     p = limited(4)
-    pp = _routine(p, "pick_place")
-    _rewire(pp, "grasp", "next", "lift")
+    pp = routine_of(p, "pick_place")
+    rewire(pp, "grasp", "next", "lift")
     pp["nodes"] = [n for n in pp["nodes"] if n["id"] != "suck"]
     pp["edges"] = [e for e in pp["edges"] if e["from"] != "suck"]
     prog = compiled(p)
@@ -112,7 +93,7 @@ def test_wrong_exception_guess_is_recovered(pool):
 def test_available_upon_execution_stops_the_shadow(pool):
     # a fresh image before every pick: nothing can be planned before the image is taken
     p = limited(3)
-    _rewire(_routine(p, "main"), "more", "true", "cap")
+    rewire(routine_of(p, "main"), "more", "true", "cap")
     prog = compiled(p)
     off = run(prog, pool, preplan=False)
     on = run(prog, pool, preplan=True, time_scale=0.02)
