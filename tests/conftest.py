@@ -8,6 +8,9 @@ planning time budget.
 
 import pytest
 
+#: Seconds a simulated robot gets to confirm a trajectory beyond its scaled duration, in tests.
+TEST_OVERRUN_SLACK_S = 5.0
+
 
 @pytest.fixture(scope="session", autouse=True)
 def _compiled_planner_kernels():
@@ -15,3 +18,17 @@ def _compiled_planner_kernels():
     from planner.cell import load_cell
 
     _build_planner(load_cell("ur5_bin"), 0)
+
+
+@pytest.fixture(autouse=True)
+def _overrun_slack(monkeypatch):
+    """Give the simulated robot a few seconds (not the shipped 0.5 s) to confirm a trajectory.
+
+    A trajectory must be confirmed within duration × time_scale × 1.2 + the slack. The
+    simulated robot shares this 2-core machine with the planner worker and the test itself,
+    and its event loop can be late by more than 0.5 s; a fast time scale then reads as an
+    overrun. Set for this process and for the processes tests start. The rule itself, with
+    the shipped slack, is tested in ``tests/reliability/test_rel_faults.py``.
+    """
+    monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", TEST_OVERRUN_SLACK_S)
+    monkeypatch.setenv("KILOBOT_OVERRUN_SLACK_S", str(TEST_OVERRUN_SLACK_S))

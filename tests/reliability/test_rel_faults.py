@@ -33,7 +33,7 @@ from rel_helpers import (
 
 from app.runner import Run
 from app.sim import load_scene, start_sim
-from interpreter.interpreter import OVERRUN_FACTOR, OVERRUN_SLACK_S, execution_budget
+from interpreter.interpreter import OVERRUN_FACTOR, execution_budget
 from interpreter.rpc import (
     HEARTBEAT_INTERVAL_S,
     HEARTBEAT_TIMEOUT_S,
@@ -158,9 +158,15 @@ def test_heartbeat_timeout_is_at_most_one_second():
 # --------------------------------------------------------------------------- overrun
 
 
-def test_execution_budget_is_duration_times_1_2_plus_half_a_second():
+@pytest.fixture
+def shipped_slack(monkeypatch):
+    """The overrun rule as shipped (0.5 s of slack), not the suite's generous test value."""
+    monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", 0.5)
+
+
+def test_execution_budget_is_duration_times_1_2_plus_half_a_second(shipped_slack):
     traj = trajectory(HOME, duration=10.0)
-    assert execution_budget(traj, 1.0) == pytest.approx(10.0 * OVERRUN_FACTOR + OVERRUN_SLACK_S)
+    assert execution_budget(traj, 1.0) == pytest.approx(10.0 * OVERRUN_FACTOR + 0.5)
     assert execution_budget(traj, 0.5) == pytest.approx(5.0 * 1.2 + 0.5)
     assert execution_budget(traj, 0.0) == pytest.approx(0.5)
     assert execution_budget({"points": []}, 1.0) is None
@@ -168,7 +174,7 @@ def test_execution_budget_is_duration_times_1_2_plus_half_a_second():
 
 
 @pytest.mark.parametrize("wired", [True, False])
-async def test_overrun_trajectory_is_stopped_and_reported_as_timed_out(wired):
+async def test_overrun_trajectory_is_stopped_and_reported_as_timed_out(wired, shipped_slack):
     async with RogueService() as rogue:
         rogue.modes["execute_trajectory"] = "never"
         reg = await ServiceRegistry.connect({"robot": rogue.url, "camera": rogue.url})

@@ -12,13 +12,3 @@ def pool():
     yield p
     p.close()
 
-
-@pytest.fixture(autouse=True)
-def _overrun_slack(monkeypatch):
-    """Give the simulated robot a few seconds (not 0.5 s) to confirm a trajectory.
-
-    At ``time_scale`` 0 a trajectory must be confirmed within the overrun slack alone;
-    on a machine shared with other test runs the event loop can be late by more than
-    0.5 s. The overrun rule itself is tested in ``tests/reliability``.
-    """
-    monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", 5.0)
