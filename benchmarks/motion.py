@@ -205,20 +205,21 @@ def main(argv=None) -> int:
               f"length {statistics.median(s['length_before'] for s in st):.2f} → "
               f"{statistics.median(s['length_after'] for s in st):.2f} rad")
     k = min(args.plain, n)
-    base = plain(robot, problems[:k], worlds[:k])
-    mine = rows[:k]
-    p_ok = [r for r in base if r["ok"]]
-    p_total = [r["plan"] + r["simplify"] for r in base]
-    o_med = statistics.median(r["cpu"] for r in mine)
-    p_med = statistics.median(p_total)
-    print(f"  plain (first {k} problems): RRTConnect + mesh callback + unbounded simplify: "
-          f"solved {len(p_ok)}/{k}")
-    if p_ok:
-        print(f"         median plan {statistics.median(r['plan'] for r in p_ok) * 1e3:.1f} ms + "
-              f"simplify {statistics.median(r['simplify'] for r in p_ok) * 1e3:.1f} ms; "
-              f"length {statistics.median(r['length'] for r in p_ok):.2f} rad")
-    print(f"  same {k} problems: ours {o_med * 1e3:.2f} ms vs plain {p_med * 1e3:.1f} ms median "
-          f"→ ratio {p_med / o_med:.1f}×   (target ≤ 2 ms median, ≥ 99 % within 1 s)")
+    if k > 0:
+        base = plain(robot, problems[:k], worlds[:k])
+        p_ok = [r for r in base if r["ok"]]
+        o_med = statistics.median(r["cpu"] for r in rows[:k])
+        p_med = statistics.median(r["plan"] + r["simplify"] for r in base)
+        print(f"  plain (first {k} problems): RRTConnect + mesh callback + unbounded simplify: "
+              f"solved {len(p_ok)}/{k}")
+        if p_ok:
+            print(f"         median plan {statistics.median(r['plan'] for r in p_ok) * 1e3:.1f} "
+                  f"ms + simplify {statistics.median(r['simplify'] for r in p_ok) * 1e3:.1f} ms; "
+                  f"length {statistics.median(r['length'] for r in p_ok):.2f} rad")
+        print(f"  same {k} problems: ours {o_med * 1e3:.2f} ms vs plain {p_med * 1e3:.1f} ms "
+              f"median → ratio {p_med / o_med:.1f}×   (target ≤ 2 ms median, ≥ 99 % within 1 s)")
+    else:
+        print("  plain: not run (--plain 0), so no ratio")
 
     paths = [r["res"].path for r in solved]
     t, ok = timing(robot, paths)

@@ -68,7 +68,12 @@ GROUP_RADIUS = 0.5
 #   pr: int64 (npairs, 2) body pairs checked for self collision
 
 
-@njit(cache=True, fastmath=False, nogil=True)
+# Hot kernels may fuse and reorder floating-point operations (about 5 % faster), but keep
+# NaN and infinity semantics: no "nnan"/"ninf", so the non-finite joint guard still holds.
+_FAST = {"contract", "reassoc", "nsz", "arcp"}
+
+
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def _fk(q, jf, ji, T):
     nj = jf.shape[0]
     for j in range(nj):
@@ -155,7 +160,7 @@ def _body_spheres(T, sp, bi, b, W, done):
     done[b] = 1
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, fastmath=_FAST)
 def _collides(q, jf, ji, sp, bi, bf, of, oi, mk, pr, margin, T, W, BC, done):
     """True when configuration ``q`` is in collision (sphere model). Scratch: T, W, BC, done.
 
