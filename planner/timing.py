@@ -210,7 +210,7 @@ def time_parameterize(path, vmax, amax, *, dt: float = DEFAULT_DT,
         return Trajectory(names, np.zeros(1), wps.copy(), z, z.copy())
     deltas = np.diff(wps, axis=0)  # (S, dof)
     absd = np.abs(deltas)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", over="ignore"):  # a tiny step: no limit, inf
         vs = np.min(np.where(absd > 0, vmax / absd, np.inf), axis=1)
         as_ = np.min(np.where(absd > 0, amax / absd, np.inf), axis=1)
     prof = [_trapezoid(1.0, v, a) for v, a in zip(vs, as_, strict=True)]

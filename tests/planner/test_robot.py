@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from planner.cell import CellError, list_cells, load_cell
+from planner.geometry import Pose
 from planner.robot import load_robot
 
 
@@ -27,8 +28,7 @@ def test_panda_fingers_are_locked():
 def test_base_pose_moves_the_robot(tmp_path):
     cell = load_cell("ur5_bin")
     moved = cell.model_copy(update={"robot": cell.robot.model_copy(
-        update={"base_pose": {"position": (1.0, 2.0, 0.5), "orientation": (1, 0, 0, 0)}})})
-    moved = type(cell).model_validate(moved.model_dump())
+        update={"base_pose": Pose(position=(1.0, 2.0, 0.5), orientation=(1, 0, 0, 0))})})
     a, b = load_robot(cell), load_robot(moved)
     d = b.fk_flange(b.home)[:3, 3] - a.fk_flange(a.home)[:3, 3]
     np.testing.assert_allclose(d, [1.0, 2.0, 0.5], atol=1e-9)
