@@ -43,6 +43,8 @@ OBJECT_COLOUR = (230, 150, 40)
 ATTACHED_COLOUR = (60, 190, 90)
 PLACED_COLOUR = (120, 120, 200)
 PATH_COLOUR = (220, 40, 160)
+GIZMO_SCALE = 0.2
+"""Length of the gizmo's arrows, metres."""
 
 
 def _rgb(c) -> tuple[int, int, int]:
@@ -467,7 +469,7 @@ class Scene3D:
             if pose is None:
                 return {"gizmo": False}
             g = self.server.scene.add_transform_controls(
-                "/gizmo", scale=0.2, position=pose.position, wxyz=pose.orientation,
+                "/gizmo", scale=GIZMO_SCALE, position=pose.position, wxyz=pose.orientation,
                 disable_sliders=True)
             self._gizmo = g
 
@@ -476,6 +478,18 @@ class Scene3D:
                 self._gizmo_moved(tuple(g.position), tuple(g.wxyz))
 
         return {"gizmo": True, "pose": pose.model_dump(mode="json")}
+
+    def views(self) -> list[dict]:
+        """The camera of every browser showing the 3D view (as each reported it last)."""
+        out = []
+        for cid, client in sorted(self.server.get_clients().items()):
+            cam = client.camera
+            out.append({"client": int(cid),
+                        "position": [float(v) for v in cam.position],
+                        "look_at": [float(v) for v in cam.look_at],
+                        "up": [float(v) for v in cam.up_direction],
+                        "fov": float(cam.fov), "aspect": float(cam.aspect)})
+        return out
 
     def move_gizmo(self, pose: Pose) -> dict:
         """Move the gizmo as a drag would (for tests and scripted tuning)."""

@@ -16,7 +16,13 @@ from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse
 
 from app.routers.deps import Scene
-from app.routers.schemas import HelloMessage, JointsResponse, SceneStatusMessage, SelectRequest
+from app.routers.schemas import (
+    HelloMessage,
+    JointsResponse,
+    SceneStatusMessage,
+    SelectRequest,
+    ViewsResponse,
+)
 from planner.geometry import Pose
 
 router = APIRouter(tags=["scene"])
@@ -116,6 +122,13 @@ def move_gizmo(pose: Pose, scene: Scene) -> dict[str, Any]:
         return _need(scene).move_gizmo(pose)
     except LookupError as e:
         raise HTTPException(409, str(e)) from None
+
+
+@router.get("/api/scene/views", response_model=ViewsResponse, tags=["scene"],
+            summary="Cameras of the open 3D views")
+def views(scene: Scene) -> ViewsResponse:
+    """The camera of every browser showing the 3D view, as the browser last reported it."""
+    return ViewsResponse(views=_need(scene).views())
 
 
 @router.get("/api/scene/joints", response_model=JointsResponse, tags=["scene"],

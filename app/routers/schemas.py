@@ -148,6 +148,23 @@ class JointsResponse(BaseModel):
     source: str = Field(..., description="`run` (from the robot service) or `home` (the cell's).")
 
 
+class ViewCamera(BaseModel):
+    """The camera of one browser showing the 3D view."""
+
+    client: int = Field(..., description="The 3D view's id for that browser.")
+    position: list[float] = Field(..., description="Camera position in the world, metres.")
+    look_at: list[float] = Field(..., description="The point the camera looks at, metres.")
+    up: list[float] = Field(..., description="The world direction shown upwards.")
+    fov: float = Field(..., description="Vertical field of view, radians.")
+    aspect: float = Field(..., description="Width of the view divided by its height.")
+
+
+class ViewsResponse(BaseModel):
+    """Where each browser's 3D view looks from (to place or check things on screen)."""
+
+    views: list[ViewCamera]
+
+
 class SelectRequest(BaseModel):
     """Tell the 3D view which node parameter its gizmo edits."""
 

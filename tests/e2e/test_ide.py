@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import json
+import math
 import re
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -192,6 +194,60 @@ def test_shipped_sample_runs_to_the_end(page, server):
     assert page.locator("[data-testid=timeline-row]").count() >= 2
 
 
+def project(view: dict, point, box: dict) -> np.ndarray:
+    """Page pixel of a world point in a 3D view (its camera from ``api/scene/views``)."""
+    pos, look, up = (np.asarray(view[k], dtype=float) for k in ("position", "look_at", "up"))
+    f = (look - pos) / np.linalg.norm(look - pos)
+    r = np.cross(f, up)
+    r /= np.linalg.norm(r)
+    u = np.cross(r, f)
+    d = np.asarray(point, dtype=float) - pos
+    t = math.tan(view["fov"] / 2)
+    nx = (d @ r) / ((d @ f) * t * box["width"] / box["height"])
+    ny = (d @ u) / ((d @ f) * t)
+    return np.array([box["x"] + (nx + 1) / 2 * box["width"],
+                     box["y"] + (1 - ny) / 2 * box["height"]])
+
+
+def drag_gizmo_arrow(page, server, frame, param: str, position, wxyz):
+    """Press on the gizmo's x arrow and drag it along itself, as an engineer would."""
+    from app.scene3d import GIZMO_SCALE
+    from planner.geometry import Pose
+
+    axis = Pose(position=position, orientation=wxyz).matrix()[:3, 0]
+    x0 = page.input_value(f"[data-testid=param-{param}-x]")
+    fields = ("y", "z")
+    others = [page.input_value(f"[data-testid=param-{param}-{k}]") for k in fields]
+    for _ in range(60):  # the browser reports its camera once the view has drawn
+        views = server.api("GET", "api/scene/views")["views"]
+        if views:
+            break
+        page.wait_for_timeout(500)
+    assert views, "the 3D view never reported its camera"
+    page.wait_for_timeout(2000)  # a few frames at the enlarged size
+    box = frame.locator("canvas").first.bounding_box()
+    for along in (0.8, 0.65, 0.9):  # points on the arrow, tip to middle
+        start = project(views[-1], np.asarray(position) + along * GIZMO_SCALE * axis, box)
+        ahead = project(views[-1], np.asarray(position) + 2 * GIZMO_SCALE * axis, box)
+        step = (ahead - start) / np.linalg.norm(ahead - start) * 6
+        page.mouse.move(*start)
+        page.mouse.down()
+        for k in range(1, 11):
+            page.mouse.move(*(start + k * step))
+            page.wait_for_timeout(80)
+        page.mouse.up()
+        try:
+            page.wait_for_function(
+                "([sel, x0]) => document.querySelector(sel).value !== x0",
+                arg=[f"[data-testid=param-{param}-x]", x0], timeout=10_000)
+            break
+        except Exception:  # missed the arrow: try another point on it
+            continue
+    x1 = page.input_value(f"[data-testid=param-{param}-x]")
+    assert float(x1) > float(x0) + 10, f"dragging the x arrow moved x from {x0} to {x1} mm"
+    assert [page.input_value(f"[data-testid=param-{param}-{k}]") for k in fields] == others
+
+
 def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
     cat = server.api("GET", "api/catalog")
     pose_type = None
@@ -224,7 +280,11 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
         timeout=LONG)
     page.click("[data-testid=node-target]")
     page.wait_for_selector(f"[data-testid=param-{pose_param}-x]")
-    # Move the gizmo (as a drag does): the node's parameter in the editor follows.
+    # Drag the gizmo's x arrow with the mouse: the node's x follows, y and z stay.
+    page.click("[data-testid=enlarge-3d]")
+    drag_gizmo_arrow(page, server, frame, pose_param, [0.4, 0.1, 0.3], [0, 1, 0, 0])
+    page.click("[data-testid=enlarge-3d]")  # dock again
+    # Move the gizmo to an exact pose (as a drag does): the editor follows.
     deadline_ok = False
     for _ in range(60):
         try:
