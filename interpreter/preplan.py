@@ -34,6 +34,7 @@ from __future__ import annotations
 import asyncio
 import concurrent.futures
 import multiprocessing
+import os
 import time
 from collections import deque
 from typing import Any, Literal
@@ -127,6 +128,26 @@ def _worker_solve(cell: Any, key: str, seed: int, factory: Any, state: Any, acti
     return planner.solve(state, actions, time_budget_s=budget)
 
 
+PARENT_POLL_S = 0.5
+"""How often a planner worker checks that the process that started it is alive."""
+
+
+def _exit_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker when its parent is gone.
+
+    A parent killed outright (``kill -9``, out of memory) never tells its
+    ProcessPoolExecutor worker, which would wait for work forever; this thread
+    notices the parent's pid is no longer this process's parent and exits."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(PARENT_POLL_S)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="kilobot-parent-watch", daemon=True).start()
+
+
 class PlannerPool:
     """Runs :meth:`planner.solve.Planner.solve` off the event loop, one call at a time.
 
@@ -155,7 +176,8 @@ class PlannerPool:
         if self._executor is None:
             if self.mode == "process":
                 self._executor = concurrent.futures.ProcessPoolExecutor(
-                    1, mp_context=multiprocessing.get_context("spawn"))
+                    1, mp_context=multiprocessing.get_context("spawn"),
+                    initializer=_exit_with_parent, initargs=(os.getpid(),))
             else:
                 self._executor = concurrent.futures.ThreadPoolExecutor(
                     1, thread_name_prefix="kilobot-planner")

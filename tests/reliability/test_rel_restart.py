@@ -85,3 +85,48 @@ def test_run_of_a_killed_server_shows_as_aborted_after_restart(tmp_path):
     finally:
         p.kill()
         p.wait(10)
+
+
+def _children(pid: int) -> dict[int, str]:
+    """Live child processes of ``pid``: pid → command line."""
+    out = {}
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            stat = open(f"/proc/{d}/stat").read()
+            cmd = open(f"/proc/{d}/cmdline").read().replace("\0", " ")
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out[int(d)] = cmd
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return open(f"/proc/{pid}/stat").read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def test_planner_worker_of_a_killed_server_exits(tmp_path):
+    p, _url = _serve(tmp_path / "ws")
+    try:
+        deadline = time.monotonic() + 60
+        workers: list[int] = []
+        while not workers and time.monotonic() < deadline:  # the server warms its planner
+            workers = [c for c, cmd in _children(p.pid).items() if "spawn_main" in cmd]
+            time.sleep(0.2)
+        assert workers, "the server started no planner worker"
+    finally:
+        p.kill()
+        p.wait()
+    deadline = time.monotonic() + 10
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = [w for w in workers if _alive(w)]
+    for w in left:
+        os.kill(w, signal.SIGKILL)
+    assert not left, f"planner worker(s) {left} outlived the killed server"
