@@ -62,8 +62,12 @@ def scenes() -> list[SceneInfo]:
         except CellError:
             continue
         if isinstance(data, dict):
+            types = data.get("object_types")
+            names = [str(t["name"]) for t in types if isinstance(t, dict) and "name" in t] \
+                if isinstance(types, list) else []
             out.append(SceneInfo(name=p.stem, cell=data.get("cell"),
-                                 description=str(data.get("description", ""))))
+                                 description=str(data.get("description", "")),
+                                 object_types=names))
     return out
 
 

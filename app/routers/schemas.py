@@ -100,6 +100,8 @@ class SceneInfo(BaseModel):
     name: str = Field(..., description="Scene name.")
     cell: str | None = Field(None, description="Cell the scene is made for, if it says.")
     description: str = Field("", description="What the scene contains.")
+    object_types: list[str] = Field(default_factory=list,
+                                    description="Names of the scene's object types.")
 
 
 class RunRequest(BaseModel):

@@ -314,6 +314,37 @@ def test_3d_view_loads_and_gizmo_edits_the_pose_parameter(page, server):
         timeout=LONG)
 
 
+def test_pose_per_object_type_is_edited_in_the_form(page, server):
+    prog = counter_program("per_type")
+    prog["routines"][0]["nodes"].append(
+        {"id": "place", "type": "MoveToObjectPose", "position": [300, 200],
+         "params": {"target": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]}}})
+    server.api("PUT", "api/programs/per_type", {"program": prog, "revision": 0})
+    open_ide(page, server, "per_type")
+    page.click("[data-testid=node-place]")
+    # One pose becomes a map object type → pose, the first type from the cell's scenes.
+    page.click("[data-testid=param-target-per-type]")
+    page.wait_for_selector("[data-testid=param-target-map]")
+    assert page.input_value("[data-testid=param-target-type-0]") == "part_a"
+    assert page.input_value("[data-testid=param-target-0-x]") == "100"
+    # A second type starts as a copy of the last pose, gets its own name and position.
+    page.click("[data-testid=param-target-add]")
+    assert page.input_value("[data-testid=param-target-type-1]") == "part_b"
+    page.fill("[data-testid=param-target-1-x]", "250")
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=message]:has-text('saved per_type')")
+    saved = server.api("GET", "api/programs/per_type")["program"]
+    target = [n for n in saved["routines"][0]["nodes"] if n["id"] == "place"][0]["params"]["target"]
+    assert target == {"part_a": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]},
+                      "part_b": {"position": [0.25, 0.5, 0.2], "orientation": [1, 0, 0, 0]}}
+    # A type removed, then back to one pose for every type.
+    page.click("[data-testid=param-target-remove-0]")
+    assert page.input_value("[data-testid=param-target-type-0]") == "part_b"
+    page.click("[data-testid=param-target-single]")
+    page.wait_for_selector("[data-testid=param-target-per-type]")
+    assert page.input_value("[data-testid=param-target-x]") == "250"
+
+
 def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, server):
     prog = counter_program("failing")
     main = prog["routines"][0]

@@ -779,8 +779,9 @@ export default function App() {
       srv_id: ["camera", "robot", ...(cellInfo?.devices ?? [])],
       var: Object.keys(program.variables ?? {}),
       counter_var: Object.keys(program.variables ?? {}),
+      object_type: [...new Set(scenes.filter((s) => !s.cell || s.cell === program.cell).flatMap((s) => s.object_types ?? []))],
     }),
-    [program.routines, program.variables, activeRoutine, cellInfo],
+    [program.routines, program.variables, activeRoutine, cellInfo, scenes, program.cell],
   );
   const selTarget = selInfo ? targetParams(selInfo.params_schema)[0] : undefined;
   const selKey = selNode ? `${activeRoutine}/${selNode.id}/${JSON.stringify(selTarget ? selNode.params?.[selTarget.name] ?? null : null)}` : "";

@@ -37,7 +37,7 @@ function unwrapOptional(s: JsonSchema, root: JsonSchema): { schema: JsonSchema; 
       return !!r.properties && "position" in r.properties && "orientation" in r.properties;
     });
     if (nonNull.length > 1 && pose) {
-      // e.g. "a pose, or a map object type → pose": edit it as a pose, JSON for the rest.
+      // e.g. "a pose, or a map object type → pose": edited as a pose, or as one pose per type.
       return { schema: { ...resolve(pose, root), description: s.description, default: s.default, title: s.title, "x-alternatives": true }, nullable: nonNull.length < alts.length };
     }
     if (nonNull.length === 1 && nonNull.length < alts.length) {
@@ -146,6 +146,59 @@ function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void
   );
 }
 
+type PoseMap = Record<string, Json>;
+const DEFAULT_POSE: Json = { position: [0, 0, 0], orientation: [1, 0, 0, 0] };
+
+/** A map object type → pose: one row per type (its name, then the pose), types added or removed. */
+function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; testid: string; types?: string[] }) {
+  const entries = Object.entries(props.value);
+  const set = (rows: [string, Json][]) => props.onChange(Object.fromEntries(rows) as Json);
+  const listId = `${props.testid}-types`;
+  const unused = (props.types ?? []).find((t) => !(t in props.value));
+  return (
+    <div className="pose-map" data-testid={`${props.testid}-map`}>
+      {entries.map(([k, v], i) => (
+        <div className="pose-map-row" key={i}>
+          <div className="row">
+            <label>
+              object type
+              <input
+                type="text"
+                list={listId}
+                data-testid={`${props.testid}-type-${i}`}
+                value={k}
+                onChange={(e) => set(entries.map(([kk, vv], j) => [j === i ? e.target.value : kk, vv]))}
+              />
+            </label>
+            <button title="remove this object type" data-testid={`${props.testid}-remove-${i}`} onClick={() => set(entries.filter((_, j) => j !== i))}>
+              ✕
+            </button>
+          </div>
+          <PoseField value={v} testid={`${props.testid}-${i}`} onChange={(p) => set(entries.map(([kk, vv], j) => [kk, j === i ? p : vv]))} />
+        </div>
+      ))}
+      <div className="row">
+        <button
+          data-testid={`${props.testid}-add`}
+          onClick={() => set([...entries, [unused ?? `type_${entries.length + 1}`, entries.length ? entries[entries.length - 1][1] : DEFAULT_POSE]])}
+        >
+          + object type
+        </button>
+        <button data-testid={`${props.testid}-single`} onClick={() => props.onChange(entries.length ? entries[0][1] : DEFAULT_POSE)}>
+          one pose for all
+        </button>
+      </div>
+      {props.types && (
+        <datalist id={listId}>
+          {props.types.map((t) => (
+            <option key={t} value={t} />
+          ))}
+        </datalist>
+      )}
+    </div>
+  );
+}
+
 function JointsField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; n?: number }) {
   const q = Array.isArray(props.value) ? (props.value as number[]) : new Array(props.n ?? 6).fill(0);
   return (
@@ -177,13 +230,21 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const value = props.value;
   let input: React.ReactNode;
   const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
-  if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
+  const poseMap = !!schema["x-alternatives"] && !poseValue && typeof value === "object" && !Array.isArray(value);
+  if (isPoseSchema(schema, ctx.root) && poseMap) {
+    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_type} />;
+  } else if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
     input = (
       <>
         <PoseField value={value} onChange={props.onChange} testid={testid} />
         <div className="row">
           {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>Teach (robot's TCP)</button>}
           {ctx.onFocusPose && <button onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}
+          {Boolean(schema["x-alternatives"]) && (
+            <button data-testid={`${testid}-per-type`} title="a different pose for each object type" onClick={() => props.onChange({ [ctx.choices?.object_type?.[0] ?? "type_1"]: value ?? DEFAULT_POSE } as Json)}>
+              per object type
+            </button>
+          )}
         </div>
       </>
     );

@@ -333,6 +333,8 @@ export interface SceneInfo {
   cell: string | null;
   /** What the scene contains. */
   description: string;
+  /** Names of the scene's object types. */
+  object_types?: string[];
 }
 
 /** State of the 3D scene (cell shown, run followed). */
