@@ -217,6 +217,7 @@ def test_cells_and_scenes(client):
     assert client.get("/api/cells/..%2Fcells%2Fur5_bin").status_code in (400, 404)
     scenes = client.get("/api/scenes").json()
     assert scenes, "the shipped scenes are listed"
+    assert {s["name"]: s["object_types"] for s in scenes}["bin_parts"] == ["part_a", "part_b"]
     one = scenes[0]["name"]
     assert client.get(f"/api/scenes/{one}").json()["name"] == one
     assert client.get("/api/scenes/nope").status_code == 404
