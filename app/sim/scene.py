@@ -125,6 +125,10 @@ class Scene(_Strict):
     cell: str = Field(..., description="Name of the cell this scene is for.")
     seed: int = Field(0, description="Seed of every random choice (placement, noise, shaking).")
     pose_noise: PoseNoise = Field(default_factory=PoseNoise, description="Perception pose noise.")
+    occlusion: bool = Field(False, description=(
+        "Hide what the camera cannot see: an object is reported only when a point of its face "
+        "towards the camera has a clear line of sight past the other objects (a part under "
+        "another, a lower pallet layer). Bins, walls and the robot do not hide objects."))
     object_types: list[ObjectType] = Field(..., min_length=1, description="The kinds of objects.")
     spawns: list[Spawn] = Field(default_factory=list, description="Where objects start.")
     source: str | None = Field(None, description="Set by the loader: the file this scene came from.")

@@ -96,6 +96,23 @@ def half_extents_world(shape, R: np.ndarray) -> np.ndarray:
     raise TypeError(f"no extents for {type(shape).__name__}")
 
 
+SIGHT_START = 0.002
+"""A line of sight starts this far (metres) off the seen object's surface."""
+SIGHT_RADIUS = 0.0005
+"""Radius (metres) of the capsule that stands for a line of sight in coal's tests."""
+
+
+def _segment_frame(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """A frame at the middle of segment a–b with its z axis along it (coal capsules lie on z)."""
+    z = (b - a) / np.linalg.norm(b - a)
+    x = np.cross(z, [1.0, 0.0, 0.0] if abs(z[0]) < 0.9 else [0.0, 1.0, 0.0])
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:3, 3] = (a + b) / 2
+    return T
+
+
 def _aabb(shape, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     e = half_extents_world(shape, T[:3, :3])
     return T[:3, 3] - e, T[:3, 3] + e
@@ -649,10 +666,57 @@ class World:
 
     # ------------------------------------------------------------------ perception
 
+    def _sight_points(self, o: SimObject, eye: np.ndarray) -> list[np.ndarray]:
+        """Points of ``o``'s face that turns most towards ``eye``: its centre and four points
+        halfway to its corners (a cylinder counts as its bounding box)."""
+        shape = o.type.shape
+        he = np.asarray(shape.half_extents if isinstance(shape, BoxShape)
+                        else (shape.radius, shape.radius, shape.length / 2), dtype=float)
+        R, c = o.T[:3, :3], o.T[:3, 3]
+        d = R.T @ (eye - c)  # the eye in the object's frame
+        k = int(np.argmax(np.abs(d) / np.maximum(he, 1e-9)))
+        centre = np.zeros(3)
+        centre[k] = math.copysign(he[k], d[k])
+        u, v = [i for i in range(3) if i != k]
+        pts = [centre]
+        for su, sv in ((1, 1), (1, -1), (-1, 1), (-1, -1)):
+            q = centre.copy()
+            q[u] += 0.5 * su * he[u]
+            q[v] += 0.5 * sv * he[v]
+            pts.append(q)
+        return [R @ q + c for q in pts]
+
+    def visible(self, o: SimObject) -> bool:
+        """Whether the camera sees a point of ``o`` past every other object (coal segment tests)."""
+        eye = self.cell.camera.pose.matrix()[:3, 3]
+        others = [b for b in self.objects.values() if b is not o]
+        boxes = [(b, *_aabb(b.type.shape, self.object_pose(b))) for b in others]
+        req = coal.CollisionRequest()
+        for p in self._sight_points(o, eye):
+            ray = eye - p
+            length = float(np.linalg.norm(ray))
+            start = p + ray / length * SIGHT_START  # off the object's own surface
+            lo, hi = np.minimum(start, eye), np.maximum(start, eye)
+            ray_tf = None
+            for b, blo, bhi in boxes:
+                if np.any(bhi < lo) or np.any(blo > hi):
+                    continue  # its bounding box is off the line of sight
+                if ray_tf is None:
+                    ray_tf = _coal_tf(_segment_frame(start, eye))
+                    seg = coal.Capsule(SIGHT_RADIUS, float(np.linalg.norm(eye - start)))
+                if coal.collide(seg, ray_tf, _coal_shape(b.type.shape), _coal_tf(self.object_pose(b)),
+                                req, coal.CollisionResult()):
+                    break
+            else:
+                return True
+        return False
+
     def capture(self) -> PerceptionResult:
-        """What the camera sees now: free objects whose centre is inside its view cone."""
+        """What the camera sees now: free objects whose centre is inside its view cone (and,
+        with the scene's ``occlusion``, that other objects do not hide)."""
         cam = self.cell.camera
         Tci = inverse(cam.pose.matrix())
+        occlusion = bool(self.scene and self.scene.occlusion)
         noise = self.scene.pose_noise if self.scene else None
         rng = np.random.default_rng([self.seed, self.captures])
         self.captures += 1
@@ -662,6 +726,8 @@ class World:
             if not (cam.range[0] <= p[2] <= cam.range[1]):
                 continue
             if abs(math.atan2(p[0], p[2])) > cam.fov[0] / 2 or abs(math.atan2(p[1], p[2])) > cam.fov[1] / 2:
+                continue
+            if occlusion and not self.visible(o):
                 continue
             T = o.T.copy()
             if noise and (noise.position > 0 or noise.angle > 0):

@@ -2,6 +2,7 @@ name: pallet_layers
 description: Depalletising — three layers of 3 × 3 equal boxes on the pallet; the two-zone suction gripper can take one or two at a time.
 cell: ur10_depalletizing
 seed: 1
+occlusion: true  # the camera sees the top layer only, as a real one does
 object_types:
   - name: case
     shape: {type: box, half_extents: [0.125, 0.095, 0.1]}

@@ -39,7 +39,16 @@ def test_every_scene_loads_spawns_without_interpenetration_and_is_seen(name):
     assert w.objects
     assert w.interpenetrations() == []
     cap = w.capture()
-    assert sorted(o.id for o in cap.objects) == sorted(w.objects)
+    seen = sorted(o.id for o in cap.objects)
+    if w.scene.occlusion:  # hidden ones are seen once the objects over them are gone
+        assert seen and set(seen) < set(w.objects)
+        for oid in seen:
+            del w.objects[oid]
+        cap = w.capture()
+        assert cap.objects and not set(o.id for o in cap.objects) & set(seen)
+        w = world(name)
+    else:
+        assert seen == sorted(w.objects)
     # objects rest on something: nothing floats more than the spawn clearance above its support
     for o in w.free_objects():
         if o.meta.get("leaning"):
@@ -94,6 +103,39 @@ def test_capture_sees_only_the_view_cone():
     ids = [x.id for x in w.capture().objects]
     assert "block_0" not in ids and len(ids) == 3
     PerceptionResult.model_validate(w.capture().model_dump(mode="json"))
+
+
+def occluding(scene_name: str) -> World:
+    s = load_scene(scene_name)
+    s = s.model_copy(update={"occlusion": True})
+    if s.cell not in _robots:
+        _robots[s.cell] = load_robot(load_cell(s.cell))
+    return World(load_cell(s.cell), s, robot=_robots[s.cell])
+
+
+def test_occlusion_shows_only_the_top_pallet_layer_until_it_is_taken():
+    w = occluding("pallet_layers")
+    top = max(o.T[2, 3] for o in w.free_objects())
+    layer = sorted(o.id for o in w.free_objects() if abs(o.T[2, 3] - top) < 1e-6)
+    assert len(w.free_objects()) == 27 and len(layer) == 9
+    assert sorted(x.id for x in w.capture().objects) == layer
+    for oid in layer:  # the top layer taken away: the next one is seen
+        del w.objects[oid]
+    assert len(w.capture().objects) == 9
+    plain = load_scene("stations")
+    assert plain.occlusion is False  # off unless a scene asks for it
+
+
+def test_occlusion_hides_a_part_under_another_and_not_one_beside_it():
+    w = occluding("stations")
+    a, b = w.objects["block_0"], w.objects["block_1"]
+    assert {"block_0", "block_1"} <= {x.id for x in w.capture().objects}
+    size = 2 * np.asarray(b.type.shape.half_extents)
+    b.T = translation(0, 0, size[2] + 0.001) @ a.T  # block_1 on top of block_0
+    seen = {x.id for x in w.capture().objects}
+    assert "block_1" in seen and "block_0" not in seen
+    b.T = translation(3 * size[0], 0, 0) @ a.T  # beside it instead
+    assert {"block_0", "block_1"} <= {x.id for x in w.capture().objects}
 
 
 def test_bin_mixed_objects_need_their_own_tool():
