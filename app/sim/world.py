@@ -6,8 +6,9 @@ and change it. All randomness comes from one generator seeded by the scene's see
 
 Simplifications, stated: objects are boxes and cylinders; released objects drop
 straight down onto the highest surface under them (static obstacles and other
-objects, by bounding box) with the face closest to horizontal down; stacking does
-not topple. Geometry tests between objects use coal.
+objects, by bounding box) with the face closest to horizontal down; one set down with
+its centre past the edge of what holds it slides off that edge and falls to the surface
+below (it does not tilt or roll). Geometry tests between objects use coal.
 """
 
 from __future__ import annotations
@@ -660,9 +661,50 @@ class World:
         Tn[:3, 3] = T[:3, 3]
         e = half_extents_world(o.type.shape, R)
         bottom = T[2, 3] - e[2]
-        z = self._support_height(o.type.shape, Tn, below=bottom + 0.02, skip={o.id})
-        Tn[2, 3] = z + e[2] + CLEARANCE
+        for _ in range(4):  # tipped off an edge: it comes to rest on what is below
+            z = self._support_height(o.type.shape, Tn, below=bottom + 0.02, skip={o.id})
+            Tn[2, 3] = z + e[2] + CLEARANCE
+            shift = self._tip_off(o.type.shape, Tn, z, skip={o.id})
+            if shift is None:
+                break
+            Tn[:2, 3] += shift
+            bottom = z - 0.02  # it falls past the surface it slid off
         return Tn
+
+    def _supports(self, shape, T: np.ndarray, z: float, skip: set[str]) -> list:
+        """Bounding boxes of the surfaces at height ``z`` under ``shape`` at ``T`` (its contacts)."""
+        fp = _aabb(shape, T)
+        boxes = [bb for *_, bb in self._statics]
+        boxes += [_aabb(b.type.shape, b.T) for b in self.free_objects() if b.id not in skip]
+        return [bb for bb in boxes if abs(bb[1][2] - z) < 1e-3 and _xy_overlap(fp, bb, 1e-4) > 0]
+
+    def _tip_off(self, shape, T: np.ndarray, z: float, skip: set[str]) -> np.ndarray | None:
+        """The x-y slide that takes ``shape`` resting at ``T`` off its supports when its centre
+        is not over them, else None.
+
+        The supported region is the bounding rectangle of the contact patches (a footprint
+        bridging two supports stands). An object whose centre is outside it tips over the
+        edge nearest its centre; it is moved just clear of those supports, to fall further.
+        """
+        supports = self._supports(shape, T, z, skip)
+        if not supports or z <= self.ground + 1e-9:
+            return None
+        fp_lo, fp_hi = _aabb(shape, T)
+        lo = np.min([np.maximum(fp_lo[:2], bb[0][:2]) for bb in supports], axis=0)
+        hi = np.max([np.minimum(fp_hi[:2], bb[1][:2]) for bb in supports], axis=0)
+        c = T[:2, 3]
+        out = np.maximum(lo - c, 0.0) + np.minimum(hi - c, 0.0)  # centre → region, per axis
+        if not np.any(np.abs(out) > 1e-9):
+            return None
+        k = int(np.argmax(np.abs(out)))  # the axis it tips across
+        direction = -np.sign(out[k])
+        if direction > 0:
+            d = max(bb[1][k] for bb in supports) - fp_lo[k]
+        else:
+            d = fp_hi[k] - min(bb[0][k] for bb in supports)
+        shift = np.zeros(2)
+        shift[k] = direction * (d + CLEARANCE)
+        return shift
 
     # ------------------------------------------------------------------ perception
 

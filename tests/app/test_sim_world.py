@@ -292,6 +292,36 @@ def test_jaw_pick_and_release_onto_the_tray():
     assert abs(o.T[2, 2]) == pytest.approx(1.0, abs=1e-6) and o.placed
 
 
+def test_an_object_released_past_an_edge_falls_off_it():
+    w = world("bin_mixed")
+    tray = next(x for x in w.cell.obstacles if x.name == "tray")
+    table = next(x for x in w.cell.obstacles if x.name == "table")
+    tray_top = tray.pose.position[2] + tray.shape.half_extents[2]
+    table_top = table.pose.position[2] + table.shape.half_extents[2]
+    edge = tray.pose.position[0] + tray.shape.half_extents[0]  # the tray's +x edge
+    o = next(x for x in w.free_objects() if x.type.name == "plate")
+    h = o.type.shape.half_extents
+    y = tray.pose.position[1]
+
+    def released_at(x):
+        return w._settle(o, translation(x, y, tray_top + 0.1))
+
+    # centre over the tray, part of it overhanging: it stays on the tray
+    T = released_at(edge - 0.01)
+    assert T[2, 3] == pytest.approx(tray_top + h[2] + 0.001) and T[0, 3] == edge - 0.01
+    # centre past the edge: it slides off and lies on the table, clear of the tray
+    T = released_at(edge + 0.01)
+    assert T[2, 3] == pytest.approx(table_top + h[2] + 0.001)
+    assert T[0, 3] - h[0] >= edge
+    # bridging two supports stands: a long box across the tray and a block beside it
+    w.objects["block"] = type(o)(id="block", type=o.type, T=translation(edge + 0.3, y, tray_top - h[2]))
+    long = o.type.model_copy(update={"shape": o.type.shape.model_copy(
+        update={"half_extents": (0.25, h[1], h[2])})})
+    w.objects["long"] = type(o)(id="long", type=long, T=np.eye(4))
+    T = w._settle(w.objects["long"], translation(edge + 0.15, y, tray_top + 0.1))
+    assert T[2, 3] == pytest.approx(tray_top + h[2] + 0.001) and T[0, 3] == edge + 0.15
+
+
 def test_payload_limit_and_idle_ports():
     w = world("bin_parts")
     o = w.free_objects()[0]
