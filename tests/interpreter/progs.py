@@ -1,4 +1,4 @@
-"""Compact builders for test programs (not a test module).
+"""Compact builders for test programs, and a runner of them (not a test module).
 
 ``R("main", ["e:RoutineEntry", ("s", "SetVariable", {...}), "x:RoutineExit"],
 ["e.next>s", "s.next>x"])`` — edges are ``from.port>to``; ``from.port!>to`` marks the
@@ -7,6 +7,7 @@ edge as an exception.
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 from interpreter.compiler import compile_program
@@ -55,3 +56,23 @@ def compiled(program: dict, **kw):
 def codes(program: Any, **kw) -> list[tuple[str, str | None, str | None]]:
     """``(code, routine, node)`` of every diagnostic."""
     return [(d.code, d.routine, d.node) for d in compile_program(program, **kw).diagnostics]
+
+
+def run_planned(program: Any, pool: Any, *, preplan: bool, seed: int, time_scale: float = 0.0,
+                scene: str = "bin_parts", **kw) -> tuple[dict, list, Any]:
+    """Run a compiled program with the planning interpreter on ``pool`` against the simulated
+    scene; ``(run result, every event, the Run)``."""
+    from app.runner import Run
+    from interpreter.preplan import PlanningInterpreter
+
+    async def go():
+        r = Run(program, scene=scene, seed=seed, time_scale=time_scale, preplan=preplan,
+                interpreter_cls=PlanningInterpreter.using(pool), **kw)
+        q = r.subscribe()
+        await r.start()
+        res = await r.wait()
+        events = []
+        while not q.empty():
+            events.append(q.get_nowait())
+        return res, events, r
+    return asyncio.run(go())

@@ -1,17 +1,15 @@
 """Plan-routine semantics with the real planner and the simulated cell (ur5_bin)."""
 
-import asyncio
 
 import pytest
 
-from app.runner import Run
 from interpreter.compiler import compile_file
 from interpreter.planning import SkeletonError, prepare
-from interpreter.preplan import PlannerPool, PlanningInterpreter
+from interpreter.preplan import PlannerPool
 from interpreter.variables import initial_variables
 from planner import actions as A
 from planner.cell import samples_dir
-from tests.interpreter.progs import P, R, compiled
+from tests.interpreter.progs import P, R, compiled, run_planned
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 A_Q = [0.4, -1.57, 1.57, -1.57, -1.57, 0.0]
@@ -27,17 +25,7 @@ def pool():
 
 
 def run(program, pool, preplan=False, **kw):
-    async def go():
-        r = Run(program, scene=kw.pop("scene", "bin_parts"), seed=1, time_scale=0.0,
-                preplan=preplan, interpreter_cls=PlanningInterpreter.using(pool), **kw)
-        q = r.subscribe()
-        await r.start()
-        res = await r.wait()
-        events = []
-        while not q.empty():
-            events.append(q.get_nowait())
-        return res, events, r
-    return asyncio.run(go())
+    return run_planned(program, pool, preplan=preplan, seed=1, **kw)
 
 
 def invoke_main(exits, extra_nodes=(), extra_edges=()):

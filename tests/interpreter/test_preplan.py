@@ -8,9 +8,9 @@ import pytest
 
 from app.runner import Run
 from benchmarks.preplanning import limit_picks, rewire, routine_of
-from interpreter.compiler import compile_program
 from interpreter.preplan import PlannerPool, PlanningInterpreter
 from planner.cell import samples_dir
+from tests.interpreter.progs import compiled, run_planned
 
 SAMPLE = json.loads((samples_dir() / "programs" / "bin_picking.json").read_text())
 
@@ -27,28 +27,13 @@ def limited(picks=4):
     return limit_picks(SAMPLE, picks)
 
 
-def compiled(p):
-    r = compile_program(p)
-    assert r.ok, [str(d) for d in r.diagnostics]
-    return r.program
-
-
 def run(program, pool, preplan, time_scale=0.0, **kw):
-    async def go():
-        r = Run(program, scene="bin_parts", seed=3, time_scale=time_scale, preplan=preplan,
-                interpreter_cls=PlanningInterpreter.using(pool), **kw)
-        q = r.subscribe()
-        await r.start()
-        res = await r.wait()
-        events = []
-        while not q.empty():
-            events.append(q.get_nowait())
-        return res, events, r.interpreter
-    return asyncio.run(go())
+    return run_planned(program, pool, preplan=preplan, seed=3, time_scale=time_scale, **kw)
 
 
 def same_outcome(a, b):
-    (ra, _, ia), (rb, _, ib) = a, b
+    (ra, _, run_a), (rb, _, run_b) = a, b
+    ia, ib = run_a.interpreter, run_b.interpreter
     for k in ("status", "error", "steps", "objects", "variables"):
         assert ra[k] == rb[k], k
     assert ra["robot"]["trajectories"] == rb["robot"]["trajectories"]
