@@ -32,3 +32,12 @@ def _overrun_slack(monkeypatch):
     """
     monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", TEST_OVERRUN_SLACK_S)
     monkeypatch.setenv("KILOBOT_OVERRUN_SLACK_S", str(TEST_OVERRUN_SLACK_S))
+
+
+@pytest.fixture
+def client(tmp_path):
+    """The HTTP API of a fresh app (no 3D view, no samples), started."""
+    from tests.apiclient import make_client
+
+    with make_client(tmp_path) as c:
+        yield c

@@ -6,10 +6,8 @@ import json
 import os
 
 import pytest
-from fastapi.testclient import TestClient
 
-from app.main import AppConfig, create_app
-from app.security import SecurityConfig
+from tests.apiclient import make_client
 
 PROGRAM = {
     "format": "kilobot.program/1",
@@ -23,18 +21,6 @@ PROGRAM = {
         "edges": [{"from": "entry", "port": "next", "to": "end"}],
     }],
 }
-
-
-def make_client(tmp_path, seed: bool = False, **sec) -> TestClient:
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=seed,
-                    security=SecurityConfig(extra_hosts={"testserver"}, **sec))
-    return TestClient(create_app(cfg))
-
-
-@pytest.fixture
-def client(tmp_path):
-    with make_client(tmp_path) as c:
-        yield c
 
 
 def save(client, name, program=PROGRAM, revision=0):

@@ -4,12 +4,6 @@ from __future__ import annotations
 
 import time
 
-import pytest
-from fastapi.testclient import TestClient
-
-from app.main import AppConfig, create_app
-from app.security import SecurityConfig
-
 
 def program(wait_s: float = 0.0, loops: int = 3) -> dict:
     return {
@@ -35,14 +29,6 @@ def program(wait_s: float = 0.0, loops: int = 3) -> dict:
             ],
         }],
     }
-
-
-@pytest.fixture
-def client(tmp_path):
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=False,
-                    security=SecurityConfig(extra_hosts={"testserver"}))
-    with TestClient(create_app(cfg)) as c:
-        yield c
 
 
 def wait_end(client, rid, limit_s=60):

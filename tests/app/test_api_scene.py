@@ -3,11 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from fastapi.testclient import TestClient
 from starlette.testclient import WebSocketDenialResponse
 
-from app.main import AppConfig, create_app
-from app.security import SecurityConfig
+from tests.apiclient import make_client
 
 HOST = {"host": "127.0.0.1:8000"}
 POSE = {"position": [0.4, 0.1, 0.3], "orientation": [0.0, 1.0, 0.0, 0.0]}
@@ -15,9 +13,7 @@ POSE = {"position": [0.4, 0.1, 0.3], "orientation": [0.0, 1.0, 0.0, 0.0]}
 
 @pytest.fixture(scope="module")
 def client(tmp_path_factory):
-    cfg = AppConfig(workspace=tmp_path_factory.mktemp("ws"), scene3d=True, seed_samples=False,
-                    security=SecurityConfig(extra_hosts={"testserver"}))
-    with TestClient(create_app(cfg)) as c:
+    with make_client(tmp_path_factory.mktemp("app"), scene3d=True) as c:
         yield c
 
 

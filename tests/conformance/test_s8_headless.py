@@ -4,11 +4,8 @@ import json
 import time
 
 import pytest
-from fastapi.testclient import TestClient
 
 from app.cli import main as cli
-from app.main import AppConfig, create_app
-from app.security import SecurityConfig
 from tests.conformance.helpers import DIAG_KEYS, FIXTURES, RESULT_KEYS, main, write
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
@@ -166,14 +163,6 @@ def test_run_rejects_bad_flags(tmp_path, bad):
 
 
 # -- HTTP ------------------------------------------------------------------------------------
-
-@pytest.fixture
-def client(tmp_path):
-    cfg = AppConfig(workspace=tmp_path / "ws", scene3d=False, seed_samples=False,
-                    security=SecurityConfig(extra_hosts={"testserver"}))
-    with TestClient(create_app(cfg)) as c:
-        yield c
-
 
 def test_http_runs(client):
     doc = client.get("/openapi.json").json()
