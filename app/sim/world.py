@@ -17,6 +17,7 @@ import logging
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import coal
 import numpy as np
@@ -728,26 +729,33 @@ class World:
             pts.append(q)
         return [R @ q + c for q in pts]
 
-    def visible(self, o: SimObject) -> bool:
-        """Whether the camera sees a point of ``o`` past every other object (coal segment tests)."""
+    def _occluders(self) -> list[tuple[str, Any, Any, np.ndarray, np.ndarray]]:
+        """Every object as an occluder: id, coal shape, coal transform, bounding box."""
+        out = []
+        for b in self.objects.values():
+            T = self.object_pose(b)
+            out.append((b.id, _coal_shape(b.type.shape), _coal_tf(T), *_aabb(b.type.shape, T)))
+        return out
+
+    def visible(self, o: SimObject, occluders: list | None = None) -> bool:
+        """Whether the camera sees a point of ``o`` past every other object (coal segment
+        tests); ``occluders``: :meth:`_occluders`, when several objects are tested at once."""
         eye = self.cell.camera.pose.matrix()[:3, 3]
-        others = [b for b in self.objects.values() if b is not o]
-        boxes = [(b, *_aabb(b.type.shape, self.object_pose(b))) for b in others]
+        others = [x for x in (occluders if occluders is not None else self._occluders())
+                  if x[0] != o.id]
         req = coal.CollisionRequest()
         for p in self._sight_points(o, eye):
             ray = eye - p
-            length = float(np.linalg.norm(ray))
-            start = p + ray / length * SIGHT_START  # off the object's own surface
+            start = p + ray / float(np.linalg.norm(ray)) * SIGHT_START  # off its own surface
             lo, hi = np.minimum(start, eye), np.maximum(start, eye)
-            ray_tf = None
-            for b, blo, bhi in boxes:
+            seg = seg_tf = None
+            for _, shape, tf, blo, bhi in others:
                 if np.any(bhi < lo) or np.any(blo > hi):
                     continue  # its bounding box is off the line of sight
-                if ray_tf is None:
-                    ray_tf = _coal_tf(_segment_frame(start, eye))
+                if seg is None:
                     seg = coal.Capsule(SIGHT_RADIUS, float(np.linalg.norm(eye - start)))
-                if coal.collide(seg, ray_tf, _coal_shape(b.type.shape), _coal_tf(self.object_pose(b)),
-                                req, coal.CollisionResult()):
+                    seg_tf = _coal_tf(_segment_frame(start, eye))
+                if coal.collide(seg, seg_tf, shape, tf, req, coal.CollisionResult()):
                     break
             else:
                 return True
@@ -758,7 +766,7 @@ class World:
         with the scene's ``occlusion``, that other objects do not hide)."""
         cam = self.cell.camera
         Tci = inverse(cam.pose.matrix())
-        occlusion = bool(self.scene and self.scene.occlusion)
+        occluders = self._occluders() if self.scene and self.scene.occlusion else None
         noise = self.scene.pose_noise if self.scene else None
         rng = np.random.default_rng([self.seed, self.captures])
         self.captures += 1
@@ -769,7 +777,7 @@ class World:
                 continue
             if abs(math.atan2(p[0], p[2])) > cam.fov[0] / 2 or abs(math.atan2(p[1], p[2])) > cam.fov[1] / 2:
                 continue
-            if occlusion and not self.visible(o):
+            if occluders is not None and not self.visible(o, occluders):
                 continue
             T = o.T.copy()
             if noise and (noise.position > 0 or noise.angle > 0):
