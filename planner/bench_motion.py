@@ -169,7 +169,9 @@ def _flange_and_home(urdf: str, flange: str | None) -> tuple[str, list[float]]:
             flange = [f.name for f in model.frames if f.parentJoint == last][-1]
     if not model.existFrame(flange):
         raise CellError(f"robot.flange_frame: no frame {flange!r} in {urdf}")
-    home, j = [], model.frames[model.getFrameId(flange)].parentJoint
+    from planner.robot import frame_id
+
+    home, j = [], model.frames[frame_id(model, flange)].parentJoint
     while j > 0:
         idx = model.joints[j].idx_q
         for k in reversed(range(idx, idx + model.joints[j].nq)):

@@ -55,8 +55,12 @@ GROUP_RADIUS = 0.5
 #
 # Packed layout (few arguments keep the Python → numba call cheap):
 #   ih: int64 header [nj, ns, nb, no, npairs]
-#   jf: float64 (nj, 12)  joint placement wrt parent: R row-major (9), p (3); row 0 = T_world_base
-#   ji: int64 (nj, 3)     parent joint, axis (0 x, 1 y, 2 z, -1 fixed), q index
+#   jf: float64 (nj, 15)  joint placement wrt parent: R row-major (9), p (3), unit joint axis
+#                         in the joint frame (3; zero when fixed); row 0 = T_world_base.
+#                         One row per pinocchio joint: T[j] is pinocchio's oMi (world frame)
+#   ji: int64 (nj, 3)     parent joint, axis code, q index. Axis code: -1 fixed, 0/1/2 +x/+y/+z,
+#                         3/4/5 -x/-y/-z (the same two columns mixed, swapped: a turn by -q),
+#                         6 any other axis (Rodrigues about jf[j, 12:15], a few more flops)
 #   sp: float64 (ns, 4)   sphere centre in its joint frame, radius
 #   bi: int64 (nb, 3)     joint, first sphere, end sphere
 #   bf: float64 (nb, 4)   bounding sphere of the body (centre in joint frame, radius)
@@ -95,14 +99,32 @@ def _fk(q, jf, ji, T):
             th = q[ji[j, 2]]
             c = math.cos(th)
             s = math.sin(th)
-            # rotate about the local axis: mix the two other columns
-            i0 = (ax + 1) % 3
-            i1 = (ax + 2) % 3
-            for r in range(3):
-                u = T[j, 3 * r + i0]
-                v = T[j, 3 * r + i1]
-                T[j, 3 * r + i0] = c * u + s * v
-                T[j, 3 * r + i1] = -s * u + c * v
+            if ax < 6:
+                # rotate about the local ±x/±y/±z axis: mix the two other columns
+                # (swapped for a negative axis: turning about -z by q is turning about z by -q)
+                i0 = (ax + 1) % 3
+                i1 = (ax + 2) % 3
+                if ax >= 3:
+                    i0, i1 = i1, i0
+                for r in range(3):
+                    u = T[j, 3 * r + i0]
+                    v = T[j, 3 * r + i1]
+                    T[j, 3 * r + i0] = c * u + s * v
+                    T[j, 3 * r + i1] = -s * u + c * v
+            else:
+                # R @ Rot(a, q), Rot = c I + s [a]x + (1 - c) a a^T: each row u of R becomes
+                # c u + s (u x a) + (1 - c) (u . a) a
+                wx = jf[j, 12]
+                wy = jf[j, 13]
+                wz = jf[j, 14]
+                for r in range(3):
+                    ux = T[j, 3 * r]
+                    uy = T[j, 3 * r + 1]
+                    uz = T[j, 3 * r + 2]
+                    d = (1.0 - c) * (ux * wx + uy * wy + uz * wz)
+                    T[j, 3 * r] = c * ux + s * (uy * wz - uz * wy) + d * wx
+                    T[j, 3 * r + 1] = c * uy + s * (uz * wx - ux * wz) + d * wy
+                    T[j, 3 * r + 2] = c * uz + s * (ux * wy - uy * wx) + d * wz
 
 
 @njit(cache=True, inline="always")
@@ -429,7 +451,7 @@ class _Robot:
     """Links on the first joint: world axis, and the range of u·x over their mesh points."""
 
 
-def _axial_ranges(robot, ji) -> dict[str, tuple[np.ndarray, float, float]]:
+def _axial_ranges(robot, jf) -> dict[str, tuple[np.ndarray, float, float]]:
     """For links moved only by the first joint: the world range of ``u·x`` of their mesh.
 
     Rotation about ``u`` keeps ``u·x`` of every point: the link stays in that slab
@@ -447,7 +469,7 @@ def _axial_ranges(robot, ji) -> dict[str, tuple[np.ndarray, float, float]]:
         V, _ = geometry_surface(g)
         V = transform_points(g.placement.homogeneous, V)
         T_wj = robot.T_world_base @ m.jointPlacements[j].homogeneous
-        u = T_wj[:3, ji[j, 1]]
+        u = T_wj[:3, :3] @ jf[j, 12:15]
         proj = transform_points(T_wj, V) @ u
         name = link_name(robot, g)
         lo, hi = float(proj.min()), float(proj.max())
@@ -534,24 +556,38 @@ def _grouped(obstacles: list[_Obstacle]):
 
 
 def _chain(robot) -> tuple[np.ndarray, np.ndarray]:
+    """The packed kinematic chain of ``robot`` (``jf``, ``ji``: see the layout above)."""
     m = robot.model
     nj = m.njoints
-    jf = np.zeros((nj, 12))
+    jf = np.zeros((nj, 15))
     ji = np.zeros((nj, 3), dtype=np.int64)
     jf[0, :9] = robot.T_world_base[:3, :3].reshape(-1)
-    jf[0, 9:] = robot.T_world_base[:3, 3]
+    jf[0, 9:12] = robot.T_world_base[:3, 3]
     ji[0] = (-1, -1, 0)
     axes = {"JointModelRX": 0, "JointModelRY": 1, "JointModelRZ": 2}
     for j in range(1, nj):
         M = m.jointPlacements[j]
         short = m.joints[j].shortname()
-        if short not in axes:
+        if short in axes:
+            code = axes[short]
+            axis = np.eye(3)[code]
+        elif short == "JointModelRevoluteUnaligned":
+            # pinocchio makes every axis but +x/+y/+z one (-z included); it stores it normalised
+            axis = np.asarray(m.joints[j].extract().axis, dtype=float)
+            axis = axis / np.linalg.norm(axis)
+            k = int(np.argmax(np.abs(axis)))
+            code = 6
+            if abs(abs(axis[k]) - 1.0) < 1e-12:  # ±x/±y/±z: the fast path
+                code = k if axis[k] > 0 else k + 3
+                axis = np.eye(3)[k] * np.sign(axis[k])
+        else:
             raise ValueError(
-                f"joint {m.names[j]!r}: unsupported joint type {short} (revolute x/y/z only)"
+                f"joint {m.names[j]!r}: unsupported joint type {short} (revolute joints only)"
             )
         jf[j, :9] = M.rotation.reshape(-1)
-        jf[j, 9:] = M.translation
-        ji[j] = (m.parents[j], axes[short], m.joints[j].idx_q)
+        jf[j, 9:12] = M.translation
+        jf[j, 12:] = axis
+        ji[j] = (m.parents[j], code, m.joints[j].idx_q)
     return jf, ji
 
 
@@ -572,7 +608,7 @@ def robot_collision_data(robot) -> _Robot:
         tool_links=rs.tool_links,
         flange_joint=rs.flange_joint,
         T_joint_flange=f.placement.homogeneous.copy(),
-        axial=_axial_ranges(robot, ji),
+        axial=_axial_ranges(robot, jf),
     )
     robot.__dict__["_collision_data"] = data
     return data
@@ -674,6 +710,7 @@ class CollisionWorld:
         self._pruned: dict[tuple[str, str], float] = {}
         self._names: tuple[list[str], list[str], list[tuple[int, int]]] | None = None
         self._mesh = None
+        self._confirm = None  # mesh model, margin data and pair index of exact_free
 
     # ------------------------------------------------------------------ state
 
@@ -684,12 +721,14 @@ class CollisionWorld:
         w._objects = dict(self._objects)
         w._attached = dict(self._attached)
         w._mesh = None  # a mesh model refers to its world: each copy builds its own
+        w._confirm = None
         return w
 
     def _changed(self) -> None:
         self._pack = None
         self._names = None
         self._mesh = None
+        self._confirm = None
 
     @property
     def active_tool(self) -> int:
@@ -946,6 +985,59 @@ class CollisionWorld:
             out[key] = min(out.get(key, math.inf), float(Dpr[k]))
         return out
 
+    def contact_pairs(self, q) -> list[tuple[str, str]]:
+        """Named pairs closer than the margin at ``q`` on the sphere model, unordered and
+        without repeats (a cheaper :meth:`collisions`, for confirming contacts on the
+        meshes). A non-finite joint gives ``[("joints", "not finite")]``."""
+        q = self._q(q)
+        if not np.all(np.isfinite(q)):
+            return [("joints", "not finite")]
+        Dbo, Dpr = self._distance_tables(q)
+        bodies, obstacles, pairs = self._names
+        out: set[tuple[str, str]] = set()
+        for b, o in zip(*np.nonzero(Dbo < self.margin), strict=True):
+            out.add((bodies[b], obstacles[o]))
+        for k in np.nonzero(Dpr < self.margin)[0]:
+            a, b = pairs[k]
+            out.add((bodies[a], bodies[b]))
+        return sorted(out)
+
+    def exact_free(self, q, ignore=()) -> bool:
+        """Whether ``q`` is free, the sphere model's contacts confirmed on the meshes.
+
+        The sphere model first; where it reports contacts, each such pair (and only those:
+        the spheres contain the meshes, so every mesh contact is a sphere contact) is asked
+        on the meshes (coal) with the world's margin. Exact where the sphere model is
+        conservative, at the cost of a few coal calls for a configuration it rejects. A
+        sphere contact with no mesh pair to ask counts as a collision. Contacts of a name
+        in ``ignore`` (e.g. the objects a pick touches) are left out.
+        """
+        if self.config_free(q):
+            return True
+        q = self._q(q)
+        contacts = [p for p in self.contact_pairs(q) if not (set(p) & set(ignore))]
+        if self._confirm is None:
+            import pinocchio as pin
+
+            mesh = self.mesh_model()
+            data = mesh.geom.createData()
+            for req in data.collisionRequests:
+                req.security_margin = self.margin  # "collision" = closer than the margin
+            by_pair: dict[tuple[str, str], list[int]] = {}
+            for k, (a, b) in enumerate(mesh.pair_names):
+                by_pair.setdefault((a, b), []).append(k)
+                by_pair.setdefault((b, a), []).append(k)
+            self._confirm = (pin, mesh.geom, data, by_pair, self.robot.model.createData())
+        pin, geom, data, by_pair, pdata = self._confirm
+        ks: list[int] = []
+        for pair in contacts:
+            k = by_pair.get(pair)
+            if k is None:
+                return False
+            ks += k
+        pin.updateGeometryPlacements(self.robot.model, pdata, geom, data, q)
+        return not any(pin.computeCollision(geom, data, k) for k in ks)
+
     def _pair_distances(self, q) -> list[tuple[float, str, str]]:
         return [(d, a, b) for (a, b), d in self.named_distances(q).items()]
 
@@ -1056,6 +1148,8 @@ class MeshModel:
     world: CollisionWorld
     geom: object = field(init=False)
     names: list[str] = field(init=False)
+    pair_names: list[tuple[str, str]] = field(init=False)
+    """Owner names (body, obstacle or object) of each collision pair of ``geom``."""
 
     def __post_init__(self):
         import coal
@@ -1151,7 +1245,7 @@ class MeshModel:
                     add(k, o_i)
         self.geom = gm
         self.names = owner
-        self._pair_names = [(owner[p.first], owner[p.second]) for p in gm.collisionPairs]
+        self.pair_names = [(owner[p.first], owner[p.second]) for p in gm.collisionPairs]
         self._data = gm.createData()
         self._pdata = robot.model.createData()
         self._pin = pin
@@ -1181,7 +1275,7 @@ class MeshModel:
         named = self.world.named_distances(np.asarray(q, float))
         pruned = self.world._pruned
         lb = np.empty(len(self.geom.collisionPairs))
-        for k, (a, b) in enumerate(self._pair_names):
+        for k, (a, b) in enumerate(self.pair_names):
             d = named.get((a, b), named.get((b, a)))
             if d is None:
                 d = pruned.get((a, b), -math.inf)

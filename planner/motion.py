@@ -272,24 +272,28 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
         for q, what in ((q0, "start"), (target, "target")):
             if world.config_free(q):
                 continue
-            if kind == "planned":
-                # the sphere model is conservative: ask the meshes before refusing
-                if not isinstance(check, _MeshFallback):
-                    check = _MeshFallback(world)
-                if check.config_free(q):
-                    continue
-                pairs = world.mesh_model().colliding_pairs(q)
-                pair = " ↔ ".join(pairs[0]) if pairs else \
-                    f"closer than the margin (spheres: {_pair_text(world, q)})"
-                return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): {pair}",
-                             t0, kind)
-            return _fail(f"{what} in collision: {_pair_text(world, q)}", t0, kind)
+            # the sphere model is conservative: ask the meshes before refusing
+            if not isinstance(check, _MeshFallback):
+                check = _MeshFallback(world)
+            if check.config_free(q):
+                continue
+            pairs = world.mesh_model().colliding_pairs(q)
+            pair = " ↔ ".join(pairs[0]) if pairs else \
+                f"closer than the margin (spheres: {_pair_text(world, q)})"
+            return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): {pair}",
+                         t0, kind)
     direct = np.stack([q0, target])
     if world is None or check.path_free(direct, resolution):
         return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
                        length_before=path_length(direct), length_after=path_length(direct),
                        model=_model_of(check) if check is not None else None)
     if kind == "joint":
+        if not isinstance(check, _MeshFallback):  # confirm the spheres' contacts on the meshes
+            check = _MeshFallback(world)
+            if check.path_free(direct, resolution):
+                return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
+                               length_before=path_length(direct),
+                               length_after=path_length(direct), model=_model_of(check))
         frac, pair = _first_collision(world, direct, resolution)
         return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
     # planned: first in a box around start and goal (short detours, a smaller space for
@@ -300,17 +304,30 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
     stages = [(BOX_SHARE, lo, hi), (SPHERE_SHARE, robot.lower, robot.upper), (1.0, None, None)]
     if isinstance(check, _MeshFallback):  # an endpoint needs the meshes: every stage uses them
         stages = [(BOX_SHARE, lo, hi), (1.0, robot.lower, robot.upper)]
+    ends = (q0, target)
+    escaped = False
+    if isinstance(check, _MeshFallback):
+        # an endpoint only the spheres reject: step out to a configuration they call free
+        # on a line the meshes call free, and search between those on the spheres alone
+        rng = np.random.default_rng(seed)
+        e0 = _escape(world, check, q0, robot, rng, resolution)
+        e1 = _escape(world, check, target, robot, rng, resolution) if e0 is not None else None
+        if e1 is not None:
+            ends, escaped = (e0, e1), True
+            stages = [(BOX_SHARE, lo, hi), (SPHERE_SHARE, robot.lower, robot.upper),
+                      (1.0, None, None)]
+            fallback, check = check, world
     raw, ompl_s = None, 0.0
     for share, a, b in stages:
         if a is None:
             check = _MeshFallback(world)
             a, b = robot.lower, robot.upper
         budget = share * cfg.max_planning_s - (time.perf_counter() - t0)
-        raw, spent = _rrtconnect(check, robot, q0, target, budget, resolution, seed, a, b)
+        raw, spent = _rrtconnect(check, robot, ends[0], ends[1], budget, resolution, seed, a, b)
         ompl_s += spent
         if raw is not None:
             break
-    model = _model_of(check)
+    model = _model_of(fallback if escaped else check)
     if raw is None:
         return _fail(
             f"planned: no collision-free path found within {cfg.max_planning_s:g} s "
@@ -324,6 +341,11 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                            candidates=SHORTCUT_CANDIDATES,
                            max_s=max(0.0, min(0.05, 0.25 * remaining)))
     shortcut_s = time.perf_counter() - t_sc
+    if escaped:  # the escape lines, checked with the meshes where the spheres touch
+        path = _merge_close(np.concatenate([q0[None], path, target[None]]))
+        raw = np.concatenate([q0[None], raw, target[None]])
+        before = path_length(raw)
+        check = fallback
     # No final re-check needed: every segment of the result is a checked segment (an
     # RRTConnect edge or an accepted shortcut) or a piece of one ending at a checked
     # configuration, so consecutive checked configurations stay within `resolution`.
@@ -331,6 +353,29 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                    ompl_s=ompl_s, length_before=before, length_after=path_length(path),
                    waypoints_before=len(raw), shortcut_iterations=iters, shortcut_s=shortcut_s,
                    model=model)
+
+
+ESCAPE_RADII = (0.05, 0.1, 0.2, 0.35)
+"""Joint-space radii (rad) searched, in turn, for a configuration next to an endpoint that
+the sphere model calls free (the endpoint itself being free only on the meshes)."""
+
+ESCAPE_SAMPLES = 24
+"""Random configurations drawn per escape radius."""
+
+
+def _escape(world, fallback, q, robot, rng, resolution: float):
+    """``q`` itself when the sphere model calls it free; else the nearest of a few random
+    configurations around it that the sphere model calls free and that the joint line from
+    ``q`` reaches free of mesh contact (``fallback``); ``None`` when none is found."""
+    if world.config_free(q):
+        return q
+    for r in ESCAPE_RADII:
+        C = np.clip(q + rng.uniform(-r, r, (ESCAPE_SAMPLES, q.size)), robot.lower, robot.upper)
+        C = C[world.configs_free(C)]
+        for c in C[np.argsort(np.abs(C - q).max(axis=1))]:
+            if fallback.path_free(np.stack([q, c]), resolution):
+                return c
+    return None
 
 
 def _model_of(check) -> str:
@@ -342,9 +387,10 @@ class _MeshFallback:
     """Validity on the sphere model, and on the meshes where the spheres touch.
 
     A configuration is free when the (conservative) sphere model says so, or else when
-    no checked mesh pair (pinocchio + coal, the world's mesh model) is closer than the
-    world's margin. Paths are checked at the resolution asked for: one batched sphere
-    check, then the meshes for the configurations the spheres reject.
+    none of the pairs the spheres find in contact is closer than the world's margin on
+    the meshes (:meth:`planner.collision.CollisionWorld.exact_free`). Paths are checked
+    at the resolution asked for: one batched sphere check, then the meshes for the
+    configurations the spheres reject.
     """
 
     model = "spheres+mesh"
@@ -354,20 +400,13 @@ class _MeshFallback:
             world = world.world
         self.world = world
         self.margin = world.margin
-        mesh = world.mesh_model()
-        self._geom = mesh.geom
-        self._data = mesh.geom.createData()
-        for req in self._data.collisionRequests:
-            req.security_margin = world.margin  # "collision" = closer than the margin
-        self._model = world.robot.model
-        self._pdata = self._model.createData()
         self.mesh_checks = 0
 
     def mesh_free(self, q) -> bool:
-        """Whether no checked mesh pair is closer than the margin at ``q``."""
+        """Whether the sphere model's contacts at ``q`` are all farther than the margin on
+        the meshes."""
         self.mesh_checks += 1
-        return not pin.computeCollisions(self._model, self._pdata, self._geom, self._data,
-                                         np.asarray(q, dtype=float), True)
+        return self.world.exact_free(q)
 
     def config_free(self, q) -> bool:
         """Sphere model first, the meshes when it reports a collision."""
@@ -579,7 +618,7 @@ def _line_ik_ur(robot, Ts_world_tcp: np.ndarray, tool: int, q0: np.ndarray):
     p = ur_params(robot)
     L = p.C_base_inv @ np.linalg.inv(robot.T_world_base)
     R = np.linalg.inv(robot.T_flange_tcp(tool)) @ p.C_flange_inv
-    raw = ur_ik_dh_batch(L @ Ts_world_tcp @ R, p)  # (n, 8, 6), branch-indexed
+    raw = p.joints(ur_ik_dh_batch(L @ Ts_world_tcp @ R, p))  # (n, 8, 6), branch-indexed
     first = raw[0]
     d = np.abs((first - q0 + math.pi) % TWO_PI - math.pi).max(axis=1)
     d = np.where(np.isnan(d), np.inf, d)
@@ -657,9 +696,13 @@ def plan_linear(world, robot, q0, T_target_tcp: np.ndarray, cfg: TrajectoryConfi
                 f"{MANIPULABILITY_MIN:.0e}) at {k / (len(Q) - 1):.0%} of the line", t0, kind,
             )
     world = _world_for_tool(world, tool) if cfg.collision else None
+    check = world
     if world is not None and not world.path_free(Q, resolution):
-        frac, pair = _first_collision(world, Q, resolution)
-        return _fail(f"linear: line collides: {pair} at {frac:.0%} of the line", t0, kind)
-    return _finish(world, robot, Q, cfg, t0, kind, resolution, smooth=True, method="linear",
-                   samples=len(Q), length_before=path_length(Q), length_after=path_length(Q))
+        check = _MeshFallback(world)  # the sphere model is conservative: ask the meshes
+        if not check.path_free(Q, resolution):
+            frac, pair = _first_collision(world, Q, resolution)
+            return _fail(f"linear: line collides: {pair} at {frac:.0%} of the line", t0, kind)
+    return _finish(check, robot, Q, cfg, t0, kind, resolution, smooth=True, method="linear",
+                   samples=len(Q), length_before=path_length(Q), length_after=path_length(Q),
+                   model=_model_of(check) if check is not None else None)
 

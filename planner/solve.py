@@ -686,6 +686,9 @@ class Planner:
         q0 = node.state.jps
         alts = iter(alts)
         chunk = min(8, self.limits.ik_chunk)  # grows: the first candidates usually suffice
+        # targets the (conservative) sphere model rejects: confirmed on the meshes and tried
+        # after every target it accepts, so the meshes are asked only when those run out
+        deferred: list[tuple[_Alt, int, int, np.ndarray, object]] = []
         while True:
             block: list[_Alt] = []
             for alt in alts:
@@ -694,6 +697,10 @@ class Planner:
                     break
             chunk = min(2 * chunk, self.limits.ik_chunk)
             if not block:
+                for alt, t, rank, q, world in deferred:
+                    self._check_time()
+                    if b.confirm_target(world, q):
+                        yield alt, t, rank, q, {}
                 return
             need = [x for x in block if x.q is None]
             if need and b.ik_depends_on_seed:
@@ -727,6 +734,8 @@ class Planner:
                     self._stats["collision_checks"] += 1
                     free, end_ignore = b.target_check(world, q, place_end)
                     if not free:
+                        if not place_end:
+                            deferred.append((alt, t, rank, q, world))
                         blocked = blocked if blocked is not None else (world, q, ())
                         if not {"world", "held"} <= lg.deps:
                             lg.deps |= b.collision_kinds(world, q)
@@ -1373,12 +1382,15 @@ class RealBackend:
 
     def ik_batch(self, Ts: list[np.ndarray], tool: int, seed, max_solutions: int
                  ) -> list[list[np.ndarray]]:
-        """Ranked IK solutions (within limits) per pose."""
+        """Ranked IK solutions (within limits) per pose: at most ``max_solutions`` distinct
+        ones each, as :func:`planner.ik.ik` gives them, in one compiled batch."""
         from planner.ik import ik, ik_batch
 
-        if self.robot.kind != "ur":
+        if not len(Ts):
+            return []
+        if max_solutions > 8:  # more than a batch row holds
             return [ik(self.robot, T, tool, seed, max_solutions) for T in Ts]
-        Q, V = ik_batch(self.robot, np.array(Ts), tool, seed)
+        Q, V = ik_batch(self.robot, np.array(Ts, dtype=float), tool, seed, max_solutions)
         # drop repeated solutions (a branch found twice), keeping the ranked order
         with np.errstate(invalid="ignore"):
             D = np.abs(Q[:, :, None, :] - Q[:, None, :, :]).max(axis=3)
@@ -1418,6 +1430,11 @@ class RealBackend:
             if w.mesh_model().in_collision(q):
                 return False, {}
         return True, ignore
+
+    def confirm_target(self, world, q, exclude=()) -> bool:
+        """Whether a target the sphere model rejects (:meth:`target_check`) is free on the
+        meshes where the spheres touch (:meth:`planner.collision.CollisionWorld.exact_free`)."""
+        return world.exact_free(q, ignore=exclude)
 
     def collision_kinds(self, world, q) -> set[str]:
         """What a collision at ``q`` involves besides the robot and static geometry:

@@ -463,11 +463,42 @@ def fit_surfaces(
     return BodySpheres(name=name, joint=joint, centres=C, radii=R)
 
 
+def box_grid(half_extents, k_max: int = 8) -> tuple[np.ndarray, np.ndarray]:
+    """The tightest grid cover of a box with at most ``k_max`` spheres: the box cut into
+    ``nx × ny × nz`` equal cells, each inside the sphere through its corners (so the union
+    contains the box), the counts chosen for the least :func:`protrusion`."""
+    h = np.asarray(half_extents, dtype=float)
+    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+    best = None
+    for nx in range(1, k_max + 1):
+        for ny in range(1, k_max // nx + 1):
+            for nz in range(1, k_max // (nx * ny) + 1):
+                n = np.array([nx, ny, nz])
+                cell = 2 * h / n
+                axes = [-h[i] + cell[i] * (np.arange(n[i]) + 0.5) for i in range(3)]
+                C = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+                R = np.full(len(C), 0.5 * float(np.linalg.norm(cell)) + 1e-9)
+                score = protrusion(corners, C, R)
+                if best is None or score < best[0] - 1e-9:
+                    best = (score, C, R)
+    return best[1], best[2]
+
+
 def fit_shape(name: str, joint: int, shape, T_joint_shape: np.ndarray, k: int | None = None):
-    """Fit spheres to one primitive or mesh shape posed at ``T_joint_shape``."""
+    """Fit spheres to one primitive or mesh shape posed at ``T_joint_shape``.
+
+    A box gets the better (least :func:`protrusion`) of the clustered fit and the grid
+    cover of :func:`box_grid`."""
     V, F = shape_surface(shape)
     h = 0.01 if not isinstance(shape, BoxShape | CylinderShape | SphereShape) else 0.005
-    return fit_surfaces(name, joint, [(transform_points(T_joint_shape, V), F)], k=k, h=h)
+    V = transform_points(T_joint_shape, V)
+    fit = fit_surfaces(name, joint, [(V, F)], k=k, h=h)
+    if isinstance(shape, BoxShape) and k is None:
+        C, R = box_grid(shape.half_extents)
+        C = transform_points(T_joint_shape, C)
+        if protrusion(V, C, R) < protrusion(V, fit.centres, fit.radii) - 1e-6:
+            return BodySpheres(name=name, joint=joint, centres=C, radii=R)
+    return fit
 
 
 # --------------------------------------------------------------------------- robot

@@ -34,11 +34,16 @@ def test_sphere_colliding_goal_is_reached_with_the_meshes(setup):
     assert ok, first
 
 
-def test_joint_kind_keeps_the_sphere_model(setup):
+def test_joint_kind_confirms_sphere_contacts_on_the_meshes(setup):
     robot, world, start, goal = setup
     res = plan_motion(world, robot, start, goal, TrajectoryConfig(kind="joint"))
-    assert not res.ok and res.reason.startswith("target in collision")
-    assert "upper_arm_link" in res.reason
+    # the goal is free on the meshes, so it is never refused as "in collision"
+    assert not (res.reason or "").startswith("target in collision")
+    if res.ok:
+        assert res.certificate.model == "spheres+mesh"
+        assert mesh_recheck(world, res.path, 0.005)[0]
+    else:
+        assert res.reason.startswith("joint line collides")
 
 
 def test_fallback_is_never_freer_than_the_meshes(setup):

@@ -159,6 +159,9 @@ class Backend:
     def target_check(self, world, q, place_end, exclude=()):
         return not set(world.blocking(q)) - set(exclude), {}
 
+    def confirm_target(self, world, q, exclude=()):
+        return False  # the scripted model is exact: nothing to confirm
+
     def collision_kinds(self, world, q):
         return {"world"} if any(n not in self.static for n in world.blocking(q)) else set()
 
