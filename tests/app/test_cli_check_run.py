@@ -1,12 +1,14 @@
 """`kilobot check` and `kilobot run` behave as LANGUAGE.md §8 says."""
 
 import json
+import re
 
 import pytest
 
 from app.cli import main
 from planner.cell import samples_dir
 from tests.interpreter.progs import main as program
+from tests.planner.test_robot import UR3, robot_cell
 
 SAMPLES = sorted((samples_dir() / "programs").glob("*.json"))
 
@@ -101,3 +103,55 @@ def test_run_rejects_bad_options(tmp_path):
     for bad in (["--max-steps", "0"], ["--time-scale", "-1"], ["--seed", "x"]):
         with pytest.raises(SystemExit):
             main(["run", path, *bad])
+
+
+# --------------------------------------------------------------------------- the program's cell
+
+EMPTY = (["e:RoutineEntry", "x:RoutineExit"], ["e.next>x"])
+KEYS = {"severity", "code", "routine", "node", "port", "message"}
+
+
+@pytest.mark.parametrize("robot,expect", [
+    ({**UR3, "flange_frame": "tool9"}, r"robot\.flange_frame: no frame 'tool9'"),
+    ({**UR3, "home": [0.0] * 5}, r"robot\.home: expected 6 values"),
+    ({**UR3, "home": [0.0, 0.0, 3.5, 0.0, 0.0, 0.0]},
+     r"robot\.home\.2: 3\.5 is outside elbow_joint's limits"),
+    ({**UR3, "urdf": "nowhere.urdf"}, r"robot\.urdf: file not found: .*nowhere\.urdf"),
+], ids=["flange", "home_length", "home_limits", "urdf"])
+def test_check_loads_the_cell_robot(robot, expect, tmp_path, capsys):
+    cell = robot_cell(tmp_path, robot)
+    p = write(tmp_path, program(*EMPTY, cell="cell.yaml"))
+    assert main(["check", p, "--json"]) == 1
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) == {"ok", "diagnostics"} and out["ok"] is False
+    assert all(set(d) == KEYS for d in out["diagnostics"])
+    cells = [d for d in out["diagnostics"] if d["code"] == "E_CELL"]
+    assert len(cells) == 1 and cells[0]["severity"] == "error"
+    assert cells[0]["message"].startswith(f"{cell}: ")
+    assert re.search(expect, cells[0]["message"])
+    assert main(["check", p]) == 1
+    assert "error E_CELL: " in capsys.readouterr().out
+
+
+def test_check_reports_cell_problems_beside_program_errors(tmp_path, capsys):
+    tools = [{"name": "t", "kind": "suction", "size": [0.04, 0.04],
+              "geometry": [{"shape": {"type": "mesh", "path": "cup.stl"}}]}]
+    robot_cell(tmp_path, {**UR3, "home": [0.0, 0.0, 3.5, 0.0, 0.0, 0.0]}, tools=tools)
+    p = write(tmp_path, program(["e:RoutineEntry", ("b", "Branch", {"condition": "1 +"})],
+                                ["e.next>b"], cell="cell.yaml"))
+    assert main(["check", p, "--json"]) == 1
+    codes = [(d["code"], d["message"].split(": ")[1] if d["code"] == "E_CELL" else d["node"])
+             for d in json.loads(capsys.readouterr().out)["diagnostics"]]
+    assert ("E_BAD_EXPRESSION", "b") in codes
+    assert ("E_CELL", "robot.home.2") in codes
+    assert ("E_CELL", "tools.0.geometry.0.shape.path") in codes
+
+
+def test_check_warns_when_self_collision_pairs_are_computed(tmp_path, capsys):
+    robot_cell(tmp_path, UR3)
+    p = write(tmp_path, program(*EMPTY, cell="cell.yaml"))
+    assert main(["check", p, "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["ok"] is True
+    assert [d["code"] for d in out["diagnostics"]] == ["W_CELL"]
+    assert "not read from an SRDF" in out["diagnostics"][0]["message"]
