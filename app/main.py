@@ -15,7 +15,8 @@ from fastapi.staticfiles import StaticFiles
 
 from app.routers import catalog, cells, compile, programs, runs, scene
 from app.security import BodyTooLarge, SecurityConfig, SecurityMiddleware
-from app.store import ProgramStore, default_workspace
+from app.store import ProgramStore
+from planner.cell import default_workspace
 
 log = logging.getLogger(__name__)
 
@@ -36,8 +37,9 @@ class AppConfig:
     """Built editor bundle (``web/dist``), served at ``/``."""
     seed_samples: bool = True
     """Copy the shipped sample programs into the workspace on start."""
-    warm_cells: tuple[str, ...] = ()
-    """Cells whose planner is built in the background at start (the first run is then quick)."""
+    warm_default: bool = False
+    """Build, in the background at start, the planner of the cell of the program the IDE
+    opens first (:meth:`app.store.ProgramStore.default_program`): its first run is then quick."""
 
 
 def create_app(config: AppConfig | None = None) -> FastAPI:
@@ -52,10 +54,13 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         if cfg.scene3d:
             from app.scene3d import Scene3D
 
-            view = await asyncio.to_thread(Scene3D, loop)
+            view = await asyncio.to_thread(Scene3D, loop, workspace=app.state.store.root)
         app.state.scene = view
-        app.state.runs = runs.RunManager(view, app.state.store.root / "runs")
-        warming = [asyncio.create_task(app.state.runs.warm(c)) for c in cfg.warm_cells]
+        store = app.state.store
+        app.state.runs = runs.RunManager(view, store.root / "runs", store.root)
+        warming = [asyncio.create_task(app.state.runs.warm_program(store,
+                                                                   store.default_program()))
+                   ] if cfg.warm_default else []
         try:
             yield
         finally:
@@ -75,7 +80,7 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
     if cfg.seed_samples:
         app.state.store.seed_samples()
     app.state.scene = None
-    app.state.runs = runs.RunManager(None)
+    app.state.runs = runs.RunManager(None, workspace=app.state.store.root)
     app.state.config = cfg
 
     @app.exception_handler(BodyTooLarge)

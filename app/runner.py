@@ -32,8 +32,10 @@ class Run:
     def __init__(self, program: BackendProgram, *, scene: Any = None, seed: int | None = 0,
                  time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
                  run_id: str | None = None, services: Any = None,
-                 interpreter_cls: type[Interpreter] | None = None, planner_pool: Any = None):
-        """``scene``: a name, path or :class:`app.sim.Scene` (None: the cell's first scene).
+                 interpreter_cls: type[Interpreter] | None = None, planner_pool: Any = None,
+                 workspace: Any = None):
+        """``scene``: a name, path or :class:`app.sim.Scene` (None: the first scene that
+        serves the program's cell, :func:`app.sim.default_scene`).
 
         ``services``: a connected registry to use instead of starting the simulation.
         ``interpreter_cls``: the interpreter to run (a planning interpreter subclasses
@@ -42,7 +44,8 @@ class Run:
         programs with plan-routines (when it is installed), else :class:`Interpreter`.
         ``planner_pool``: an :class:`interpreter.preplan.PlannerPool` shared between runs
         (the server keeps one, so a run does not build its planner first); None: the
-        run makes its own.
+        run makes its own. ``workspace``: the workspace whose ``scenes/`` a scene name is
+        also looked up in (None: :func:`planner.cell.default_workspace`).
         """
         if time_scale < 0:
             raise ValueError("time_scale must be >= 0")
@@ -50,6 +53,7 @@ class Run:
             raise ValueError("max_steps must be >= 1")
         self.program = program
         self.scene = scene
+        self.workspace = workspace
         self.seed = seed
         self.time_scale = time_scale
         self.preplan = preplan
@@ -155,9 +159,9 @@ class Run:
         cell = self.program.cell
         scene = self.scene
         if isinstance(scene, str):
-            scene = load_scene(scene)
+            scene = load_scene(scene, self.workspace)
         elif scene is None:
-            scene = default_scene(cell.name)
+            scene = default_scene(cell, self.workspace)
         self._sim = await start_sim(cell, scene, seed=self.seed, time_scale=self.time_scale)
         self._registry = await self._sim.registry()
         return self._registry

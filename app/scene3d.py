@@ -12,7 +12,9 @@ loop) and is reached only through the app at ``/viser/``
   attached and placed objects, and the tool path of each planned trajectory;
 * a transform gizmo at the pose parameter of the node selected in the editor;
   dragging it sends :class:`~app.routers.schemas.ParamEditedMessage` to the
-  editor's scene WebSocket, which writes the node's parameter.
+  editor's scene WebSocket, which writes the node's parameter. A pose given in
+  a named frame of the cell (``frame``: the tray, a bin…) is shown at its world
+  pose with that frame's axes, and a drag writes it back relative to that frame.
 
 Viser callbacks run on viser's threads; they hand work to the app's loop with
 ``loop.call_soon_threadsafe``.
@@ -30,8 +32,8 @@ from typing import Any
 import numpy as np
 
 from app.routers.schemas import ParamEditedMessage, SceneStatusMessage, SelectRequest
-from planner.cell import Cell, CellError, load_cell
-from planner.geometry import Pose
+from planner.cell import Cell, CellError, load_cell, resolve_sample
+from planner.geometry import WORLD_FRAME, FramedPose, Pose
 
 log = logging.getLogger(__name__)
 
@@ -58,13 +60,24 @@ def _pose(p: Any) -> Pose | None:
         return None
 
 
+def _framed(p: Any) -> FramedPose | None:
+    """A pose parameter's value (world, or in the frame it names), or None when not a pose."""
+    try:
+        return FramedPose.model_validate(p)
+    except Exception:
+        return None
+
+
 class Scene3D:
     """The viser server and what it shows (see the module doc)."""
 
-    def __init__(self, loop: asyncio.AbstractEventLoop | None = None, port: int = 0):
+    def __init__(self, loop: asyncio.AbstractEventLoop | None = None, port: int = 0,
+                 workspace: Path | None = None):
         import viser
 
         self.loop = loop
+        #: The workspace whose ``cells/`` cell names are also looked up in.
+        self.workspace = workspace
         self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
         self.server.gui.configure_theme(show_share_button=False, show_logo=False,
                                         control_width="small")
@@ -74,6 +87,7 @@ class Scene3D:
         self.server.scene.set_up_direction("+z")
         self.lock = threading.RLock()
         self.cell: Cell | None = None
+        self._cell_key: tuple | None = None
         self.robot = None
         self.joints: np.ndarray | None = None
         self.joints_source = "home"
@@ -132,18 +146,23 @@ class Scene3D:
     # ------------------------------------------------------------------ cell
 
     def show_cell(self, name: str) -> None:
-        """Show cell ``name`` (no-op when it is already shown)."""
+        """Show cell ``name`` (no-op when it is already shown and its file is unchanged)."""
         with self.lock:
-            if self.cell is not None and self.cell.name == name:
-                return
             try:
-                cell = load_cell(name)
-            except CellError as e:
+                path = resolve_sample(name, "cells", self.workspace)
+                key = (name, str(path.resolve()), path.stat().st_mtime_ns)
+                if self.cell is not None and key == self._cell_key:
+                    return
+                cell = load_cell(path)
+            except (CellError, OSError) as e:
                 log.warning("3D view: %s", e)
                 return
             self.server.scene.reset()
             self.cell = cell
+            self._cell_key = key
             self._links = []
+            # the reset removed every handle: objects held in an earlier cell are gone too
+            self._attached, self._attached_handles = [], []
             self._gizmo = None
             self.selection = None
             sc = self.server.scene
@@ -460,14 +479,31 @@ class Scene3D:
             self.selection = sel if sel.node else None
             if not sel.node or sel.kind == "none":
                 return {"gizmo": False}
+            try:
+                self.server.scene.remove_by_name("/gizmo_frame")  # type: ignore[attr-defined]
+            except Exception:
+                pass
             pose = None
+            frame = WORLD_FRAME
             if sel.kind == "pose":
-                pose = _pose(sel.value)
+                framed = _framed(sel.value)
+                T_frame = self._frame(framed.frame) if framed is not None else None
+                if framed is not None and T_frame is None:
+                    return {"gizmo": False, "error": f"no frame {framed.frame!r} in cell "
+                            f"{sel.cell!r}"}
+                if framed is not None:
+                    frame = framed.frame
+                    pose = framed.in_world(T_frame)
             elif sel.kind == "joints" and self.robot is not None and isinstance(sel.value, list) \
                     and len(sel.value) == self.robot.dof:
                 pose = Pose.from_matrix(self.robot.fk_tcp(sel.value, 0))
             if pose is None:
                 return {"gizmo": False}
+            if frame != WORLD_FRAME:
+                # the frame the pose is given in, so the numbers in the form can be read
+                fp = Pose.from_matrix(self._frame(frame))
+                self.server.scene.add_frame("/gizmo_frame", axes_length=0.12, axes_radius=0.004,
+                                            position=fp.position, wxyz=fp.orientation)
             g = self.server.scene.add_transform_controls(
                 "/gizmo", scale=GIZMO_SCALE, position=pose.position, wxyz=pose.orientation,
                 disable_sliders=True)
@@ -477,7 +513,13 @@ class Scene3D:
             def _(_event) -> None:
                 self._gizmo_moved(tuple(g.position), tuple(g.wxyz))
 
-        return {"gizmo": True, "pose": pose.model_dump(mode="json")}
+        return {"gizmo": True, "pose": pose.model_dump(mode="json"), "frame": frame}
+
+    def _frame(self, name: str) -> np.ndarray | None:
+        """World pose (4x4) of the shown cell's frame ``name``, or None when it has none."""
+        frames = self.cell.frames() if self.cell is not None else {WORLD_FRAME: Pose()}
+        f = frames.get(name)
+        return f.matrix() if f is not None else None
 
     def views(self) -> list[dict]:
         """The camera of every browser showing the 3D view (as each reported it last)."""
@@ -506,10 +548,20 @@ class Scene3D:
         sel = self.selection
         if sel is None or sel.kind not in ("pose", "joints"):
             return {}
-        p = Pose(position=tuple(round(float(v), 5) for v in position),
+        p = Pose(position=tuple(float(v) for v in position),
                  orientation=tuple(float(v) for v in wxyz))
         if sel.kind == "pose":
-            value = p.model_dump(mode="json")
+            # written back in the frame the pose is given in (the world unless it names one)
+            framed = _framed(sel.value)
+            frame = framed.frame if framed is not None else WORLD_FRAME
+            T_frame = self._frame(frame)
+            if T_frame is None:
+                return {}
+            rel = FramedPose.from_world(p, frame, T_frame)
+            value = {"position": [round(v, 5) for v in rel.position],
+                     "orientation": list(rel.orientation)}
+            if (isinstance(sel.value, dict) and "frame" in sel.value) or frame != WORLD_FRAME:
+                value["frame"] = frame
         else:
             if self.robot is None:
                 return {}
@@ -546,13 +598,23 @@ class Scene3D:
         else:
             self.loop.call_soon_threadsafe(put)
 
-    def current_joints(self) -> dict:
-        """Joints the robot is shown at, with the TCP pose (for "teach")."""
+    def current_joints(self, frame: str = WORLD_FRAME) -> dict:
+        """Joints the robot is shown at, with the TCP pose (for "teach").
+
+        The TCP pose is in ``frame`` (a frame of the shown cell; it then names it).
+        """
         with self.lock:
             if self.robot is None:
                 raise LookupError("no robot is shown (no cell loaded)")
+            T_frame = self._frame(frame)
+            if T_frame is None:
+                raise KeyError(f"no frame {frame!r} in cell {self.cell.name!r} (frames: "
+                               f"{', '.join(self.cell.frames())})")
             q = self.joints if self.joints is not None else self.robot.home
+            tcp = FramedPose.from_world(Pose.from_matrix(self.robot.fk_tcp(q, 0)), frame,
+                                        T_frame)
             return {"joint_names": list(self.robot.joint_names),
                     "positions": [float(v) for v in q],
-                    "tcp_pose": Pose.from_matrix(self.robot.fk_tcp(q, 0)).model_dump(mode="json"),
+                    "tcp_pose": tcp.model_dump(mode="json",
+                                               exclude={"frame"} if frame == WORLD_FRAME else None),
                     "source": self.joints_source}

@@ -4,6 +4,11 @@ Layout of a workspace folder::
 
     <workspace>/programs/<name>.json              the current version
     <workspace>/programs/.history/<name>/<rev>.json   earlier versions
+    <workspace>/cells/<name>.yaml                 cells the user wrote (read, never written)
+    <workspace>/scenes/<name>.yaml                scenes the user wrote (read, never written)
+
+Cells and scenes are found by :func:`planner.cell.resolve_sample`, which
+searches the shipped samples, the workspace and ``KILOBOT_SAMPLES``.
 
 Every program carries a revision number (``meta.revision`` is not used: the
 store keeps it beside the file, in ``<name>.rev``) that grows by one per save.
@@ -38,12 +43,15 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from planner.cell import samples_dir
+from planner.cell import sample_roots
 
 log = logging.getLogger(__name__)
 
 NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_\-]{0,63}$")
 """A program name: letters, digits, ``_`` and ``-``, starting with a letter or digit, ≤ 64."""
+
+DEFAULT_PROGRAM = "bin_picking"
+"""The program the IDE opens when its address names none (when stored; else the first)."""
 
 MAX_HISTORY = 50
 """Earlier versions kept per program; the oldest are dropped beyond this."""
@@ -84,15 +92,6 @@ class Stored:
     name: str
     revision: int
     program: dict
-
-
-def default_workspace() -> Path:
-    """``KILOBOT_WORKSPACE`` if set, else ``kilobot/`` in the user's data folder."""
-    env = os.environ.get("KILOBOT_WORKSPACE")
-    if env:
-        return Path(env).expanduser()
-    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
-    return Path(base) / "kilobot"
 
 
 def check_name(name: str) -> str:
@@ -178,6 +177,11 @@ class ProgramStore:
             p.stem for p in self.dir.glob("*.json")
             if NAME_RE.match(p.stem) and not p.is_symlink()
         )
+
+    def default_program(self) -> str | None:
+        """The program the IDE opens first: :data:`DEFAULT_PROGRAM`, else the first stored."""
+        names = self.names()
+        return DEFAULT_PROGRAM if DEFAULT_PROGRAM in names else (names[0] if names else None)
 
     def exists(self, name: str) -> bool:
         """Whether a program of that name is stored."""
@@ -384,17 +388,22 @@ class ProgramStore:
     # ------------------------------------------------------------------ seeding
 
     def seed_samples(self, folder: Path | None = None) -> list[str]:
-        """Copy the shipped sample programs into the workspace; returns the names added.
+        """Copy the sample programs into the workspace; returns the names added.
 
-        Each sample is copied once: ``.seeded`` lists the names already copied,
-        so a sample the user deleted does not come back, while a sample shipped
-        by a newer version does appear.
+        The samples are the ``programs/`` of the shipped samples and of every
+        ``KILOBOT_SAMPLES`` folder (or only ``folder``). Each sample is copied
+        once: ``.seeded`` lists the names already copied, so a sample the user
+        deleted does not come back, while a sample shipped by a newer version
+        does appear. Of two samples with one name, the first on the path is copied.
         """
         marker = self.root / ".seeded"
         done = set(marker.read_text(encoding="utf-8").split()) if marker.exists() else set()
-        src = folder or samples_dir() / "programs"
+        sources = [folder] if folder is not None else [
+            d / "programs" for label, d in sample_roots(self.root) if label != "workspace"]
         added = []
-        if src.is_dir():
+        for src in sources:
+            if not src.is_dir():
+                continue
             for p in sorted(src.glob("*.json")):
                 if not NAME_RE.match(p.stem) or p.stem in done or self.exists(p.stem):
                     continue
@@ -404,6 +413,7 @@ class ProgramStore:
                     continue
                 self.save(p.stem, data, 0)
                 added.append(p.stem)
+                done.add(p.stem)
         if added or not marker.exists():
-            atomic_write(marker, "".join(f"{n}\n" for n in sorted(done | set(added))))
+            atomic_write(marker, "".join(f"{n}\n" for n in sorted(done)))
         return added

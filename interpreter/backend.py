@@ -60,6 +60,8 @@ class BRoutine:
     exits: list[str]
     #: True for a plan-routine the compiler made around a lone motion node.
     implicit: bool = False
+    #: Plan-routines: the planner's time budget per invocation, seconds (None: the default).
+    plan_budget_s: float | None = None
 
     def node(self, id: str) -> BNode | None:
         """The backend node with backend id ``id``."""

@@ -173,6 +173,7 @@ class _FRoutine:
     out: dict[str, dict[str, tuple[str, bool]]] = field(default_factory=dict)
     entry: str | None = None
     reachable: set[str] = field(default_factory=set)
+    plan_budget_s: float | None = None
 
     def succ(self, nid: str) -> list[str]:
         return [d for d, _ in self.out.get(nid, {}).values()]
@@ -195,11 +196,11 @@ def _loc(err: dict[str, Any]) -> str:
     return ".".join(str(x) for x in err.get("loc", ())) or "(value)"
 
 
-def _load_cell_cached(ref: str) -> Any:
+def _load_cell_cached(ref: str, workspace: Path | None = None) -> Any:
     """Load a cell, reusing the model while its file is unchanged (cells are not mutated)."""
     from planner.cell import resolve_sample
 
-    path = resolve_sample(ref, "cells").resolve()
+    path = resolve_sample(ref, "cells", workspace).resolve()
     return _load_cell_at(str(path), path.stat().st_mtime_ns)
 
 
@@ -211,10 +212,12 @@ def _load_cell_at(path: str, mtime_ns: int) -> Any:
 
 
 class _Compiler:
-    def __init__(self, registry: Registry, cell: Any, base_dir: Path | None):
+    def __init__(self, registry: Registry, cell: Any, base_dir: Path | None,
+                 workspace: Path | None = None):
         self.reg = registry
         self.cell = cell
         self.base_dir = base_dir
+        self.workspace = workspace
         self.diags: list[Diagnostic] = []
         self.routines: dict[str, _FRoutine] = {}
         self.variables: dict[str, Any] = {}
@@ -290,6 +293,8 @@ class _Compiler:
             return
         fr = _FRoutine(name, kind)
         self.routines[name] = fr
+        if "plan_budget_s" in r:
+            fr.plan_budget_s = self.parse_budget(r["plan_budget_s"], kind, name)
         nodes = r.get("nodes", [])
         edges = r.get("edges", [])
         if not isinstance(nodes, list):
@@ -339,6 +344,23 @@ class _Compiler:
                 for er in ex.errors():
                     self.err("E_FORMAT", f"edges[{j}]: {_loc(er)}: {er['msg']}", name, src)
 
+    def parse_budget(self, value: Any, kind: str, routine: str) -> float | None:
+        """A routine's ``plan_budget_s``: a number of seconds, plan-routines only."""
+        from interpreter.program import MAX_PLAN_BUDGET_S
+
+        if value is None:
+            return None
+        if kind != "plan":
+            self.err("E_FORMAT", "`plan_budget_s` is for plan-routines (`kind: plan`); an "
+                     "ordinary routine is not planned as a whole", routine)
+            return None
+        if isinstance(value, bool) or not isinstance(value, int | float) or not (
+                0 < value <= MAX_PLAN_BUDGET_S):
+            self.err("E_FORMAT", f"`plan_budget_s` must be a number of seconds above 0 and at "
+                     f"most {MAX_PLAN_BUDGET_S:g} (got {value!r})", routine)
+            return None
+        return float(value)
+
     # -- cell ------------------------------------------------------------------------------
 
     def load_cell(self) -> None:
@@ -351,7 +373,7 @@ class _Compiler:
                 if cand.exists():
                     ref = str(cand)
             try:
-                self.cell = _load_cell_cached(ref)
+                self.cell = _load_cell_cached(ref, self.workspace)
             except (CellError, OSError, ValueError) as e:
                 self.err("E_UNKNOWN_CELL", f"cannot load cell {self.cell_name!r}: {e}")
         self.builtins = builtin_names(self.cell)
@@ -845,7 +867,7 @@ class _Compiler:
                 bn.exception_ports = frozenset(exc)
                 bn.last_ports = frozenset(last)
         entry = bnodes[id(lowered[r.entry].entry)]
-        return BRoutine(r.name, r.kind, nodes, entry, r.exits())
+        return BRoutine(r.name, r.kind, nodes, entry, r.exits(), plan_budget_s=r.plan_budget_s)
 
     def _prim_ports(self, prim: Prim, routines: dict[str, BRoutine]) -> list[str]:
         impl = prim.impl
@@ -899,18 +921,22 @@ class _Compiler:
 
 
 def compile_program(source: Any, *, registry: Registry | None = None, cell: Any = None,
-                    base_dir: str | Path | None = None) -> CompileResult:
+                    base_dir: str | Path | None = None,
+                    workspace: str | Path | None = None) -> CompileResult:
     """Compile a program (its JSON value, or a :class:`Program`); never raises on bad input.
 
     ``cell`` overrides the program's cell (a loaded :class:`planner.cell.Cell`);
-    ``base_dir`` resolves a relative cell path. An internal fault is reported as
-    an ``E_INTERNAL`` diagnostic rather than raised.
+    ``base_dir`` resolves a relative cell path; ``workspace`` is the workspace whose
+    ``cells/`` a cell name is also looked up in (None: the default workspace, see
+    :func:`planner.cell.resolve_sample`). An internal fault is reported as an
+    ``E_INTERNAL`` diagnostic rather than raised.
     """
     if isinstance(source, Program):
         from interpreter.program import program_to_json
 
         source = program_to_json(source)
-    c = _Compiler(registry or default_registry(), cell, Path(base_dir) if base_dir else None)
+    c = _Compiler(registry or default_registry(), cell, Path(base_dir) if base_dir else None,
+                  Path(workspace) if workspace else None)
     try:
         result = c.run(source)
     except Exception as e:  # noqa: BLE001 - the contract is: diagnostics, never an exception

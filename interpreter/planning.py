@@ -78,6 +78,8 @@ class Prepared:
     inputs: dict[str, Any]
     #: The variables the plan was made from (copy; the walk after planning starts here).
     variables: dict[str, Any]
+    #: The routine's ``plan_budget_s``, seconds (None: the planner's default).
+    budget_s: float | None = None
 
 
 @dataclass
@@ -400,7 +402,7 @@ def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
               if n in variables and variables[n] is not AVAILABLE_UPON_EXECUTION}
     base = copy_variables(variables)
     base.pop(PLAN_VAR, None)
-    return Prepared(routine, actions, state, w.labels, inputs, base)
+    return Prepared(routine, actions, state, w.labels, inputs, base, r.plan_budget_s)
 
 
 def failed(routine: str, invocation: int, inputs: dict[str, Any], node: BNode | None,
@@ -414,14 +416,21 @@ def failed(routine: str, invocation: int, inputs: dict[str, Any], node: BNode | 
 
 
 def finish(program: BackendProgram, prep: Prepared, invocation: int,
-           result: PlanResult) -> Plan:
-    """The :class:`Plan` of a planner result: steps by node, path, exit, variables after."""
+           result: PlanResult, budget_s: float | None = None) -> Plan:
+    """The :class:`Plan` of a planner result: steps by node, path, exit, variables after.
+
+    ``budget_s`` is the time budget the planner was given; a plan it stopped names it.
+    """
     if not result.ok:
         f = result.failure
         node = prep.labels.get(f.label) if f is not None else None
         msg = f.message if f is not None else "the planner found no plan"
         if node is not None and f is not None and f.label != node.source:
             msg = msg.replace(repr(f.label), repr(node.source))
+        if f is not None and f.constraint == "time_budget" and budget_s is not None:
+            why = ("its `plan_budget_s`" if prep.budget_s is not None
+                   else "the default; set its `plan_budget_s` to allow more")
+            msg += f" (plan budget of plan-routine {prep.routine!r}: {budget_s:g} s, {why})"
         return failed(prep.routine, invocation, prep.inputs, node,
                       f.constraint if f else "unknown", msg, result.planning_s,
                       f.counts if f else None)

@@ -61,14 +61,13 @@ from interpreter.planning import (
     prepare,
     sim_port,
 )
+from interpreter.program import DEFAULT_PLAN_BUDGET_S
 from interpreter.registry import NodeError
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, CannotSimulate
 
 #: Nodes the shadow walks past one invocation before it waits (a loop without planning).
 MAX_AHEAD_STEPS = 20_000
 
-#: Safety stop of one planner call, seconds (the planner's search is bounded otherwise).
-DEFAULT_TIME_BUDGET_S = 10.0
 
 
 # -- the planner worker ----------------------------------------------------------------------
@@ -200,7 +199,7 @@ class PlannerPool:
                                          seed, self.factory))
 
     async def solve(self, cell: Any, state: Any, actions: list, *, seed: int = 0,
-                    time_budget_s: float = DEFAULT_TIME_BUDGET_S) -> Any:
+                    time_budget_s: float = DEFAULT_PLAN_BUDGET_S) -> Any:
         """Plan ``actions`` from ``state`` for ``cell``; returns the PlanResult."""
         loop = asyncio.get_running_loop()
         key = self._key(cell)
@@ -456,12 +455,13 @@ class PlanningInterpreter(Interpreter):
     ``pool``: the :class:`PlannerPool` to plan in (None: one of its own, closed
     at the end of the run). ``lookahead``: how many invocations the shadow may
     plan ahead of the real program. ``seed``: the planner's seed (same seed,
-    same plans).
+    same plans). ``time_budget_s``: the planner's time budget for a plan-routine
+    that sets no ``plan_budget_s`` (a routine's own budget wins).
     """
 
     def __init__(self, program: Any, services: Any = None, *, pool: PlannerPool | None = None,
                  lookahead: int = 2, seed: int = 0,
-                 time_budget_s: float = DEFAULT_TIME_BUDGET_S, **kw: Any):
+                 time_budget_s: float = DEFAULT_PLAN_BUDGET_S, **kw: Any):
         super().__init__(program, services, **kw)
         if lookahead < 1:
             raise ValueError("lookahead must be >= 1")
@@ -559,9 +559,10 @@ class PlanningInterpreter(Interpreter):
         try:
             if self.pool is None:
                 raise RuntimeError("no planner pool")
+            budget = prep.budget_s if prep.budget_s is not None else self.time_budget_s
             result = await self.pool.solve(self.cell, prep.state, prep.actions, seed=self.seed,
-                                           time_budget_s=self.time_budget_s)
-            plan = finish(self.program, prep, n, result)
+                                           time_budget_s=budget)
+            plan = finish(self.program, prep, n, result, budget)
         except asyncio.CancelledError:
             raise
         except (ValueError, NodeError) as e:

@@ -17,6 +17,13 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 FORMAT = "kilobot.program/1"
 
+DEFAULT_PLAN_BUDGET_S = 10.0
+"""Time the planner may take for one invocation of a plan-routine that sets no
+``plan_budget_s``, seconds (a safety stop: the search is bounded by candidate limits)."""
+
+MAX_PLAN_BUDGET_S = 3600.0
+"""Largest ``plan_budget_s`` a plan-routine may set, seconds."""
+
 
 class ProgramError(ValueError):
     """A program file that cannot be read (not JSON, or not shaped like a program)."""
@@ -61,6 +68,11 @@ class Routine(_Open):
     kind: Literal["routine", "plan"] = Field(
         "routine", description="`routine`, or `plan` for a plan-routine planned as a whole."
     )
+    plan_budget_s: float | None = Field(
+        None, gt=0, le=MAX_PLAN_BUDGET_S, description=(
+            "Plan-routines only: the time the planner may take for one invocation, seconds "
+            f"(default {DEFAULT_PLAN_BUDGET_S:g} s). A plan not found within it fails: the "
+            "invoking node leaves through PlanFailure with a reason naming the budget."))
     nodes: list[Node] = Field(default_factory=list, description="The nodes of the routine.")
     edges: list[Edge] = Field(default_factory=list, description="The edges between its nodes.")
 
@@ -72,7 +84,9 @@ class Program(_Open):
         FORMAT, description="File format and version."
     )
     name: str = Field("untitled", description="Program name.")
-    cell: str = Field(..., description="Name of a cell under samples/cells/, or a path to one.")
+    cell: str = Field(..., description=(
+        "Name of a cell (a file of the shipped samples/cells/, the workspace's cells/ or a "
+        "KILOBOT_SAMPLES folder's cells/), or a path to a cell file."))
     variables: dict[str, Any] = Field(
         default_factory=dict, description="User variables and their initial values."
     )

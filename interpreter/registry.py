@@ -404,11 +404,26 @@ def catalog() -> dict[str, Any]:
 
 def node_reference() -> str:
     """``docs/nodes.md``: the node reference, generated from the registry."""
+    from interpreter.program import DEFAULT_PLAN_BUDGET_S
+    from planner.geometry import FramedPose
+
     reg = default_registry()
     lines = ["# Node reference", "",
              "Generated from the node registry (`interpreter/nodes/`) by `scripts/generate.py`;",
              "do not edit. Ports in *italics* are exception ports: they may stay unwired, and an",
-             "unwired exception ends the run as `failed`.", ""]
+             "unwired exception ends the run as `failed`.", "",
+             "**Poses and frames.** A pose parameter (`FramedPose`) is "
+             "`{\"position\": [x, y, z], \"orientation\": [w, x, y, z], \"frame\": name}` in "
+             "metres and a unit quaternion; `frame` may be left out. "
+             + FramedPose.model_fields["frame"].description
+             + " The compiler refuses a frame the program's cell does not have (`E_BAD_PARAM`, "
+             "naming the node and the field, e.g. `target.frame`); a pose in a variable "
+             "(`target_var`) is resolved when it is planned. The 3D view shows such a pose in "
+             "its frame and a drag of the gizmo writes it back relative to that frame.", "",
+             "**Plan budget.** A plan-routine (`kind: plan`) may set `plan_budget_s`, the time "
+             f"the planner may take for one invocation, seconds (default "
+             f"{DEFAULT_PLAN_BUDGET_S:g} s). A plan not found within it fails: the invoking "
+             "RoutineInvoke leaves through *PlanFailure*, the reason naming the budget.", ""]
     for fam in reg.families:
         lines += [f"## {fam.capitalize()}", ""]
         for cls in reg.node_types():

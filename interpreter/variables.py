@@ -85,7 +85,8 @@ def builtin_names(cell: Any | None) -> frozenset[str]:
 
 
 def static_env(cell: Any) -> dict[str, Any]:
-    """Read-only summary of the cell: robot, tools, static geometry, camera, devices."""
+    """Read-only summary of the cell: robot, tools, static geometry, camera, devices, and
+    ``frames`` (name → world pose of each named frame, see :meth:`planner.cell.Cell.frames`)."""
     data = cell.model_dump(mode="json", exclude={"source", "description"})
     return {
         "cell": cell.name,
@@ -97,6 +98,7 @@ def static_env(cell: Any) -> dict[str, Any]:
         "conveyors": data["conveyors"],
         "camera": data["camera"],
         "devices": data["devices"],
+        "frames": {n: p.model_dump(mode="json") for n, p in cell.frames().items()},
     }
 
 

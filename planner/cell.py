@@ -10,13 +10,14 @@ from __future__ import annotations
 import json
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from planner.geometry import Pose
+from planner.geometry import WORLD_FRAME, Pose
 
 # --------------------------------------------------------------------------- shapes
 
@@ -115,10 +116,14 @@ class RobotSpec(_Strict):
     model: str | None = Field(
         None, description=f"Bundled robot name: one of {', '.join(BUNDLED_ROBOTS)}."
     )
-    urdf: str | None = Field(None, description="URDF path (instead of `model`).")
+    urdf: str | None = Field(
+        None, description="URDF path (instead of `model`). Its relative mesh paths are read "
+        "from its own folder; `package://` ones from `package_dirs`, then its folder and each "
+        "folder above. Continuous joints get limits of ±2π.")
     srdf: str | None = Field(
-        None, description="SRDF path with the disabled collision pairs (instead of `model`)."
-    )
+        None, description="SRDF path with the disabled self-collision pairs. Without it they "
+        "are computed from the URDF's meshes (cached, with a warning); `kilobot cells CELL "
+        "--write-srdf OUT` writes them to an SRDF to review and use here.")
     package_dirs: list[str] = Field(
         default_factory=list, description="Folders that `package://` URIs are resolved in."
     )
@@ -289,6 +294,11 @@ class Cell(_Strict):
             dup = sorted({n for n in items if items.count(n) > 1})
             if dup:
                 problems.append(f"duplicate {what} name(s): {', '.join(dup)}")
+        objects = [o.name for o in self.obstacles] + [b.name for b in self.bins] + [
+            p.name for p in self.pallets] + [c.name for c in self.conveyors]
+        if WORLD_FRAME in objects:
+            problems.append(f"{WORLD_FRAME!r} is the name of the world frame; give the object "
+                            "another name")
         targets = {b.name for b in self.bins} | {p.name for p in self.pallets} | {
             c.name for c in self.conveyors
         }
@@ -298,6 +308,18 @@ class Cell(_Strict):
         if problems:
             raise ValueError("; ".join(problems))
         return self
+
+    def frames(self) -> dict[str, Pose]:
+        """The named frames of the cell, each as its pose in the world.
+
+        ``world``, and every obstacle (the centre of its shape), bin (the centre of its
+        inner floor), pallet (the centre of its top) and conveyor (the centre of its
+        belt). A pose in a program may be given in one of them (its ``frame``).
+        """
+        out = {WORLD_FRAME: Pose()}
+        for o in (*self.obstacles, *self.bins, *self.pallets, *self.conveyors):
+            out[o.name] = o.pose
+        return out
 
     def tool(self, name: str):
         """The tool called ``name``."""
@@ -344,9 +366,84 @@ class CellError(ValueError):
 
 
 def samples_dir() -> Path:
-    """The folder of shipped samples (``KILOBOT_SAMPLES`` overrides it)."""
-    env = os.environ.get("KILOBOT_SAMPLES")
-    return Path(env) if env else Path(__file__).resolve().parent.parent / "samples"
+    """The folder of shipped samples (``samples/`` of the repository)."""
+    return Path(__file__).resolve().parent.parent / "samples"
+
+
+def default_workspace() -> Path:
+    """``KILOBOT_WORKSPACE`` if set, else ``kilobot/`` in the user's data folder."""
+    env = os.environ.get("KILOBOT_WORKSPACE")
+    if env:
+        return Path(env).expanduser()
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base) / "kilobot"
+
+
+SAMPLE_SUFFIXES = (".yaml", ".yml", ".json")
+"""File suffixes of cell and scene files."""
+
+_UNIQUE = ("names must be unique across the shipped samples, the workspace and "
+           "KILOBOT_SAMPLES: rename one")
+
+
+@dataclass(frozen=True)
+class SampleFile:
+    """One cell or scene file on the search path."""
+
+    name: str
+    """The name programs and runs use: the file name without its suffix."""
+    path: Path
+    """The file."""
+    source: str
+    """Where it comes from: ``shipped``, ``workspace``, or the ``KILOBOT_SAMPLES`` folder."""
+
+
+def sample_roots(workspace: Path | None = None) -> list[tuple[str, Path]]:
+    """The folders searched for cells and scenes, in order, each with its source label.
+
+    The shipped ``samples/``, the workspace (``workspace``, default
+    :func:`default_workspace`), then every folder of ``KILOBOT_SAMPLES``
+    (``os.pathsep``-separated). Each holds ``cells/`` and ``scenes/`` (and, for sample
+    folders, ``programs/``). A folder given twice is searched once.
+    """
+    roots = [("shipped", samples_dir()),
+             ("workspace", Path(workspace).expanduser() if workspace else default_workspace())]
+    for part in os.environ.get("KILOBOT_SAMPLES", "").split(os.pathsep):
+        if part.strip():
+            d = Path(part).expanduser()
+            roots.append((str(d), d))
+    out, seen = [], set()
+    for label, d in roots:
+        key = d.resolve()
+        if key not in seen:
+            seen.add(key)
+            out.append((label, d))
+    return out
+
+
+def sample_files(kind: str, workspace: Path | None = None) -> list[SampleFile]:
+    """Every file of ``<root>/<kind>/`` (``kind``: ``cells`` or ``scenes``) on the search path.
+
+    In search-path order, by file name within a folder. Names are not made unique here:
+    :func:`resolve_sample` refuses a name that two files share.
+    """
+    out = []
+    for label, root in sample_roots(workspace):
+        d = root / kind
+        if not d.is_dir():
+            continue
+        out += [SampleFile(p.stem, p, label) for p in sorted(d.iterdir())
+                if p.suffix in SAMPLE_SUFFIXES and p.is_file()]
+    return out
+
+
+def duplicate_of(f: SampleFile, files: list[SampleFile]) -> str | None:
+    """Why ``f`` cannot be named (another file of ``files`` has its name), or None."""
+    others = [g for g in files if g.name == f.name and g.path != f.path]
+    if not others:
+        return None
+    return (f"the name {f.name!r} is also used by "
+            + ", ".join(f"{g.path} ({g.source})" for g in others) + f"; {_UNIQUE}")
 
 
 def robot_data_dir() -> Path:
@@ -378,25 +475,35 @@ def read_data_file(path: Path) -> object:
         raise CellError(f"{path}: not valid {'JSON' if path.suffix == '.json' else 'YAML'}: {e}") from None
 
 
-def resolve_sample(name_or_path: str, kind: str) -> Path:
-    """A file of ``samples/<kind>/`` by name (``ur5_bin``), or a path as given."""
+def resolve_sample(name_or_path: str, kind: str, workspace: Path | None = None) -> Path:
+    """A cell or scene file by name (``ur5_bin``) on the search path, or a path as given.
+
+    The search path is :func:`sample_roots`: the shipped samples, the workspace, then
+    ``KILOBOT_SAMPLES``. A name is never shadowed: when two files on the path share it,
+    :class:`CellError` names both (a program must mean the same cell wherever it runs).
+    """
     p = Path(name_or_path)
-    if p.suffix in (".yaml", ".yml", ".json") and p.exists():
+    if p.suffix in SAMPLE_SUFFIXES and p.exists():
         return p
-    for suffix in (".yaml", ".yml", ".json"):
-        cand = samples_dir() / kind / f"{name_or_path}{suffix}"
-        if cand.exists():
-            return cand
-    raise CellError(f"no {kind[:-1]} named {name_or_path!r} (looked in {kind}/ and as a path)")
+    files = sample_files(kind, workspace)
+    found = [f for f in files if f.name == name_or_path]
+    if len(found) > 1:
+        raise CellError(f"{kind[:-1]} {name_or_path!r} is ambiguous: "
+                        + " and ".join(f"{f.path} ({f.source})" for f in found) + f"; {_UNIQUE}")
+    if found:
+        return found[0].path
+    where = ", ".join(f"{root / kind}/" for _, root in sample_roots(workspace))
+    raise CellError(f"no {kind[:-1]} named {name_or_path!r} (looked in {where} and as a path)")
 
 
-def load_sample_file(name_or_path: str | Path, kind: str, model: type[BaseModel]):
-    """Load a ``samples/<kind>/`` file by name (or a path) and validate it with ``model``.
+def load_sample_file(name_or_path: str | Path, kind: str, model: type[BaseModel],
+                     workspace: Path | None = None):
+    """Load a ``<kind>/`` file by name on the search path (or a path); validate it with ``model``.
 
     The model gets the file's path as ``source``. Raises :class:`CellError` naming the
     file and, for invalid content, every bad field.
     """
-    path = resolve_sample(str(name_or_path), kind)
+    path = resolve_sample(str(name_or_path), kind, workspace)
     data = read_data_file(path)
     if not isinstance(data, dict):
         raise CellError(f"{path}: a {kind[:-1]} file must be a mapping at the top level")
@@ -406,15 +513,17 @@ def load_sample_file(name_or_path: str | Path, kind: str, model: type[BaseModel]
         raise CellError(format_validation_error(e, str(path))) from None
 
 
-def load_cell(name_or_path: str | Path) -> Cell:
-    """Load and validate a cell by name (``samples/cells/<name>.yaml``) or path."""
-    return load_sample_file(name_or_path, "cells", Cell)
+def load_cell(name_or_path: str | Path, workspace: Path | None = None) -> Cell:
+    """Load and validate a cell by name (``cells/<name>.yaml`` on the search path) or path."""
+    return load_sample_file(name_or_path, "cells", Cell, workspace)
 
 
-def list_cells() -> list[Path]:
-    """The shipped cell files."""
-    d = samples_dir() / "cells"
-    return sorted(p for p in d.iterdir() if p.suffix in (".yaml", ".yml", ".json"))
+def list_cells(workspace: Path | None = None) -> list[Path]:
+    """The cell files on the search path: shipped, workspace, ``KILOBOT_SAMPLES``.
+
+    See :func:`sample_files` for their names and sources.
+    """
+    return [f.path for f in sample_files("cells", workspace)]
 
 
 def robot_files(spec: RobotSpec, cell_source: str | None = None) -> tuple[Path, Path, list[Path], str]:
@@ -475,7 +584,20 @@ def _docs() -> str:
         "Cell file reference", "planner/cell.py",
         "A cell file (YAML or JSON) describes one workstation. Units: metres, radians, "
         "seconds; poses are `{position: [x, y, z], orientation: [w, x, y, z]}` in the world "
-        "frame unless a field says otherwise. See `samples/cells/` for complete examples.",
+        "frame unless a field says otherwise. See `samples/cells/` for complete examples.\n\n"
+        "**Where cells are found.** A program names its cell by file name (`ur5_bin` for "
+        "`ur5_bin.yaml`). The name is looked up in the shipped `samples/cells/`, then in the "
+        "workspace's `cells/` (`KILOBOT_WORKSPACE` or `kilobot serve --workspace`), then in the "
+        "`cells/` of every folder of `KILOBOT_SAMPLES` (separated by `:`, on Windows `;`). "
+        "A name is never shadowed: a name that two files have is refused, "
+        "naming both, so a program means the same cell wherever it runs — give your cell a "
+        "name of its own. `kilobot cells`, `GET /api/cells` and the IDE list every cell with "
+        "its source (`shipped`, `workspace` or the folder).\n\n"
+        "**Named frames.** Every obstacle, bin, pallet and conveyor is also a frame a pose in "
+        "a program may be given in (`frame: tray`): an obstacle's frame is its shape's centre, "
+        "a bin's the centre of its inner floor, a pallet's the centre of its top, a conveyor's "
+        "the centre of its belt. Moving the object in the cell file moves those targets with "
+        "it. `world` is the world frame; no object may be called so.",
         [Cell, RobotSpec, SuctionTool, ParallelJawTool, SuctionZone, ToolGeometry, Obstacle,
          Bin, Pallet, Conveyor, Camera, Device, BoxShape, CylinderShape, SphereShape, MeshShape,
          Pose])

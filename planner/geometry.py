@@ -54,6 +54,36 @@ class Pose(BaseModel):
         return cls(position=tuple(float(c) for c in T[:3, 3]), orientation=matrix_to_quat(T[:3, :3]))
 
 
+WORLD_FRAME = "world"
+"""Name of the world frame (the default frame of every pose)."""
+
+
+class FramedPose(Pose):
+    """A pose in a named frame of the cell: ``world`` (the default) or a cell object."""
+
+    frame: str = Field(
+        WORLD_FRAME, min_length=1, max_length=64,
+        description="Frame the pose is given in: `world` (the default), or the name of an "
+        "obstacle, bin, pallet or conveyor of the cell (its frame: an obstacle's shape centre, "
+        "a bin's inner floor centre, a pallet's top centre, a conveyor's belt centre). It is "
+        "turned into a world pose with that object's pose in the cell, so moving the object in "
+        "the cell file moves every pose given in its frame.")
+
+    def in_world(self, T_world_frame: np.ndarray | None) -> Pose:
+        """This pose in the world, given the pose of its frame (4x4 ``T_world_frame``)."""
+        if self.frame == WORLD_FRAME:
+            return Pose(position=self.position, orientation=self.orientation)
+        return Pose.from_matrix(T_world_frame @ self.matrix())
+
+    @classmethod
+    def from_world(cls, pose: Pose, frame: str, T_world_frame: np.ndarray) -> FramedPose:
+        """The world pose ``pose`` expressed in ``frame`` (whose world pose is ``T_world_frame``)."""
+        if frame == WORLD_FRAME:
+            return cls(position=pose.position, orientation=pose.orientation)
+        rel = Pose.from_matrix(inverse(T_world_frame) @ pose.matrix())
+        return cls(position=rel.position, orientation=rel.orientation, frame=frame)
+
+
 def quat_to_matrix(q) -> np.ndarray:
     """Rotation matrix of a unit quaternion ``[w, x, y, z]``."""
     w, x, y, z = (float(c) for c in q)

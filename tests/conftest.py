@@ -13,7 +13,22 @@ TEST_OVERRUN_SLACK_S = 5.0
 
 
 @pytest.fixture(scope="session", autouse=True)
-def _compiled_planner_kernels():
+def _own_workspace(tmp_path_factory):
+    """Point the default workspace at an empty folder: cells and scenes are looked up in the
+    workspace too, and the tests must not see the cells of whoever runs them."""
+    import os
+
+    old = os.environ.get("KILOBOT_WORKSPACE")
+    os.environ["KILOBOT_WORKSPACE"] = str(tmp_path_factory.mktemp("default_workspace"))
+    yield
+    if old is None:
+        os.environ.pop("KILOBOT_WORKSPACE", None)
+    else:
+        os.environ["KILOBOT_WORKSPACE"] = old
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _compiled_planner_kernels(_own_workspace):
     from interpreter.preplan import _build_planner
     from planner.cell import load_cell
 

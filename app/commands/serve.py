@@ -16,8 +16,8 @@ def register(sub) -> None:
                    help="address to listen on (default 127.0.0.1; anything else needs --token)")
     p.add_argument("--port", type=int, default=8000, help="port (default 8000; 0 picks a free one)")
     p.add_argument("--workspace", default=None,
-                   help="folder of the programs (default: $KILOBOT_WORKSPACE or the user's "
-                        "data folder)")
+                   help="folder of the programs, and of your own cells/ and scenes/ "
+                        "(default: $KILOBOT_WORKSPACE or the user's data folder)")
     p.add_argument("--token", default=os.environ.get("KILOBOT_TOKEN"),
                    help="shared secret required from every client (default $KILOBOT_TOKEN); "
                         "use `--token auto` to generate one")
@@ -33,7 +33,7 @@ def run(args) -> int:
 
     from app.main import AppConfig, create_app
     from app.security import SecurityConfig, is_loopback
-    from app.store import default_workspace
+    from planner.cell import default_workspace
 
     token = args.token
     if token == "auto":
@@ -45,9 +45,9 @@ def run(args) -> int:
         print(f"kilobot serve: {e}", file=sys.stderr)
         return 2
     ws = Path(args.workspace).expanduser() if args.workspace else default_workspace()
-    # The default program (bin_picking) runs on ur5_bin: build its planner while the page loads.
+    # Build the planner of the first program's cell while the page loads.
     app = create_app(AppConfig(workspace=ws, security=sec, scene3d=not args.no_3d,
-                               warm_cells=("ur5_bin",)))
+                               warm_default=True))
 
     sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

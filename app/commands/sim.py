@@ -7,7 +7,7 @@ import contextlib
 import signal
 import sys
 
-from planner.cell import CellError, load_cell
+from planner.cell import CellError, list_cells, load_cell
 
 
 def register(sub) -> None:
@@ -18,14 +18,14 @@ def register(sub) -> None:
     )
     p.add_argument("--cell", default="ur5_bin", help="cell name or file (default: ur5_bin)")
     p.add_argument("--scene", default=None,
-                   help="scene name or file (default: the first shipped scene for the cell; "
+                   help="scene name or file (default: the first scene that serves the cell; "
                    "`none` for an empty world)")
     p.add_argument("--host", default="127.0.0.1", help="address to bind (default: 127.0.0.1)")
     p.add_argument("--port", type=int, default=8765, help="TCP port, 0 for any free one (default: 8765)")
     p.add_argument("--seed", type=int, default=None, help="random seed (default: the scene's)")
     p.add_argument("--time-scale", type=float, default=1.0,
                    help="wall seconds per simulated second; 0 = instantaneous (default: 1)")
-    p.add_argument("--list", action="store_true", help="list the shipped scenes and exit")
+    p.add_argument("--list", action="store_true", help="list the scenes (shipped, workspace, KILOBOT_SAMPLES) and exit")
     p.set_defaults(func=run)
 
 
@@ -33,6 +33,12 @@ def _list() -> int:
     from app.sim import list_scenes, load_scene
 
     status = 0
+    cells = []
+    for path in list_cells():
+        try:
+            cells.append(load_cell(path))
+        except CellError:
+            continue  # `kilobot cells` reports it
     for path in list_scenes():
         try:
             s = load_scene(path)
@@ -40,7 +46,8 @@ def _list() -> int:
             print(e, file=sys.stderr)
             status = 1
             continue
-        print(f"{s.name:<16} {s.cell:<20} {s.description}")
+        serves = ", ".join(c.name for c in cells if not s.check_cell(c)) or "(no cell)"
+        print(f"{path.stem:<16} {serves:<28} {s.description}")
     return status
 
 
@@ -52,7 +59,7 @@ def run(args) -> int:
     try:
         cell = load_cell(args.cell)
         if args.scene is None:
-            scene = default_scene(cell.name)
+            scene = default_scene(cell)
         elif args.scene.lower() == "none":
             scene = None
         else:

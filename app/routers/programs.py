@@ -43,7 +43,7 @@ def list_programs(store: Store) -> ProgramList:
     """Every program of the workspace with its current revision."""
     return ProgramList(
         programs=[ProgramInfo(name=n, revision=store.revision(n)) for n in store.names()],
-        workspace=str(store.root))
+        workspace=str(store.root), default=store.default_program())
 
 
 @router.get("/{name}", response_model=StoredProgram, summary="Get a program")

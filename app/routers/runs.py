@@ -75,12 +75,14 @@ class ManagedRun:
 class RunManager:
     """The runs of this server process."""
 
-    def __init__(self, scene=None, records: Path | None = None):
+    def __init__(self, scene=None, records: Path | None = None, workspace: Path | None = None):
         from interpreter.preplan import PlannerPool
 
         self.runs: dict[str, ManagedRun] = {}
         self.scene = scene
         self.records = records
+        #: The workspace whose ``cells/`` and ``scenes/`` names are also looked up in.
+        self.workspace = workspace
         # One planner worker for every run of this server: its planners are built once per
         # cell (the worker process starts on the first plan, or when warmed).
         self.planner_pool = PlannerPool()
@@ -140,14 +142,14 @@ class RunManager:
         if req.scene is not None and not NAME_RE.match(str(req.scene)):
             raise HTTPException(422, f"`scene` must be the name of a scene of the server "
                                      f"(got {str(req.scene)[:80]!r})")
-        result = compile_document(program)
+        result = compile_document(program, self.workspace)
         if not result.ok:
             raise HTTPException(422, {
                 "message": "the program has errors; fix them before running it",
                 "diagnostics": [_as_dict(d) for d in result.diagnostics]})
         run = Run(result.program, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
                   preplan=req.preplan, max_steps=req.max_steps, run_id=uuid.uuid4().hex[:12],
-                  planner_pool=self.planner_pool)
+                  planner_pool=self.planner_pool, workspace=self.workspace)
         rid = run.id
         m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
                        scene=req.scene, run=run, cell=program.get("cell"))
@@ -229,14 +231,44 @@ class RunManager:
         self.planner_pool.close()
 
     async def warm(self, cell_name: str) -> None:
-        """Build the planner of a cell in the worker now, so the first run starts at once."""
+        """Build the planner of a cell in the worker now, so the first run starts at once.
+
+        A cell that cannot be loaded or built is logged in one line (its first run will
+        report it in full).
+        """
         from planner.cell import load_cell
 
         try:
-            seconds = await self.planner_pool.warm(load_cell(cell_name))
+            cell = await asyncio.to_thread(load_cell, cell_name, self.workspace)
+            seconds = await self.planner_pool.warm(cell)
             log.info("planner for cell %s ready in %.1f s", cell_name, seconds)
-        except Exception:
-            log.exception("cannot prepare the planner for cell %s", cell_name)
+        except asyncio.CancelledError:
+            raise
+        except Exception as e:  # noqa: BLE001 - warming is only a head start
+            log.warning("planner for cell %r not prepared: %s", cell_name,
+                        " ".join(f"{type(e).__name__}: {e}".split()))
+
+    async def warm_program(self, store: Any, name: str | None) -> None:
+        """Build the planner of the cell that program ``name`` (of ``store``) names.
+
+        Found from the program's data; a program that cannot be read, or names no cell by
+        name, is logged in one line.
+        """
+        from app.store import NAME_RE
+
+        if name is None:
+            return
+        try:
+            program = store.get(name).program
+        except (StoreError, OSError) as e:
+            log.warning("planner not prepared: program %r cannot be read: %s", name, e)
+            return
+        cell = program.get("cell") if isinstance(program, dict) else None
+        if not isinstance(cell, str) or not NAME_RE.match(cell):
+            log.warning("planner not prepared: program %r names no cell by name (cell: %r)",
+                        name, cell)
+            return
+        await self.warm(cell)
 
 
 def _alive_elsewhere(record: dict) -> bool:

@@ -133,8 +133,12 @@ def views(scene: Scene) -> ViewsResponse:
 
 @router.get("/api/scene/joints", response_model=JointsResponse, tags=["scene"],
             summary="Robot's current joints (teach)")
-def joints(scene: Scene, cell: str | None = None) -> JointsResponse:
-    """The joints the robot is at: the last run's robot position, else the cell's home."""
+def joints(scene: Scene, cell: str | None = None, frame: str = "world") -> JointsResponse:
+    """The joints the robot is at: the last run's robot position, else the cell's home.
+
+    ``frame``: a named frame of the cell (e.g. `tray`) the TCP pose is given in (default
+    the world), as a pose parameter in that frame holds it.
+    """
     s = _need(scene)
     if cell:
         from app.store import NAME_RE
@@ -143,7 +147,9 @@ def joints(scene: Scene, cell: str | None = None) -> JointsResponse:
             raise HTTPException(400, f"`cell` must be the name of a cell (got {cell[:80]!r})")
         s.show_cell(cell)
     try:
-        return JointsResponse(**s.current_joints())
+        return JointsResponse(**s.current_joints(frame))
+    except KeyError as e:
+        raise HTTPException(404, str(e.args[0])) from None
     except LookupError as e:
         raise HTTPException(409, str(e)) from None
 

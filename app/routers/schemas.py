@@ -24,6 +24,8 @@ class ProgramList(BaseModel):
 
     programs: list[ProgramInfo] = Field(..., description="Stored programs, sorted by name.")
     workspace: str = Field(..., description="Workspace folder the programs live in.")
+    default: str | None = Field(
+        None, description="The program the IDE opens when its address names none.")
 
 
 class StoredProgram(BaseModel):
@@ -84,24 +86,49 @@ class CompileResponse(BaseModel):
     diagnostics: list[Diagnostic] = Field(..., description="Every problem found.")
 
 
-class CellInfo(BaseModel):
-    """One shipped cell."""
+SOURCE_DESCRIPTION = ("Where the file comes from: `shipped` (the samples of KiloBot), "
+                      "`workspace` (the workspace's folder), or the `KILOBOT_SAMPLES` folder.")
 
-    name: str = Field(..., description="Cell name, as programs name it.")
+
+class CellInfo(BaseModel):
+    """One cell on the search path (shipped, workspace, KILOBOT_SAMPLES)."""
+
+    name: str = Field(..., description="Cell name, as programs name it (its file name).")
+    source: str = Field(..., description=SOURCE_DESCRIPTION)
     description: str = Field("", description="What the cell is for.")
-    robot: str = Field(..., description="Robot model.")
-    tools: list[str] = Field(..., description="Tool names, in index order.")
-    devices: list[str] = Field(..., description="Service ids of the cell's devices.")
+    robot: str = Field("", description="Robot model.")
+    tools: list[str] = Field(default_factory=list, description="Tool names, in index order.")
+    devices: list[str] = Field(default_factory=list,
+                               description="Service ids of the cell's devices.")
+    frames: list[str] = Field(
+        default_factory=list,
+        description="Named frames a pose may be given in: `world`, then the cell's obstacles, "
+                    "bins, pallets and conveyors.")
+    error: str | None = Field(
+        None, description="Why programs cannot use this cell (it does not load, or its name "
+                          "is taken twice); None when they can.")
 
 
 class SceneInfo(BaseModel):
-    """One shipped scene (objects to place in a cell for a simulated run)."""
+    """One scene on the search path (objects to place in a cell for a simulated run)."""
 
-    name: str = Field(..., description="Scene name.")
-    cell: str | None = Field(None, description="Cell the scene is made for, if it says.")
+    name: str = Field(..., description="Scene name, as runs name it (its file name).")
+    source: str = Field(..., description=SOURCE_DESCRIPTION)
+    cell: str | None = Field(
+        None, description="The cell the scene names as the one it is written for, if any "
+                          "(it is that cell's default scene; other cells may use it too).")
     description: str = Field("", description="What the scene contains.")
     object_types: list[str] = Field(default_factory=list,
                                     description="Names of the scene's object types.")
+    needs: dict[str, list[str]] = Field(
+        default_factory=dict,
+        description="What a cell must have for this scene: names by kind (`bin`, `pallet`, "
+                    "`conveyor`, `obstacle`, `tool`).")
+    cells: list[str] = Field(
+        default_factory=list, description="The cells (of those listed) that have all it needs.")
+    error: str | None = Field(
+        None, description="Why runs cannot use this scene (it does not load, or its name is "
+                          "taken twice); None when they can.")
 
 
 class RunRequest(BaseModel):
@@ -146,7 +173,8 @@ class JointsResponse(BaseModel):
     joint_names: list[str] = Field(..., description="Joint names in the robot's order.")
     positions: list[float] = Field(..., description="Joint positions, radians.")
     tcp_pose: dict[str, Any] | None = Field(
-        None, description="World pose of the active tool's TCP at those joints.")
+        None, description="Pose of the active tool's TCP at those joints: in the world, or in "
+                          "the frame asked for (then it names its `frame`).")
     source: str = Field(..., description="`run` (from the robot service) or `home` (the cell's).")
 
 

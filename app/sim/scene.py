@@ -1,6 +1,9 @@
 """Scenes: the objects a simulated cell starts with, and how they are arranged.
 
-A scene file (``samples/scenes/*.yaml``, YAML or JSON) is validated by :class:`Scene`.
+A scene file (``scenes/*.yaml`` on the search path of :func:`planner.cell.resolve_sample`:
+the shipped samples, the workspace, ``KILOBOT_SAMPLES``; YAML or JSON) is validated by
+:class:`Scene`. A scene names the cell objects it uses (a bin, a pallet…), so it serves
+every cell that has them (:meth:`Scene.check_cell`).
 Field descriptions are the documentation (``docs/scenes.md`` is generated from them
 by ``scripts/generate.py``). See :func:`load_scene`.
 """
@@ -16,10 +19,11 @@ from interpreter.protocol import Grasp, Symmetry
 from planner.cell import (
     BoxShape,
     Cell,
+    CellError,
     CylinderShape,
     load_sample_file,
     model_reference,
-    samples_dir,
+    sample_files,
 )
 
 
@@ -122,7 +126,11 @@ class Scene(_Strict):
 
     name: str = Field(..., description="Scene name; `kilobot sim --scene` and runs refer to it.")
     description: str = Field("", description="What this scene is for.")
-    cell: str = Field(..., description="Name of the cell this scene is for.")
+    cell: str | None = Field(None, description=(
+        "Optional: the cell this scene is written for; it is then that cell's default scene. "
+        "It does not limit the cells the scene serves: those are every cell that has the "
+        "objects its spawns name (bins, pallets, conveyors, obstacles) and the tools its "
+        "grasps name."))
     seed: int = Field(0, description="Seed of every random choice (placement, noise, shaking).")
     pose_noise: PoseNoise = Field(default_factory=PoseNoise, description="Perception pose noise.")
     occlusion: bool = Field(False, description=(
@@ -163,53 +171,79 @@ class Scene(_Strict):
                 return t
         raise KeyError(name)
 
+    def needs(self) -> dict[str, list[str]]:
+        """What a cell must have for this scene: names by kind (``bin``, ``pallet``,
+        ``conveyor``, ``obstacle``, ``tool``), each sorted."""
+        need: dict[str, set[str]] = {k: set() for k in ("bin", "pallet", "conveyor",
+                                                         "obstacle", "tool")}
+        for s in self.spawns:
+            if isinstance(s, BinSpawn):
+                need["bin"].add(s.bin)
+            elif isinstance(s, PalletSpawn):
+                need["pallet"].add(s.pallet)
+            elif isinstance(s, ConveyorSpawn):
+                need["conveyor"].add(s.conveyor)
+            else:
+                need["obstacle"].add(s.obstacle)
+        for t in self.object_types:
+            need["tool"].update(g.tool for g in t.grasps)
+        return {k: sorted(v) for k, v in need.items()}
+
     def check_cell(self, cell: Cell) -> list[str]:
-        """Problems of using this scene with ``cell`` (names it refers to that the cell lacks)."""
+        """Problems of using this scene with ``cell``: the objects and tools it names that the
+        cell lacks (empty: the scene serves the cell)."""
         problems = []
-        if cell.name != self.cell:
-            problems.append(f"scene {self.name!r} is for cell {self.cell!r}, not {cell.name!r}")
         tools = {t.name for t in cell.tools}
         for t in self.object_types:
             for g in t.grasps:
                 if g.tool not in tools:
-                    problems.append(f"object type {t.name!r}: grasp {g.id!r} names unknown tool {g.tool!r}")
-        obstacles = {o.name for o in cell.obstacles}
+                    problems.append(f"object type {t.name!r}: grasp {g.id!r} names tool "
+                                    f"{g.tool!r}, which cell {cell.name!r} does not have")
         for i, s in enumerate(self.spawns):
             if isinstance(s, BinSpawn) and s.bin not in {b.name for b in cell.bins}:
-                problems.append(f"spawns.{i}: the cell has no bin {s.bin!r}")
+                problems.append(f"spawns.{i}: cell {cell.name!r} has no bin {s.bin!r}")
             if isinstance(s, PalletSpawn) and s.pallet not in {p.name for p in cell.pallets}:
-                problems.append(f"spawns.{i}: the cell has no pallet {s.pallet!r}")
+                problems.append(f"spawns.{i}: cell {cell.name!r} has no pallet {s.pallet!r}")
             if isinstance(s, ConveyorSpawn) and s.conveyor not in {c.name for c in cell.conveyors}:
-                problems.append(f"spawns.{i}: the cell has no conveyor {s.conveyor!r}")
+                problems.append(f"spawns.{i}: cell {cell.name!r} has no conveyor {s.conveyor!r}")
             if isinstance(s, SurfaceSpawn):
                 obs = next((o for o in cell.obstacles if o.name == s.obstacle), None)
-                if s.obstacle not in obstacles:
-                    problems.append(f"spawns.{i}: the cell has no obstacle {s.obstacle!r}")
-                elif not isinstance(obs.shape, BoxShape):  # type: ignore[union-attr]
+                if obs is None:
+                    problems.append(f"spawns.{i}: cell {cell.name!r} has no obstacle "
+                                    f"{s.obstacle!r}")
+                elif not isinstance(obs.shape, BoxShape):
                     problems.append(f"spawns.{i}: obstacle {s.obstacle!r} is not a box")
         return problems
 
 
-def load_scene(name_or_path: str | Path) -> Scene:
-    """Load and validate a scene by name (``samples/scenes/<name>.yaml``) or path."""
-    return load_sample_file(name_or_path, "scenes", Scene)
+def load_scene(name_or_path: str | Path, workspace: Path | None = None) -> Scene:
+    """Load and validate a scene by name (``scenes/<name>.yaml`` on the search path) or path."""
+    return load_sample_file(name_or_path, "scenes", Scene, workspace)
 
 
-def list_scenes() -> list[Path]:
-    """The shipped scene files."""
-    d = samples_dir() / "scenes"
-    if not d.is_dir():
-        return []
-    return sorted(p for p in d.iterdir() if p.suffix in (".yaml", ".yml", ".json"))
+def list_scenes(workspace: Path | None = None) -> list[Path]:
+    """The scene files on the search path (shipped, workspace, ``KILOBOT_SAMPLES``)."""
+    return [f.path for f in sample_files("scenes", workspace)]
 
 
-def default_scene(cell_name: str) -> Scene | None:
-    """The first shipped scene (by file name) for the cell ``cell_name``, if any."""
-    for p in list_scenes():
-        s = load_scene(p)
-        if s.cell == cell_name:
-            return s
-    return None
+def default_scene(cell: Cell, workspace: Path | None = None) -> Scene | None:
+    """The scene a run of ``cell`` uses when it names none, if any serves the cell.
+
+    Among the scenes that serve the cell (:meth:`Scene.check_cell`), one that names the
+    cell in ``cell`` comes first; else the first in search-path order (shipped, workspace,
+    ``KILOBOT_SAMPLES``; by file name within a folder). Files that do not load are skipped.
+    """
+    fitting = []
+    for p in list_scenes(workspace):
+        try:
+            s = load_scene(p)
+        except CellError:
+            continue
+        if not s.check_cell(cell):
+            if s.cell == cell.name:
+                return s
+            fitting.append(s)
+    return fitting[0] if fitting else None
 
 
 def _docs() -> str:
@@ -223,6 +257,12 @@ def _docs() -> str:
         "into the object (so a top suction grasp of a box of height h is "
         "`{position: [0, 0, h/2], orientation: [0, 1, 0, 0]}`).\n\n"
         "Spawns are placed in order with the scene's seed; objects never interpenetrate. "
-        "`kilobot sim --scene NAME` serves a scene.",
+        "`kilobot sim --scene NAME` serves a scene.\n\n"
+        "A scene is not tied to one cell: it names the objects it uses — the bins, pallets, "
+        "conveyors and obstacles of its spawns, the tools of its grasps — and serves every "
+        "cell that has them. A run that names no scene takes the first scene that serves its "
+        "cell (one whose `cell` names that cell first). Scene files are found like cell files: "
+        "in the shipped `samples/scenes/`, the workspace's `scenes/` and the `scenes/` of "
+        "every `KILOBOT_SAMPLES` folder; a name used twice is refused.",
         [Scene, PoseNoise, ObjectType, Grasp, Symmetry, Count, BinSpawn, PalletSpawn,
          ConveyorSpawn, SurfaceSpawn])

@@ -135,7 +135,8 @@ class World:
         if scene is not None:
             problems = scene.check_cell(cell)
             if problems:
-                raise SpawnError("; ".join(problems))
+                raise SpawnError(f"scene {scene.name!r} does not serve cell {cell.name!r}: "
+                                 + "; ".join(problems))
         self.cell = cell
         self.scene = scene
         self.seed = seed if seed is not None else (scene.seed if scene else 0)

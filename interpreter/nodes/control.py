@@ -29,7 +29,11 @@ class RoutineEntry(NodeType):
 
 
 class PlanRoutineEntry(RoutineEntry):
-    """Where a plan-routine starts: the planner plans from here to a RoutineExit at once."""
+    """Where a plan-routine starts: the planner plans from here to a RoutineExit at once.
+
+    The routine may set `plan_budget_s` (beside `kind: plan`): the time the planner may
+    take for one invocation (see *Plan budget* at the top of this page).
+    """
 
     type = "PlanRoutineEntry"
     title = "Plan-routine entry"

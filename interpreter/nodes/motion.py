@@ -23,7 +23,7 @@ from pydantic import Field, field_validator, model_validator
 from interpreter.registry import NodeError, NodeType, Params, Port
 from interpreter.variables import CannotSimulate, check_simulable, perception_var
 from planner import actions as A
-from planner.geometry import Pose
+from planner.geometry import WORLD_FRAME, FramedPose, Pose
 from planner.motion import TrajectoryConfig
 
 #: Built-in variables every motion node may change (through the plan's ``state_after``).
@@ -87,6 +87,46 @@ def _cfg(p: Any) -> TrajectoryConfig:
     return p.trajectory_config
 
 
+# -- poses in named frames ---------------------------------------------------------------
+
+
+def check_frame(cell: Any, pose: Any, param: str) -> list[tuple[str, str, str]]:
+    """The problem of a pose parameter whose ``frame`` the cell does not have (or none)."""
+    if not isinstance(pose, FramedPose):
+        return []
+    names = list(cell.frames())
+    if pose.frame in names:
+        return []
+    return [("E_BAD_PARAM", f"{param}.frame", f"no frame {pose.frame!r} in cell {cell.name!r} "
+             f"(frames: {', '.join(names)})")]
+
+
+def world_pose(pose: Any, variables: dict[str, Any], where: str) -> Any:
+    """A pose given in a named frame (a FramedPose, or a pose dict with ``frame``) in the world.
+
+    The frame's pose comes from ``static_env.frames`` (the cell's named frames). Anything
+    else is returned as it is (the planner checks it). Raises
+    :class:`planner.actions.ActionError` naming ``where`` for an unknown frame.
+    """
+    if isinstance(pose, dict) and "frame" in pose:
+        try:
+            pose = FramedPose.model_validate(pose)
+        except ValueError as e:
+            raise A.ActionError(f"{where}: not a pose: {e}") from None
+    if not isinstance(pose, FramedPose):
+        return pose
+    if pose.frame == WORLD_FRAME:
+        return pose.in_world(None)
+    env = variables.get("static_env")
+    frames = env.get("frames") if isinstance(env, dict) else None
+    frame = frames.get(pose.frame) if isinstance(frames, dict) else None
+    if frame is None:
+        known = ", ".join(frames) if isinstance(frames, dict) else "none known"
+        raise A.ActionError(f"{where}.frame: no frame {pose.frame!r} in the cell "
+                            f"(frames: {known})")
+    return pose.in_world(Pose.model_validate(frame).matrix())
+
+
 # -- movements ---------------------------------------------------------------------------
 
 
@@ -126,8 +166,9 @@ class MoveJoint(MotionNode):
 
 
 class MovePoseParams(Params):
-    target: Pose = Field(..., description=(
-        "Pose of the active tool's TCP to move to, in the world frame."))
+    target: FramedPose = Field(..., description=(
+        "Pose of the active tool's TCP to move to, in the world frame or in the frame of a "
+        "cell object named by its `frame` (e.g. above the tray)."))
     trajectory_config: TrajectoryConfig = _config_field()
 
 
@@ -138,8 +179,12 @@ class MovePose(MotionNode):
     title = "Move to pose"
     Params = MovePoseParams
 
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        return check_frame(cell, self.params.target, "target")
+
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
-        return A.MovePose(label, target=self.params.target, cfg=_cfg(self.params))
+        return A.MovePose(label, target=world_pose(self.params.target, variables, "target"),
+                          cfg=_cfg(self.params))
 
 
 class RelativeMoveParams(Params):
@@ -165,12 +210,13 @@ class RelativeMove(MotionNode):
 
 
 class MoveToObjectPoseParams(Params):
-    target: Pose | dict[str, Pose] | None = Field(None, description=(
-        "World pose for the picked object's centre, or a map from object type to pose "
-        "(the type of the first picked object chooses)."))
+    target: FramedPose | dict[str, FramedPose] | None = Field(None, description=(
+        "Pose for the picked object's centre, or a map from object type to pose (the type of "
+        "the first picked object chooses); each in the world frame or in the frame of a cell "
+        "object named by its `frame` (e.g. a slot of the tray)."))
     target_var: str | None = Field(None, description=(
-        "Variable holding the target instead (a pose or a map type → pose), e.g. computed "
-        "by a SetVariable from a counter; used when set."))
+        "Variable holding the target instead (a pose or a map type → pose, each may name its "
+        "`frame`), e.g. computed by a SetVariable from a counter; used when set."))
     trajectory_config: TrajectoryConfig = _config_field("planned")
 
     @model_validator(mode="after")
@@ -187,17 +233,29 @@ class MoveToObjectPose(MotionNode):
     title = "Move object to pose"
     Params = MoveToObjectPoseParams
 
+    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        t = self.params.target
+        if isinstance(t, dict):
+            return [p for k, v in t.items() for p in check_frame(cell, v, f"target.{k}")]
+        return check_frame(cell, t, "target")
+
     def reads(self) -> set[str]:
         return {self.params.target_var} if self.params.target_var else set()
 
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
         target: Any = self.params.target
+        where = "target"
         if self.params.target_var:
             check_simulable(variables, [self.params.target_var])
             target = variables.get(self.params.target_var)
+            where = self.params.target_var
             if not isinstance(target, dict):
                 raise NodeError("E_BAD_PARAM", f"variable {self.params.target_var!r} does not "
                                 f"hold a pose (it holds {type(target).__name__})")
+        if isinstance(target, dict) and "position" not in target:  # object type → pose
+            target = {k: world_pose(v, variables, f"{where}.{k}") for k, v in target.items()}
+        else:
+            target = world_pose(target, variables, where)
         return A.MoveToObjectPose(label, target=target, cfg=_cfg(self.params))
 
 

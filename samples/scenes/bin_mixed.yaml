@@ -1,6 +1,5 @@
 name: bin_mixed
 description: Dual-tool bin picking — plates wider than the jaw's largest opening (suction only) mixed with thin pegs whose top is smaller than the suction cup (jaw only).
-cell: ur5_dual_tool
 seed: 3
 pose_noise: {position: 0.001, angle: 0.005}
 object_types:

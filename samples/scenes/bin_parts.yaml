@@ -1,6 +1,5 @@
 name: bin_parts
 description: Bin picking — twenty flat parts of two kinds dropped at random into the bin, for the suction cup.
-cell: ur5_bin
 seed: 7
 pose_noise: {position: 0.001, angle: 0.005}
 object_types:

@@ -1,6 +1,5 @@
 name: bin_tangled
 description: Bin picking with tangled parts — some parts lean against the walls with their grasp face turned to the wall, so nothing can pick them until the vibrator shakes the bin.
-cell: ur5_bin
 seed: 11
 object_types:
   - name: part_a

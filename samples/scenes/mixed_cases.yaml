@@ -1,6 +1,5 @@
 name: mixed_cases
 description: Mixed-case palletising — cases of three footprints (a full, a half and a quarter of 40 × 30 cm, all 20 cm high) arrive one at a time on the infeed conveyor, to be stacked on the pallet.
-cell: ur10_palletizing
 seed: 5
 object_types:
   - name: case_s

@@ -1,6 +1,5 @@
 name: pallet_layers
 description: Depalletising — three layers of 3 × 3 equal boxes on the pallet; the two-zone suction gripper can take one or two at a time.
-cell: ur10_depalletizing
 seed: 1
 occlusion: true  # the camera sees the top layer only, as a real one does
 object_types:

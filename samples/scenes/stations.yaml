@@ -1,6 +1,5 @@
 name: stations
 description: Station to station — four blocks on station_a to be carried over the screen to station_b.
-cell: ur5_stations
 seed: 2
 object_types:
   - name: block

@@ -1,6 +1,5 @@
 name: tray_pegs
 description: Small pegs standing in the table tray, for the Panda's hand.
-cell: panda_table
 seed: 4
 object_types:
   - name: peg

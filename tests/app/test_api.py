@@ -7,6 +7,7 @@ import os
 
 import pytest
 
+from planner.cell import samples_dir
 from tests.apiclient import make_client
 
 PROGRAM = {
@@ -152,15 +153,16 @@ def test_oversized_body_is_413(tmp_path):
 def test_samples_are_seeded_once(tmp_path, monkeypatch):
     samples = tmp_path / "samples"
     (samples / "programs").mkdir(parents=True)
-    (samples / "cells").symlink_to(os.path.join(os.path.dirname(__file__), "..", "..",
-                                                "samples", "cells"))
     (samples / "programs" / "demo.json").write_text(json.dumps(PROGRAM))
     monkeypatch.setenv("KILOBOT_SAMPLES", str(samples))
+    shipped = sorted(p.stem for p in (samples_dir() / "programs").glob("*.json"))
     with make_client(tmp_path, seed=True) as c:
-        assert [p["name"] for p in c.get("/api/programs").json()["programs"]] == ["demo"]
+        # KILOBOT_SAMPLES adds its programs to the shipped ones
+        names = [p["name"] for p in c.get("/api/programs").json()["programs"]]
+        assert names == sorted([*shipped, "demo"])
         c.delete("/api/programs/demo")
     with make_client(tmp_path, seed=True) as c:  # a deleted sample does not come back
-        assert c.get("/api/programs").json()["programs"] == []
+        assert [p["name"] for p in c.get("/api/programs").json()["programs"]] == shipped
 
 
 # --------------------------------------------------------------------------- catalog, compile

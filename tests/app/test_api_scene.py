@@ -138,3 +138,70 @@ def test_dragging_a_joint_target_solves_ik_near_the_old_joints(client):
     assert client.post("/api/scene/gizmo", json=far).json() == {"unreachable": True}
     # Showing the target does not change what "teach" reports.
     assert client.get("/api/scene/joints").json()["positions"] != pytest.approx(list(q))
+
+
+def test_a_pose_in_the_tray_frame_is_shown_and_dragged_in_that_frame(client):
+    import numpy as np
+
+    from planner.cell import load_cell
+    from planner.geometry import Pose
+
+    T_tray = load_cell("ur5_bin").frames()["tray"].matrix()
+    rel = {"position": [0.05, -0.02, 0.2], "orientation": [0.0, 1.0, 0.0, 0.0], "frame": "tray"}
+    sel = {"cell": "ur5_bin", "routine": "main", "node": "put", "param": "target",
+           "kind": "pose", "value": rel}
+    r = client.post("/api/scene/select", json=sel).json()
+    assert r["gizmo"] is True and r["frame"] == "tray"
+    want = T_tray @ Pose(position=rel["position"], orientation=rel["orientation"]).matrix()
+    assert np.allclose(r["pose"]["position"], want[:3, 3])  # the gizmo sits at the world pose
+    with client.websocket_connect("/api/scene/events", headers=HOST) as ws:
+        assert ws.receive_json()["type"] == "hello"
+        assert ws.receive_json()["type"] == "scene_status"
+        # drag 10 cm along world x: the parameter keeps its frame, the values are tray-relative
+        world = Pose.from_matrix(want)
+        moved = {"position": [world.position[0] + 0.1, world.position[1], world.position[2]],
+                 "orientation": list(world.orientation)}
+        assert client.post("/api/scene/gizmo", json=moved).status_code == 200
+        msg = ws.receive_json()
+    value = msg["value"]
+    assert msg["type"] == "param_edited" and value["frame"] == "tray"
+    expect = np.linalg.inv(T_tray) @ Pose(position=moved["position"],
+                                          orientation=moved["orientation"]).matrix()
+    assert np.allclose(value["position"], expect[:3, 3], atol=1e-5)
+    assert np.allclose(value["position"], [0.15, -0.02, 0.2], atol=1e-5)  # the tray is not turned
+    # a frame the cell does not have: no gizmo, and why
+    r = client.post("/api/scene/select", json={**sel, "value": {**rel, "frame": "shelf"}}).json()
+    assert r["gizmo"] is False and "shelf" in r["error"]
+    # teach in the frame: the TCP pose relative to the tray, naming it
+    j = client.get("/api/scene/joints?cell=ur5_bin&frame=tray").json()
+    w = client.get("/api/scene/joints?cell=ur5_bin").json()
+    assert j["tcp_pose"]["frame"] == "tray" and "frame" not in w["tcp_pose"]
+    back = T_tray @ Pose(position=j["tcp_pose"]["position"],
+                         orientation=j["tcp_pose"]["orientation"]).matrix()
+    assert np.allclose(back[:3, 3], w["tcp_pose"]["position"], atol=1e-6)
+    assert client.get("/api/scene/joints?cell=ur5_bin&frame=shelf").status_code == 404
+    client.post("/api/scene/select", json={"cell": "ur5_bin", "node": None})
+
+
+def test_a_cell_of_the_workspace_is_shown_and_reloaded_when_its_file_changes(client):
+    import yaml
+
+    from planner.cell import samples_dir
+
+    data = yaml.safe_load((samples_dir() / "cells" / "ur5_bin.yaml").read_text())
+    folder = client.app.state.store.root / "cells"
+    folder.mkdir(exist_ok=True)
+    path = folder / "my_cell.yaml"
+    path.write_text(yaml.safe_dump({**data, "name": "my_cell"}))
+    assert client.get("/api/scene/joints?cell=my_cell").status_code == 200
+    scene = client.app.state.scene
+    assert scene.cell.name == "my_cell"
+    tray = next(o for o in data["obstacles"] if o["name"] == "tray")
+    tray["pose"]["position"][0] += 0.2
+    path.write_text(yaml.safe_dump({**data, "name": "my_cell"}))
+    import os
+
+    st = path.stat()
+    os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a later edit
+    client.get("/api/scene/joints?cell=my_cell")
+    assert scene.cell.frames()["tray"].position[0] == tray["pose"]["position"][0]

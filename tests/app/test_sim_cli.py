@@ -79,7 +79,7 @@ def test_sim_with_a_bad_cell_or_scene_fails_clearly(capsys):
     assert main(["sim", "--cell", "no_such_cell", "--port", "0"]) == 1
     assert "no_such_cell" in capsys.readouterr().err
     assert main(["sim", "--cell", "ur10_palletizing", "--scene", "bin_parts", "--port", "0"]) == 1
-    assert "is for cell 'ur5_bin'" in capsys.readouterr().err
+    assert "cell 'ur10_palletizing' has no bin 'bin'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("bad", [["--time-scale", "-1"]])
@@ -91,3 +91,6 @@ def test_sim_lists_the_shipped_scenes(capsys):
     assert main(["sim", "--list"]) == 0
     out = capsys.readouterr().out
     assert "bin_parts" in out and "ur10_depalletizing" in out
+    # a scene lists every cell that has what it needs
+    line = next(x for x in out.splitlines() if x.startswith("bin_parts "))
+    assert "ur5_bin" in line and "ur5_dual_tool" in line and "panda_table" not in line

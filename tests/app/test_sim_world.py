@@ -7,19 +7,26 @@ import pytest
 
 from app.sim import Scene, SpawnError, World, list_scenes, load_scene
 from interpreter.protocol import PerceptionResult
-from planner.cell import CellError, SuctionTool, load_cell
+from planner.cell import Cell, CellError, SuctionTool, load_cell, samples_dir
 from planner.geometry import inverse, rot_z, translation
 from planner.robot import load_robot
 
 _robots: dict = {}
 
 
+def cell_of(scene) -> str:
+    """The first shipped cell a scene serves (scenes name what they need, not a cell)."""
+    return next(p.stem for p in sorted((samples_dir() / "cells").glob("*.yaml"))
+                if not scene.check_cell(load_cell(p)))
+
+
 def world(scene_name: str, seed=None) -> World:
     """The world of a shipped scene (robots loaded once per cell for speed)."""
     s = load_scene(scene_name)
-    if s.cell not in _robots:
-        _robots[s.cell] = load_robot(load_cell(s.cell))
-    return World(load_cell(s.cell), s, seed=seed, robot=_robots[s.cell])
+    cell = cell_of(s)
+    if cell not in _robots:
+        _robots[cell] = load_robot(load_cell(cell))
+    return World(load_cell(cell), s, seed=seed, robot=_robots[cell])
 
 
 def ports_of(tool):
@@ -108,9 +115,10 @@ def test_capture_sees_only_the_view_cone():
 def occluding(scene_name: str) -> World:
     s = load_scene(scene_name)
     s = s.model_copy(update={"occlusion": True})
-    if s.cell not in _robots:
-        _robots[s.cell] = load_robot(load_cell(s.cell))
-    return World(load_cell(s.cell), s, robot=_robots[s.cell])
+    cell = cell_of(s)
+    if cell not in _robots:
+        _robots[cell] = load_robot(load_cell(cell))
+    return World(load_cell(cell), s, robot=_robots[cell])
 
 
 def test_occlusion_shows_only_the_top_pallet_layer_until_it_is_taken():
@@ -245,9 +253,9 @@ def test_scene_errors_name_the_field(tmp_path):
         load_scene("no_such_scene")
 
 
-def test_scene_for_another_cell_or_overfull_bin_is_refused():
+def test_scene_for_a_cell_without_what_it_needs_or_overfull_bin_is_refused():
     s = load_scene("bin_parts")
-    with pytest.raises(SpawnError, match="is for cell 'ur5_bin'"):
+    with pytest.raises(SpawnError, match="cell 'ur5_stations' has no bin 'bin'"):
         World(load_cell("ur5_stations"), s)
     data = s.model_dump()
     data["object_types"].append({"name": "slab", "shape": {"type": "box", "half_extents": [0.3, 0.3, 0.01]}})
@@ -341,3 +349,54 @@ def test_captures_are_what_the_planner_reads(name):
     check_perception(cap)
     parsed = parse_perception(cap)
     assert len(parsed.objects) == len(cap["objects"])
+
+
+# --------------------------------------------------------------------------- scenes and cells
+
+
+def test_a_scene_names_what_it_needs_not_a_cell():
+    s = load_scene("bin_mixed")
+    assert s.cell is None
+    assert s.needs() == {"bin": ["bin"], "pallet": [], "conveyor": [], "obstacle": [],
+                         "tool": ["jaw", "suction"]}
+    assert s.check_cell(load_cell("ur5_dual_tool")) == []
+    problems = s.check_cell(load_cell("ur5_bin"))
+    assert len(problems) == 1 and "tool 'jaw'" in problems[0]
+    assert load_scene("stations").needs()["obstacle"] == ["station_a"]
+    assert load_scene("mixed_cases").needs()["conveyor"] == ["infeed"]
+
+
+def test_default_scene_is_the_first_that_serves_the_cell():
+    from app.sim import default_scene
+
+    expected = {"ur5_bin": "bin_parts", "ur5_dual_tool": "bin_mixed", "panda_table": "tray_pegs",
+                "ur10_palletizing": "mixed_cases", "ur10_depalletizing": "pallet_layers",
+                "ur5_stations": "stations"}
+    for cell, scene in expected.items():
+        assert default_scene(load_cell(cell)).name == scene, cell
+
+
+def test_a_user_cell_gets_the_scenes_it_has_the_objects_for(tmp_path):
+    import yaml
+
+    from app.sim import default_scene, list_scenes
+
+    ws = tmp_path / "ws"
+    data = yaml.safe_load((samples_dir() / "cells" / "ur5_bin.yaml").read_text())
+    (ws / "cells").mkdir(parents=True)
+    (ws / "cells" / "my_cell.yaml").write_text(yaml.safe_dump({**data, "name": "my_cell"}))
+    mine = load_cell("my_cell", ws)
+    assert default_scene(mine, ws).name == "bin_parts"
+    # a scene that names the cell (the old `cell` field, still read) is its default
+    scene = yaml.safe_load((samples_dir() / "scenes" / "bin_tangled.yaml").read_text())
+    (ws / "scenes").mkdir()
+    (ws / "scenes" / "my_tangle.yaml").write_text(yaml.safe_dump(
+        {**scene, "name": "my_tangle", "cell": "my_cell"}))
+    assert (ws / "scenes" / "my_tangle.yaml") in list_scenes(ws)
+    assert default_scene(mine, ws).name == "my_tangle"
+    assert default_scene(load_cell("ur5_bin"), ws).name == "bin_parts"
+    # a cell without a bin has no bin scene
+    nobin = Cell.model_validate({**data, "name": "no_bin", "bins": [], "devices": []})
+    assert default_scene(nobin, ws) is None
+    w = World(mine, load_scene("my_tangle", ws), robot=_robots.get("ur5_bin"))
+    assert w.objects

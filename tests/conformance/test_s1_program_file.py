@@ -91,6 +91,27 @@ def test_cell_by_name_or_by_path(tmp_path):
     assert not compile_program(missing).ok
 
 
+def test_cell_by_name_from_the_workspace_or_kilobot_samples(tmp_path, monkeypatch):
+    """§1 `cell`: a name is looked up in the shipped cells, the workspace's `cells/` and the
+    `cells/` of every KILOBOT_SAMPLES folder; a name two files have is refused."""
+    text = (samples_dir() / "cells" / "ur5_bin.yaml").read_text()
+    ws, extra = tmp_path / "ws", tmp_path / "extra"
+    for folder, name in ((ws, "mine"), (extra, "theirs"), (extra, "mine")):
+        (folder / "cells").mkdir(parents=True, exist_ok=True)
+        (folder / "cells" / f"{name}.yaml").write_text(text.replace("name: ur5_bin",
+                                                                    f"name: {name}"))
+    prog = main(["e:RoutineEntry", "x:RoutineExit"], ["e.next>x"])
+    monkeypatch.setenv("KILOBOT_WORKSPACE", str(ws))
+    monkeypatch.setenv("KILOBOT_SAMPLES", str(extra))
+    assert compile_program({**prog, "cell": "ur5_bin"}).ok
+    assert compile_program({**prog, "cell": "theirs"}).ok
+    (d,) = compile_program({**prog, "cell": "mine"}).diagnostics
+    assert d.code == "E_UNKNOWN_CELL" and "ambiguous" in d.message
+    assert str(ws / "cells" / "mine.yaml") in d.message
+    assert str(extra / "cells" / "mine.yaml") in d.message
+    assert compile_program({**prog, "cell": "mine"}, workspace=tmp_path / "other").ok
+
+
 def test_several_edges_into_one_node():
     prog = main(["e:RoutineEntry", ("b", "Branch", {"condition": "True"}),
                  ("a", "SetVariable", {"var": "v", "value": "1"}), "x:RoutineExit"],

@@ -279,6 +279,9 @@ def _plan_with(node, cell="ur5_bin"):
     (("m", "MoveJoint", {"target": [0.0] * 6}), "panda_table"),
     (("m", "PalletizationMove", {"pallet": "nope"}), "ur10_palletizing"),
     (("m", "MoveToPick", {"filters": {"tool": "hammer"}}), "ur5_bin"),
+    (("m", "MovePose", {"target": {"position": [0, 0, 0.2], "frame": "pallet"}}), "ur5_bin"),
+    (("m", "MoveToObjectPose", {"target": {"position": [0, 0, 0.2], "frame": "tray"}}),
+     "ur10_palletizing"),
 ])
 def test_parameters_that_do_not_fit_the_cell_are_bad_params(node, cell):
     (d,) = find(_plan_with(node, cell), "E_BAD_PARAM")
@@ -291,6 +294,11 @@ def test_parameters_that_do_not_fit_the_cell_are_bad_params(node, cell):
      "panda_table"),
     (("m", "PalletizationMove", {"pallet": "pallet"}), "ur10_palletizing"),
     (("m", "MoveToPick", {"filters": {"tool": "suction"}}), "ur5_bin"),
+    # §2: a pose may be given in a named frame of the cell (a cell object, or `world`)
+    (("m", "MovePose", {"target": {"position": [0, 0, 0.2], "frame": "tray"}}), "ur5_bin"),
+    (("m", "MovePose", {"target": {"position": [0.4, 0, 0.4], "frame": "world"}}), "ur5_bin"),
+    (("m", "MoveToObjectPose", {"target": {"position": [0, 0, 0.2], "frame": "pallet"}}),
+     "ur10_palletizing"),
 ])
 def test_parameters_that_fit_the_cell(node, cell):
     ok(_plan_with(node, cell))

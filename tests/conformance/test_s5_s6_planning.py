@@ -224,3 +224,19 @@ def test_move_to_pick_failure_names_the_node_and_the_constraint():
     (rec,) = res["plans"]
     assert "MoveToPick" in rec["result"] and "'g'" in rec["result"]
     assert "20 objects" in rec["result"] and "type filter" in rec["result"]
+
+
+def test_a_plan_routine_may_set_its_plan_budget():
+    """§5: `plan_budget_s` on a plan-routine bounds its planning; running out is a
+    PlanFailure whose reason names the budget."""
+    p = {**routine("p", ["e:PlanRoutineEntry", ("m", "MoveJoint", {"target": AWAY}),
+                         "x:RoutineExit"], ["e.next>m", "m.next>x"], kind="plan"),
+         "plan_budget_s": 1e-9}
+    m = routine("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "p"}),
+                         ("pf", "SetVariable", {"var": "got", "value": "'PlanFailure'"}),
+                         "x:RoutineExit"], ["e.next>i", "i.done>x", "i.PlanFailure>pf",
+                                            "pf.next>x"])
+    res = run(program(m, p, variables={"got": ""}))
+    assert res["status"] == "finished" and res["variables"]["got"] == "PlanFailure"
+    assert "plan budget" in res["plans"][0]["result"]
+    assert "plan_budget_s" in res["plans"][0]["result"]

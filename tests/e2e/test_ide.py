@@ -345,6 +345,44 @@ def test_pose_per_object_type_is_edited_in_the_form(page, server):
     assert page.input_value("[data-testid=param-target-x]") == "250"
 
 
+def test_a_workspace_cell_is_offered_and_a_pose_is_given_in_a_cell_frame(page, server):
+    import yaml
+
+    data = yaml.safe_load((ROOT / "samples" / "cells" / "ur5_bin.yaml").read_text())
+    (server.workspace / "cells").mkdir(exist_ok=True)
+    (server.workspace / "cells" / "my_cell.yaml").write_text(
+        yaml.safe_dump({**data, "name": "my_cell"}))
+    prog = counter_program("framed")
+    prog["routines"][0]["nodes"].append(
+        {"id": "go", "type": "MovePose", "position": [300, 200],
+         "params": {"target": {"position": [0.1, 0.0, 0.2], "orientation": [0, 1, 0, 0]}}})
+    server.api("PUT", "api/programs/framed", {"program": prog, "revision": 0})
+    open_ide(page, server, "framed")
+    # the cell picker groups the cells by source: the user's cell is there
+    page.wait_for_selector("[data-testid=program-cell] optgroup[label=workspace] "
+                           "option[value=my_cell]", state="attached", timeout=LONG)
+    # the scene choice lists the scenes that serve the program's cell
+    page.wait_for_selector("[data-testid=scene-select] option[value=bin_parts]",
+                           state="attached", timeout=LONG)
+    scenes = page.eval_on_selector_all("[data-testid=scene-select] option",
+                                       "os => os.map(o => o.value)")
+    assert "bin_parts" in scenes and "bin_mixed" not in scenes and "stations" not in scenes
+    page.click("[data-testid=node-go]")
+    frames = page.eval_on_selector_all("[data-testid=param-target-frame] option",
+                                       "os => os.map(o => o.value)")
+    assert frames == ["world", "table", "tray", "bin"]
+    page.select_option("[data-testid=param-target-frame]", "tray")
+    assert page.input_value("[data-testid=param-target-x]") == "100"  # values now in the tray
+    page.fill("[data-testid=param-target-z]", "150")
+    page.click("[data-testid=save]")
+    page.wait_for_selector("[data-testid=message]:has-text('saved framed')")
+    saved = server.api("GET", "api/programs/framed")["program"]
+    target = [n for n in saved["routines"][0]["nodes"] if n["id"] == "go"][0]["params"]["target"]
+    assert target == {"position": [0.1, 0.0, 0.15], "orientation": [0, 1, 0, 0], "frame": "tray"}
+    wait_compiled(page)
+    assert {"code": "E_BAD_PARAM", "node": "go"} not in problems(page)
+
+
 def test_failed_run_points_at_the_node_and_invoke_shows_callee_exits(page, server):
     prog = counter_program("failing")
     main = prog["routines"][0]

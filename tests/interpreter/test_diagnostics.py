@@ -82,6 +82,44 @@ def test_E_BAD_PARAM_reports_each_parameter():
     assert any("seconds" in d.message for d in ds) and any("extra" in d.message for d in ds)
 
 
+def test_E_BAD_PARAM_unknown_frame_names_the_node_and_the_field():
+    pose = {"position": [0.4, 0.1, 0.3], "orientation": [0, 1, 0, 0]}
+    plan = R("p", ["e:PlanRoutineEntry",
+                   ("to_tray", "MovePose", {"target": {**pose, "frame": "tray"}}),
+                   ("to_shelf", "MovePose", {"target": {**pose, "frame": "shelf"}}),
+                   ("put", "MoveToObjectPose", {"target": {"part_a": {**pose, "frame": "x"}}}),
+                   "x:RoutineExit"],
+             ["e.next>to_tray", "to_tray.next>to_shelf", "to_shelf.next>put", "put.next>x"],
+             kind="plan")
+    inv = main(["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "p"}), "x:RoutineExit"],
+               ["e.next>i", "i.done>x", "i.PlanFailure>x"])
+    ds = diag(P(inv["routines"][0], plan), "E_BAD_PARAM")
+    assert [(d.routine, d.node) for d in ds] == [("p", "to_shelf"), ("p", "put")]
+    assert "target.frame" in ds[0].message and "'shelf'" in ds[0].message
+    assert "tray" in ds[0].message  # the frames the cell has are listed
+    assert "target.part_a.frame" in ds[1].message
+
+
+@pytest.mark.parametrize("budget,kind,problem", [
+    (2.5, "plan", None), (0, "plan", "above 0"), (-1, "plan", "above 0"),
+    ("10", "plan", "number"), (True, "plan", "number"), (1e9, "plan", "at most"),
+    (2.5, "routine", "plan-routines"),
+])
+def test_plan_budget_of_a_routine(budget, kind, problem):
+    first = "e:PlanRoutineEntry" if kind == "plan" else "e:RoutineEntry"
+    r = {**R("p", [first, "x:RoutineExit"], ["e.next>x"], kind=kind), "plan_budget_s": budget}
+    inv = R("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "p"}),
+                     "x:RoutineExit"], ["e.next>i", "i.done>x", "i.PlanFailure>x"])
+    res = compile_program(P(inv, r))
+    if problem is None:
+        assert res.ok and res.program.routines["p"].plan_budget_s == 2.5
+        assert compile_program(P(inv, {**r, "plan_budget_s": None})).program.routines[
+            "p"].plan_budget_s is None
+        return
+    (d,) = [d for d in res.diagnostics if d.code == "E_FORMAT"]
+    assert d.routine == "p" and "plan_budget_s" in d.message and problem in d.message
+
+
 def test_E_BAD_PARAM_unknown_functor():
     p = main(["e:RoutineEntry", ("f", "FunctorVariableMutation", {"functor": "nope"}),
               "x:RoutineExit"], ["e.next>f", "f.next>x"])

@@ -133,3 +133,81 @@ def test_variables_and_plan_state_map_one_to_one():
     v["camera_perception"] = AVAILABLE_UPON_EXECUTION
     with pytest.raises(CannotSimulate):
         plan_state(v, cell, {"camera"})
+
+
+# -- poses in named frames of the cell ---------------------------------------------------
+
+
+def _env(cell):
+    return initial_variables(cell, {}, jps=list(cell.robot.home))
+
+
+def _tray_moved(dx, dy):
+    cell = load_cell("ur5_bin")
+    data = cell.model_dump()
+    tray = next(o for o in data["obstacles"] if o["name"] == "tray")
+    x, y, z = tray["pose"]["position"]
+    tray["pose"] = {"position": (x + dx, y + dy, z), "orientation": (0.7071068, 0, 0, 0.7071068)}
+    return type(cell).model_validate(data)
+
+
+def test_a_pose_in_a_frame_of_the_cell_is_planned_in_the_world():
+    from planner.geometry import Pose
+
+    cell = load_cell("ur5_bin")
+    T_tray = cell.frames()["tray"].matrix()
+    rel = {"position": [0.1, 0.02, 0.15], "orientation": [0, 1, 0, 0], "frame": "tray"}
+    a = make("MovePose", {"target": rel}).to_action(_env(cell), "p")
+    assert isinstance(a.target, Pose) and not hasattr(a.target, "frame")
+    want = T_tray @ Pose(position=(0.1, 0.02, 0.15), orientation=(0, 1, 0, 0)).matrix()
+    assert np.allclose(a.target.matrix(), want)
+    # a world pose (frame left out or `world`) is used as it is
+    assert make("MovePose", {"target": POSE}).to_action({}, "p").target.position == (0.4, 0.1, 0.3)
+    w = make("MovePose", {"target": {**POSE, "frame": "world"}}).to_action({}, "p")
+    assert w.target.position == (0.4, 0.1, 0.3)
+
+
+def test_moving_the_tray_in_the_cell_moves_every_target_in_its_frame():
+    rel = {"position": [0.1, 0.0, 0.1], "orientation": [0, 1, 0, 0], "frame": "tray"}
+    n = make("MovePose", {"target": rel})
+    before = n.to_action(_env(load_cell("ur5_bin")), "p").target
+    moved = _tray_moved(0.2, -0.1)
+    after = n.to_action(_env(moved), "p").target
+    T_rel = M.FramedPose.model_validate(rel).matrix()
+    assert np.allclose(after.matrix(), moved.frames()["tray"].matrix() @ T_rel)
+    assert not np.allclose(before.position, after.position)
+    # the tray turned 90° about z: the target's x axis (the tray's x) turned with it
+    assert np.allclose(after.matrix()[:3, 0], [0, 1, 0], atol=1e-6)
+
+
+def test_object_pose_targets_per_type_and_from_a_variable_take_frames():
+    cell = load_cell("ur5_bin")
+    T_tray = cell.frames()["tray"].matrix()
+    T_bin = cell.frames()["bin"].matrix()
+    per_type = {"part_a": {"position": [0, 0, 0.1], "frame": "tray"},
+                "part_b": {"position": [0.5, 0, 0.1]}}
+    a = make("MoveToObjectPose", {"target": per_type}).to_action(_env(cell), "o")
+    assert np.allclose(a.target["part_a"].matrix()[:3, 3], (T_tray @ [0, 0, 0.1, 1])[:3])
+    assert a.target["part_b"].position == (0.5, 0.0, 0.1)
+    n = make("MoveToObjectPose", {"target_var": "spot"})
+    v = {**_env(cell), "spot": {"position": [0.0, 0.05, 0.02], "orientation": [1, 0, 0, 0],
+                                "frame": "bin"}}
+    assert np.allclose(n.to_action(v, "o").target.matrix()[:3, 3], (T_bin @ [0, 0.05, 0.02, 1])[:3])
+    v["spot"] = {"part_a": {**v["spot"]}}
+    assert np.allclose(n.to_action(v, "o").target["part_a"].matrix()[:3, 3],
+                       (T_bin @ [0, 0.05, 0.02, 1])[:3])
+    v["spot"] = {"position": [0, 0, 0], "frame": "shelf"}
+    with pytest.raises(A.ActionError, match="spot.frame: no frame 'shelf'"):
+        n.to_action(v, "o")
+
+
+def test_frames_are_checked_against_the_cell():
+    cell = load_cell("ur5_bin")
+    assert make("MovePose", {"target": {**POSE, "frame": "tray"}}).check_cell(cell) == []
+    [(code, param, msg)] = make("MovePose", {"target": {**POSE, "frame": "shelf"}}).check_cell(cell)
+    assert (code, param) == ("E_BAD_PARAM", "target.frame")
+    assert "'shelf'" in msg and "tray" in msg and "world" in msg
+    [(_, param, _)] = make("MoveToObjectPose", {"target": {
+        "part_a": {**POSE, "frame": "nowhere"}}}).check_cell(cell)
+    assert param == "target.part_a.frame"
+    assert set(initial_variables(cell, {})["static_env"]["frames"]) == set(cell.frames())

@@ -161,3 +161,90 @@ def test_bin_picking_picks_and_places(pool):
     world = r.world.snapshot()
     on_tray = {o["id"] for o in world["objects"] if o["placed"]}
     assert placed <= on_tray | {o["id"] for o in world["objects"] if o["attached"]}
+
+
+# -- the plan budget of a plan-routine ------------------------------------------------------
+
+
+def test_plan_budget_s_bounds_the_planner_and_the_failure_names_it(pool):
+    plan = {**R("plan", ["e:PlanRoutineEntry", joint("go", A_Q), "x:RoutineExit"],
+                ["e.next>go", "go.next>x"], kind="plan"), "plan_budget_s": 1e-9}
+    res, _, r = run(compiled(P(invoke_main([("done", "ok")]), plan, variables={"out": ""})),
+                    pool)
+    assert res["status"] == "finished" and res["variables"]["out"] == "plan_failure"
+    [p] = res["plans"]
+    assert p["failure"]["constraint"] == "time_budget"
+    msg = p["failure"]["message"]
+    assert "plan budget of plan-routine 'plan': 1e-09 s" in msg and "plan_budget_s" in msg
+    assert r.interpreter.vars["jps"] == pytest.approx(HOME)  # the robot did not move
+
+
+class _BudgetRecorder:
+    """A stand-in planner: records the time budget of every call and stops as if it ran out."""
+
+    budgets: list = []
+
+    def __init__(self, cell, seed):
+        pass
+
+    def solve(self, state, actions, time_budget_s):
+        from planner.solve import Failure, PlanResult
+
+        _BudgetRecorder.budgets.append(time_budget_s)
+        a = actions[0]
+        return PlanResult(False, [], Failure(a.label, a.kind, "time_budget", {},
+                                             f"planning stopped by the time budget while at "
+                                             f"{a.kind} {a.label!r}"), time_budget_s, {})
+
+
+def test_each_plan_routine_gets_its_own_budget_or_the_default():
+    from interpreter.program import DEFAULT_PLAN_BUDGET_S
+
+    fast = {**R("fast", ["e:PlanRoutineEntry", joint("a", A_Q), "x:RoutineExit"],
+                ["e.next>a", "a.next>x"], kind="plan"), "plan_budget_s": 42.0}
+    plain = R("plain", ["e:PlanRoutineEntry", joint("b", B_Q), "x:RoutineExit"],
+              ["e.next>b", "b.next>x"], kind="plan")
+    main = R("main", ["e:RoutineEntry", ("i", "RoutineInvoke", {"routine": "fast"}),
+                      ("j", "RoutineInvoke", {"routine": "plain"}), "x:RoutineExit"],
+             ["e.next>i", "i.done>j", "i.PlanFailure>j", "j.done>x", "j.PlanFailure>x"])
+    _BudgetRecorder.budgets = []
+    stand_in = PlannerPool("thread", factory=_BudgetRecorder)
+    try:
+        res, _, _ = run(compiled(P(main, fast, plain)), stand_in)
+    finally:
+        stand_in.close()
+    assert res["status"] == "finished"
+    assert _BudgetRecorder.budgets == [42.0, DEFAULT_PLAN_BUDGET_S]
+    first, second = (p["failure"]["message"] for p in res["plans"])
+    assert "plan-routine 'fast': 42 s, its `plan_budget_s`" in first
+    assert f"plan-routine 'plain': {DEFAULT_PLAN_BUDGET_S:g} s, the default" in second
+
+
+def test_the_default_budget_is_documented():
+    from interpreter.program import DEFAULT_PLAN_BUDGET_S, Routine
+    from interpreter.registry import node_reference
+
+    text = f"default {DEFAULT_PLAN_BUDGET_S:g} s"
+    assert text in Routine.model_fields["plan_budget_s"].description
+    assert text in node_reference()
+
+
+def test_a_target_in_the_tray_frame_is_reached_in_the_world(pool):
+    import numpy as np
+
+    from planner.cell import load_cell
+    from planner.geometry import Pose
+    from planner.robot import load_robot
+
+    rel = {"position": [0.0, 0.0, 0.25], "orientation": [0, 1, 0, 0], "frame": "tray"}
+    plan = R("plan", ["e:PlanRoutineEntry", ("go", "MovePose", {"target": rel}),
+                      "x:RoutineExit"], ["e.next>go", "go.next>x"], kind="plan")
+    res, _, r = run(compiled(P(invoke_main([("done", "ok")]), plan, variables={"out": ""})),
+                    pool)
+    assert res["status"] == "finished" and res["variables"]["out"] == "ok", res["plans"]
+    cell = load_cell("ur5_bin")
+    want = cell.frames()["tray"].matrix() @ Pose(position=rel["position"],
+                                                  orientation=rel["orientation"]).matrix()
+    got = load_robot(cell).fk_tcp(np.asarray(r.interpreter.vars["jps"]), 0)
+    assert np.allclose(got[:3, 3], want[:3, 3], atol=1e-3)
+    assert np.allclose(got[:3, :3], want[:3, :3], atol=1e-3)

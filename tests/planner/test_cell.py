@@ -78,3 +78,88 @@ def test_unreadable_and_malformed(tmp_path):
     p.write_text("robot: [unclosed")
     with pytest.raises(CellError, match="not valid YAML"):
         load_cell(p)
+
+
+# --------------------------------------------------------------------------- search path
+
+
+def _user_cell(folder, name, **changes):
+    """A copy of ur5_bin called ``name`` in ``folder/cells/``; returns its path."""
+    import yaml
+
+    from planner.cell import samples_dir
+
+    data = yaml.safe_load((samples_dir() / "cells" / "ur5_bin.yaml").read_text())
+    data.update(name=name, **changes)
+    (folder / "cells").mkdir(parents=True, exist_ok=True)
+    p = folder / "cells" / f"{name}.yaml"
+    p.write_text(yaml.safe_dump(data))
+    return p
+
+
+def test_workspace_and_kilobot_samples_add_to_the_shipped_cells(tmp_path, monkeypatch):
+    from planner.cell import resolve_sample, sample_files, samples_dir
+
+    ws, extra1, extra2 = tmp_path / "ws", tmp_path / "e1", tmp_path / "e2"
+    mine = _user_cell(ws, "my_cell")
+    theirs = _user_cell(extra2, "their_cell")
+    extra1.mkdir()  # a folder without cells/ is fine
+    monkeypatch.setenv("KILOBOT_SAMPLES", f"{extra1}{__import__('os').pathsep}{extra2}")
+    files = sample_files("cells", ws)
+    sources = {f.name: f.source for f in files}
+    assert sources["ur5_bin"] == "shipped" and sources["my_cell"] == "workspace"
+    assert sources["their_cell"] == str(extra2)
+    # shipped first, then the workspace, then KILOBOT_SAMPLES in its order
+    assert [f.source for f in files][-2:] == ["workspace", str(extra2)]
+    assert resolve_sample("my_cell", "cells", ws) == mine
+    assert resolve_sample("their_cell", "cells", ws) == theirs
+    assert resolve_sample("ur5_bin", "cells", ws) == samples_dir() / "cells" / "ur5_bin.yaml"
+    assert load_cell("my_cell", ws).name == "my_cell"
+    assert {p.stem for p in list_cells(ws)} >= {"ur5_bin", "my_cell", "their_cell"}
+    # the workspace defaults to KILOBOT_WORKSPACE
+    monkeypatch.setenv("KILOBOT_WORKSPACE", str(ws))
+    assert load_cell("my_cell").source == str(mine)
+
+
+def test_a_name_on_the_path_twice_is_refused_naming_both(tmp_path, monkeypatch):
+    from planner.cell import duplicate_of, sample_files
+
+    ws, extra = tmp_path / "ws", tmp_path / "extra"
+    a = _user_cell(ws, "twin")
+    b = _user_cell(extra, "twin")
+    shadow = _user_cell(ws, "ur5_bin")
+    monkeypatch.setenv("KILOBOT_SAMPLES", str(extra))
+    with pytest.raises(CellError, match="ambiguous") as e:
+        load_cell("twin", ws)
+    assert str(a) in str(e.value) and str(b) in str(e.value) and "rename" in str(e.value)
+    # no shadowing: a workspace cell with a shipped name makes the name ambiguous
+    with pytest.raises(CellError, match="ambiguous") as e:
+        load_cell("ur5_bin", ws)
+    assert str(shadow) in str(e.value) and "shipped" in str(e.value)
+    # by path, each file still loads
+    assert load_cell(a, ws).source == str(a)
+    files = sample_files("cells", ws)
+    twin = next(f for f in files if f.path == a)
+    assert str(b) in duplicate_of(twin, files)
+    assert duplicate_of(next(f for f in files if f.name == "panda_table"), files) is None
+
+
+def test_a_missing_name_lists_where_it_looked(tmp_path):
+    with pytest.raises(CellError) as e:
+        load_cell("nowhere", tmp_path / "ws")
+    assert str(tmp_path / "ws" / "cells") in str(e.value)
+
+
+def test_named_frames_of_a_cell():
+    cell = load_cell("ur5_bin")
+    frames = cell.frames()
+    assert list(frames) == ["world", "table", "tray", "bin"]
+    assert frames["tray"] == cell.obstacles[1].pose and frames["bin"] == cell.bins[0].pose
+    assert load_cell("ur10_palletizing").frames().keys() >= {"pallet", "infeed", "pedestal"}
+
+
+def test_world_is_not_a_name_for_a_cell_object(tmp_path):
+    data = _good()
+    data["obstacles"][1]["name"] = "world"
+    with pytest.raises(CellError, match="world"):
+        load_cell(_write(tmp_path, data))

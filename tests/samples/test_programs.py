@@ -38,7 +38,7 @@ def test_scene_fits_the_cell_and_home_is_free(name):
     prog = load_program(name)
     cell = load_cell(prog["cell"])
     scene = load_scene(SAMPLES[name])
-    assert scene.cell == cell.name and scene.check_cell(cell) == []
+    assert scene.check_cell(cell) == []
     world = World(cell, scene)
     assert world.interpenetrations() == []
     robot = load_robot(cell)

@@ -23,7 +23,6 @@ import { Timeline, type PlanRow } from "./Timeline";
 import { emptyProgram, type Catalog, type Json, type NodeTypeInfo, type ProgramDoc, type ProgramEdge, type ProgramNode, type Routine } from "./types";
 
 const nodeTypes = { kilo: FlowNode };
-const DEFAULT_PROGRAM = "bin_picking";
 const clone = <T,>(x: T): T => JSON.parse(JSON.stringify(x)) as T;
 /** Below this zoom card text is hard to read: the view scrolls instead of shrinking further. */
 const MIN_FIT_ZOOM = 0.75;
@@ -355,7 +354,7 @@ export default function App() {
         setPrograms(list.programs);
         const wanted = new URLSearchParams(window.location.search).get("program");
         const names = list.programs.map((p) => p.name);
-        const pick = wanted && names.includes(wanted) ? wanted : names.includes(DEFAULT_PROGRAM) ? DEFAULT_PROGRAM : names[0];
+        const pick = wanted && names.includes(wanted) ? wanted : list.default ?? names[0];
         if (pick) {
           const s = await api.program(pick);
           loadDocument(s.program as unknown as ProgramDoc, s.name, s.revision);
@@ -779,7 +778,8 @@ export default function App() {
       srv_id: ["camera", "robot", ...(cellInfo?.devices ?? [])],
       var: Object.keys(program.variables ?? {}),
       counter_var: Object.keys(program.variables ?? {}),
-      object_type: [...new Set(scenes.filter((s) => !s.cell || s.cell === program.cell).flatMap((s) => s.object_types ?? []))],
+      object_type: [...new Set(scenes.filter((s) => s.cells?.includes(program.cell)).flatMap((s) => s.object_types ?? []))],
+      frame: cellInfo?.frames ?? ["world"],
     }),
     [program.routines, program.variables, activeRoutine, cellInfo, scenes, program.cell],
   );
@@ -840,14 +840,17 @@ export default function App() {
   const teach = async (kind: "pose" | "joints", path: string[]) => {
     if (!selNode) return;
     try {
-      const j = await api.joints(program.cell);
-      const value = (kind === "pose" ? j.tcp_pose : j.positions) as Json;
       const params = clone(selNode.params ?? {}) as Record<string, Json>;
       let cur: Record<string, Json> = params;
       for (const k of path.slice(0, -1)) {
         if (!cur[k] || typeof cur[k] !== "object") cur[k] = {};
         cur = cur[k] as Record<string, Json>;
       }
+      // A pose given in a frame of the cell is taught in that frame.
+      const old = cur[path[path.length - 1]];
+      const frame = old && typeof old === "object" && !Array.isArray(old) && typeof old.frame === "string" ? old.frame : undefined;
+      const j = await api.joints(program.cell, frame);
+      const value = (kind === "pose" ? j.tcp_pose : j.positions) as Json;
       cur[path[path.length - 1]] = value;
       setParams(selNode.id, params);
       setMessage({ kind: "info", text: `taught ${path.join(".")} from the robot (${j.source})` });
@@ -996,11 +999,14 @@ export default function App() {
         <span className="sep" />
         <select data-testid="scene-select" value={scene} onChange={(e) => setScene(e.target.value)} title="Scene simulated by the run">
           <option value="">default scene</option>
-          {scenes.filter((s) => !s.cell || s.cell === program.cell).map((s) => (
-            <option key={s.name} value={s.name}>
-              {s.name}
-            </option>
-          ))}
+          {scenes
+            .filter((s) => s.cells?.includes(program.cell) && !s.error)
+            .map((s) => (
+              <option key={s.name} value={s.name} title={`${s.description} (${s.source})`}>
+                {s.name}
+                {s.source === "shipped" ? "" : ` · ${s.source}`}
+              </option>
+            ))}
         </select>
         <label title="Plan the next plan-routine while the robot moves">
           <input type="checkbox" data-testid="preplan" checked={preplan} onChange={(e) => setPreplan(e.target.checked)} /> pre-plan
@@ -1131,7 +1137,7 @@ export default function App() {
               </div>
             </>
           ) : (
-            <ProgramPanel program={program} cells={cells} selectedCount={selected.size} onChange={commit} />
+            <ProgramPanel program={program} cells={cells} routine={activeRoutine} selectedCount={selected.size} onChange={commit} />
           )}
         </section>
         {show3d && !big3d && (
@@ -1230,10 +1236,24 @@ export default function App() {
   );
 }
 
-function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; selectedCount: number; onChange: (p: ProgramDoc) => void }) {
+function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; routine: string; selectedCount: number; onChange: (p: ProgramDoc) => void }) {
   const { program } = props;
   const [vars, setVars] = useState<string | null>(null);
   const [bad, setBad] = useState(false);
+  const cell = props.cells.find((c) => c.name === program.cell);
+  const sources = [...new Set(props.cells.map((c) => c.source))];
+  const routine = program.routines.find((r) => r.name === props.routine);
+  const budget = typeof routine?.plan_budget_s === "number" ? routine.plan_budget_s : undefined;
+  const setBudget = (v: number | undefined) =>
+    props.onChange({
+      ...program,
+      routines: program.routines.map((r) => {
+        if (r.name !== props.routine) return r;
+        const { plan_budget_s: _old, ...rest } = r;
+        void _old;
+        return v === undefined ? rest : { ...rest, plan_budget_s: v };
+      }) as ProgramDoc["routines"],
+    });
   return (
     <div data-testid="program-panel">
       <h3>Program</h3>
@@ -1241,15 +1261,45 @@ function ProgramPanel(props: { program: ProgramDoc; cells: CellInfo[]; selectedC
       <div className="field">
         <span className="field-name">cell</span>
         <select data-testid="program-cell" value={program.cell} onChange={(e) => props.onChange({ ...program, cell: e.target.value })}>
-          {!props.cells.some((c) => c.name === program.cell) && <option value={program.cell}>{program.cell}</option>}
-          {props.cells.map((c) => (
-            <option key={c.name} value={c.name}>
-              {c.name}
-            </option>
+          {!cell && <option value={program.cell}>{program.cell}</option>}
+          {sources.map((src) => (
+            <optgroup key={src} label={src === "shipped" ? "shipped" : src === "workspace" ? "workspace" : src}>
+              {props.cells
+                .filter((c) => c.source === src)
+                .map((c) => (
+                  <option key={`${src}/${c.name}`} value={c.name} disabled={!!c.error && c.name !== program.cell} title={c.error ?? c.description}>
+                    {c.name}
+                    {c.error ? " (cannot be used)" : ""}
+                  </option>
+                ))}
+            </optgroup>
           ))}
         </select>
-        <div className="help">{props.cells.find((c) => c.name === program.cell)?.description}</div>
+        <div className="help" data-testid="program-cell-help">
+          {cell ? `${cell.description} — ${cell.source === "shipped" ? "shipped" : cell.source === "workspace" ? "from the workspace" : `from ${cell.source}`}` : ""}
+          {cell?.error && <div className="error">{cell.error}</div>}
+        </div>
       </div>
+      {routine?.kind === "plan" && (
+        <div className="field">
+          <span className="field-name" title="Time the planner may take for one invocation of this plan-routine">
+            plan budget of {routine.name} (s)
+          </span>
+          <input
+            type="number"
+            data-testid="plan-budget"
+            min={0}
+            step="any"
+            value={budget ?? ""}
+            placeholder="10"
+            onChange={(e) => {
+              const v = parseFloat(e.target.value);
+              setBudget(e.target.value === "" || Number.isNaN(v) ? undefined : v);
+            }}
+          />
+          <div className="help">Time the planner may take for one invocation of this plan-routine (`plan_budget_s`); empty: the default, 10 s. A plan not found in time leaves through PlanFailure.</div>
+        </div>
+      )}
       <div className="field">
         <span className="field-name">variables (JSON)</span>
         <textarea

@@ -110,22 +110,43 @@ function NumberInput(props: { value: number | undefined; onChange: (v: number) =
   );
 }
 
-function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string }) {
-  const v = (props.value ?? { position: [0, 0, 0], orientation: [1, 0, 0, 0] }) as { position: number[]; orientation: number[] };
+function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; frames?: string[] }) {
+  const v = (props.value ?? { position: [0, 0, 0], orientation: [1, 0, 0, 0] }) as { position: number[]; orientation: number[]; frame?: string };
   const pos = v.position ?? [0, 0, 0];
   const rpy = quatToRpy(v.orientation ?? [1, 0, 0, 0]);
+  const frame = v.frame ?? "world";
+  // The frame is kept as written: left out (the world) stays left out.
+  const withFrame = (p: { position: number[]; orientation: number[] }) => (v.frame === undefined ? p : { ...p, frame: v.frame }) as Json;
   const setPos = (i: number, mm: number) => {
     const p = [...pos];
     p[i] = mm / 1000;
-    props.onChange({ position: p, orientation: v.orientation ?? [1, 0, 0, 0] } as Json);
+    props.onChange(withFrame({ position: p, orientation: v.orientation ?? [1, 0, 0, 0] }));
   };
   const setRot = (i: number, deg: number) => {
     const r = [...rpy];
     r[i] = deg / DEG;
-    props.onChange({ position: pos, orientation: rpyToQuat(r[0], r[1], r[2]) } as Json);
+    props.onChange(withFrame({ position: pos, orientation: rpyToQuat(r[0], r[1], r[2]) }));
   };
+  const setFrame = (f: string) => {
+    const p = { position: pos, orientation: v.orientation ?? [1, 0, 0, 0] };
+    props.onChange((f === "world" && v.frame === undefined ? p : { ...p, frame: f }) as Json);
+  };
+  const frames = props.frames && props.frames.length ? props.frames : ["world"];
   return (
     <div className="pose" data-testid={props.testid}>
+      <div className="row">
+        <label title="Frame the values are given in: the world, or a named object of the cell (moving the object moves the pose with it)">
+          in frame
+          <select data-testid={`${props.testid}-frame`} value={frame} onChange={(e) => setFrame(e.target.value)}>
+            {!frames.includes(frame) && <option value={frame}>{frame} (not in the cell)</option>}
+            {frames.map((f) => (
+              <option key={f} value={f}>
+                {f}
+              </option>
+            ))}
+          </select>
+        </label>
+      </div>
       <div className="row">
         {["x", "y", "z"].map((a, i) => (
           <label key={a}>
@@ -150,7 +171,7 @@ type PoseMap = Record<string, Json>;
 const DEFAULT_POSE: Json = { position: [0, 0, 0], orientation: [1, 0, 0, 0] };
 
 /** A map object type → pose: one row per type (its name, then the pose), types added or removed. */
-function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; testid: string; types?: string[] }) {
+function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; testid: string; types?: string[]; frames?: string[] }) {
   const entries = Object.entries(props.value);
   const set = (rows: [string, Json][]) => props.onChange(Object.fromEntries(rows) as Json);
   const listId = `${props.testid}-types`;
@@ -174,7 +195,7 @@ function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; test
               ✕
             </button>
           </div>
-          <PoseField value={v} testid={`${props.testid}-${i}`} onChange={(p) => set(entries.map(([kk, vv], j) => [kk, j === i ? p : vv]))} />
+          <PoseField value={v} frames={props.frames} testid={`${props.testid}-${i}`} onChange={(p) => set(entries.map(([kk, vv], j) => [kk, j === i ? p : vv]))} />
         </div>
       ))}
       <div className="row">
@@ -232,11 +253,11 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
   const poseMap = !!schema["x-alternatives"] && !poseValue && typeof value === "object" && !Array.isArray(value);
   if (isPoseSchema(schema, ctx.root) && poseMap) {
-    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_type} />;
+    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_type} frames={ctx.choices?.frame} />;
   } else if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
     input = (
       <>
-        <PoseField value={value} onChange={props.onChange} testid={testid} />
+        <PoseField value={value} onChange={props.onChange} testid={testid} frames={ctx.choices?.frame} />
         <div className="row">
           {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>Teach (robot's TCP)</button>}
           {ctx.onFocusPose && <button onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}

@@ -67,7 +67,8 @@ export const api = {
     call<RunInfo>("POST", `api/runs/${id}/${action}`),
   run: (id: string) => call<RunInfo>("GET", `api/runs/${id}`),
   select: (req: SelectRequest) => call<Record<string, unknown>>("POST", "api/scene/select", req),
-  joints: (cell: string) => call<JointsResponse>("GET", `api/scene/joints?cell=${encodeURIComponent(cell)}`),
+  joints: (cell: string, frame?: string) =>
+    call<JointsResponse>("GET", `api/scene/joints?cell=${encodeURIComponent(cell)}${frame ? `&frame=${encodeURIComponent(frame)}` : ""}`),
 };
 
 export function wsUrl(path: string): string {
