@@ -17,6 +17,11 @@ simplification run for 200 shortcut rounds with no time bound.
 
 Prints the median planning time of each beside the ratio; ``--json`` prints one document.
 Single thread; run it on an otherwise idle machine for stable figures.
+
+``--robot NAME`` ports the routine to an arm no shipped cell uses (``ur5_gripper``: a UR5
+with a two-finger gripper, ``xarm7``: a 7-joint xArm), given only as URDF + SRDF: the
+cell ``ur5_bin`` with its robot replaced, home found by IK above the bin. The ported
+routine runs beside the UR5 one in the same run, and their ratio is printed.
 """
 
 from __future__ import annotations
@@ -34,7 +39,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from planner.actions import MoveToObjectPose, MoveToPick, PlaceObject, RelativeMove  # noqa: E402
-from planner.cell import load_cell  # noqa: E402
+from planner.cell import RobotSpec, load_cell, robot_data_dir  # noqa: E402
 from planner.geometry import Pose  # noqa: E402
 from planner.grasps import synthetic_bin_perception  # noqa: E402
 from planner.motion import TrajectoryConfig, check_limits, shortcut  # noqa: E402
@@ -180,13 +185,52 @@ def run(planner: Planner, robot, scenes: list[dict], repeats: int) -> dict:
             "problems": problems[:5]}
 
 
+PORTS = {
+    "ur5_gripper": ("ur_description/urdf/ur5_gripper.urdf",
+                    "ur_description/srdf/ur5_gripper.srdf", "tool0"),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", "xarm_description/srdf/xarm7.srdf",
+              "link_eef"),
+}
+"""Arms the routine can be ported to: URDF, SRDF (example-robot-data) and flange frame."""
+
+
+def ported_cell(name: str):
+    """``ur5_bin`` with its robot replaced by ``PORTS[name]``, home above the bin."""
+    from planner.bench_motion import _flange_and_home
+    from planner.ik import ik
+
+    cell = load_cell("ur5_bin")
+    urdf, srdf, flange = PORTS[name]
+    robots = robot_data_dir() / "example-robot-data" / "robots"
+    _, zeros = _flange_and_home(str(robots / urdf), flange)
+
+    def with_home(home):
+        spec = RobotSpec(urdf=str(robots / urdf), srdf=str(robots / srdf), flange_frame=flange,
+                         package_dirs=[str(robot_data_dir())], home=list(home))
+        return cell.model_copy(update={"robot": spec})
+
+    robot = load_robot(with_home(zeros))
+    above = np.eye(4)
+    above[:3, :3] = np.diag([1.0, -1.0, -1.0])  # the tool pointing down
+    above[:3, 3] = cell.bins[0].pose.position
+    above[2, 3] += 0.45
+    sols = ik(robot, above, 0, np.asarray(zeros))
+    if not sols:
+        raise SystemExit(f"{name}: no IK solution above the bin for a home configuration")
+    return with_home(sols[0])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenes", type=int, default=10, help="scene layouts (seeds) for ours")
     ap.add_argument("--repeats", type=int, default=3, help="solves per scene for ours")
     ap.add_argument("--plain-scenes", type=int, default=3, help="scene layouts for the plain way")
     ap.add_argument("--json", action="store_true", help="print one JSON document")
+    ap.add_argument("--robot", choices=sorted(PORTS),
+                    help="also run the routine ported to this arm (no shipped cell uses it)")
     args = ap.parse_args(argv)
+    if args.robot:
+        return ported(args)
 
     cell = load_cell("ur5_bin")
     t0 = time.perf_counter()
@@ -228,6 +272,33 @@ def main(argv=None) -> int:
     if load is not None and load > 1.5:
         print(f"  note: load average {load:.1f} — other processes share the CPU; wall times "
               "are inflated")
+    return 0
+
+
+def ported(args) -> int:
+    """The routine on ``ur5_bin`` and on the same cell with another arm, in one run."""
+    out = {}
+    for name, cell in (("ur5", load_cell("ur5_bin")), (args.robot, ported_cell(args.robot))):
+        robot = load_robot(cell)
+        planner = Planner(robot, seed=0)
+        scenes = [synthetic_bin_perception(cell, 20, 16, seed=s) for s in range(args.scenes)]
+        run(planner, robot, scenes[:1], 1)  # warm-up
+        out[name] = run(planner, robot, scenes, args.repeats)
+    a, b = out["ur5"], out[args.robot]
+    ratio = b["median_cpu_s"] / a["median_cpu_s"] if a["median_cpu_s"] > 0 else float("inf")
+    if args.json:
+        print(json.dumps({"ours": out, "cpu_ratio": ratio, "target_ratio": 2.0}, indent=2))
+        return 0
+    print(f"bin-picking plan-routine (20 objects x 16 grasps), ur5_bin and ported to "
+          f"{args.robot} (URDF + SRDF)")
+    for name, r in out.items():
+        st = r["median_stats"]
+        print(f"  {name:12s} median {r['median_s'] * 1e3:8.1f} ms (CPU "
+              f"{r['median_cpu_s'] * 1e3:.1f} ms)   solved {r['solved']}/{r['runs']}   "
+              f"IK poses {st['ik_calls']:.0f}, motions {st['motions']:.0f}")
+        for p in r["problems"]:
+            print(f"         problem: {p}")
+    print(f"  ratio {args.robot} / ur5: {ratio:.2f}x CPU   (target: within 2x)")
     return 0
 
 
