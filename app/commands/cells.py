@@ -15,12 +15,12 @@ import warnings
 from pathlib import Path
 
 from planner.acm import ComputedPairsWarning
-from planner.cell import Cell, CellError, list_cells, load_cell
+from planner.cell import Cell, CellError, duplicate_of, load_cell, sample_files
 from planner.robot import check_cell, urdf_collision_matrix
 
 
 def register(sub) -> None:
-    p = sub.add_parser("cells", help="list the cells (name, robot, tools), or check one cell")
+    p = sub.add_parser("cells", help="list the cells (name, robot, source, tools), or check one cell")
     p.add_argument("cell", nargs="?",
                    help="check one cell (name or path): load its robot, meshes and tools")
     p.add_argument("--json", action="store_true", help="print JSON")
@@ -67,9 +67,17 @@ def run(args) -> int:
     if args.write_srdf and not args.cell:
         print("--write-srdf needs a CELL", file=sys.stderr)
         return 2
-    paths = [args.cell] if args.cell else list_cells()
     rows, errors, notes, done = [], [], [], []
-    for p in paths:
+    entries: list[tuple[str, str]] = [(args.cell, "given")] if args.cell else []
+    if not args.cell:
+        files = sample_files("cells")
+        for f in files:
+            dup = duplicate_of(f, files)
+            if dup:
+                errors.append(f"{f.path}: {dup}")
+            else:
+                entries.append((str(f.path), f.source))
+    for p, source in entries:
         try:
             c = load_cell(p)
         except CellError as e:
@@ -90,6 +98,7 @@ def run(args) -> int:
             "devices": [d.id for d in c.devices],
             "description": c.description,
             "file": c.source,
+            "source": source,
         })
     if args.json:
         out = {"cells": rows, "errors": errors, "warnings": notes}
@@ -99,7 +108,8 @@ def run(args) -> int:
     else:
         for r in rows:
             tools = ", ".join(f"{t['name']} ({t['kind']})" for t in r["tools"])
-            print(f"{r['name']:<22} {r['robot']:<8} {tools}")
+            robot = Path(r["robot"]).name if r["robot"] else "?"
+            print(f"{r['name']:<22} {robot:<16} {r['source']:<10} {tools}")
         for m in done:
             print(m)
         for n in notes:

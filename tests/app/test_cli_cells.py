@@ -42,8 +42,24 @@ def test_cells_lists_the_workspace_cells_too(capsys, tmp_path, monkeypatch):
     out = json.loads(capsys.readouterr().out)
     mine = next(c for c in out["cells"] if c["name"] == "my_cell")
     assert mine["file"] == str(tmp_path / "cells" / "my_cell.yaml")
-    assert "ur5_bin" in {c["name"] for c in out["cells"]}
+    assert mine["source"] == "workspace"
+    assert next(c for c in out["cells"] if c["name"] == "ur5_bin")["source"] == "shipped"
+    assert main(["cells"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("my_cell "))
+    assert line.split()[1:3] == ["ur5", "workspace"]
     assert main(["cells", "my_cell"]) == 0
+
+
+def test_cells_refuses_a_name_two_files_share(capsys, tmp_path, monkeypatch):
+    from planner.cell import samples_dir
+
+    (tmp_path / "cells").mkdir()
+    (tmp_path / "cells" / "ur5_bin.yaml").write_text(
+        (samples_dir() / "cells" / "ur5_bin.yaml").read_text())
+    monkeypatch.setenv("KILOBOT_WORKSPACE", str(tmp_path))
+    assert main(["cells"]) == 1
+    err = capsys.readouterr().err
+    assert "ur5_bin" in err and "also used by" in err
 
 
 # --------------------------------------------------------------------------- one cell, loaded
