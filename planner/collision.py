@@ -989,18 +989,22 @@ class CollisionWorld:
         """Named pairs closer than the margin at ``q`` on the sphere model, unordered and
         without repeats (a cheaper :meth:`collisions`, for confirming contacts on the
         meshes). A non-finite joint gives ``[("joints", "not finite")]``."""
-        q = self._q(q)
+        return sorted(self._contacts(self._q(q)))
+
+    def _contacts(self, q: np.ndarray) -> set[tuple[str, str]]:
         if not np.all(np.isfinite(q)):
-            return [("joints", "not finite")]
-        Dbo, Dpr = self._distance_tables(q)
+            return {("joints", "not finite")}
+        p = self._pack or self._packed()
+        Dbo = np.empty((p[3].shape[0], p[5].shape[0]))
+        Dpr = np.empty(p[8].shape[0])
+        _distances(q, *p, Dbo, Dpr)
         bodies, obstacles, pairs = self._names
-        out: set[tuple[str, str]] = set()
-        for b, o in zip(*np.nonzero(Dbo < self.margin), strict=True):
-            out.add((bodies[b], obstacles[o]))
-        for k in np.nonzero(Dpr < self.margin)[0]:
+        b_i, o_i = np.nonzero(Dbo < self.margin)
+        out = {(bodies[b], obstacles[o]) for b, o in zip(b_i.tolist(), o_i.tolist(), strict=True)}
+        for k in np.nonzero(Dpr < self.margin)[0].tolist():
             a, b = pairs[k]
             out.add((bodies[a], bodies[b]))
-        return sorted(out)
+        return out
 
     def exact_free(self, q, ignore=()) -> bool:
         """Whether ``q`` is free, the sphere model's contacts confirmed on the meshes.
@@ -1012,10 +1016,12 @@ class CollisionWorld:
         sphere contact with no mesh pair to ask counts as a collision. Contacts of a name
         in ``ignore`` (e.g. the objects a pick touches) are left out.
         """
+        q = self._q(q)
         if self.config_free(q):
             return True
-        q = self._q(q)
-        contacts = [p for p in self.contact_pairs(q) if not (set(p) & set(ignore))]
+        contacts = self._contacts(q)
+        if ignore:
+            contacts = {p for p in contacts if not (set(p) & set(ignore))}
         if self._confirm is None:
             import pinocchio as pin
 
