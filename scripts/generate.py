@@ -15,9 +15,11 @@ sys.path.insert(0, str(ROOT))
 
 
 def _cell_docs() -> str:
+    """The cell file reference, then the hand-written worked example (``docs/src/``)."""
     from planner.cell import _docs
 
-    return _docs()
+    example = (ROOT / "docs" / "src" / "custom_robot.md").read_text(encoding="utf-8")
+    return _docs() + "\n" + example
 
 
 def _web_types() -> str:

@@ -20,7 +20,8 @@ EXAMPLE = "docs/examples/custom_robot"
 CELL = f"{EXAMPLE}/cells/ur5e_bin.yaml"
 PROGRAM = f"{EXAMPLE}/programs/ur5e_bin_picking.json"
 DOCS = (ROOT / "docs" / "cells.md").read_text(encoding="utf-8")
-ROW = "ur5e_bin               ../robot/ur5e.urdf suction (suction)"
+ROW = "ur5e_bin               ur5e.urdf        given      suction (suction)"
+LISTED = f"ur5e_bin               ur5e.urdf        {EXAMPLE} suction (suction)"
 
 
 @pytest.fixture(autouse=True)
@@ -64,9 +65,12 @@ def test_the_arm_gets_the_closed_form_ik_with_the_e_series_dh():
 
 
 def test_the_cell_is_listed_from_kilobot_samples(capsys, monkeypatch):
+    assert main(["cells"]) == 0
+    assert LISTED in capsys.readouterr().out.splitlines() and LISTED in DOCS
     assert main(["cells", "--json"]) == 0
     rows = {c["name"]: c for c in json.loads(capsys.readouterr().out)["cells"]}
     assert rows["ur5e_bin"]["file"] == CELL and f'"file": "{CELL}"' in DOCS
+    assert rows["ur5e_bin"]["source"] == EXAMPLE and f'"source": "{EXAMPLE}"' in DOCS
     monkeypatch.delenv("KILOBOT_SAMPLES")
     assert main(["cells", "ur5e_bin"]) == 1
     assert "no cell named 'ur5e_bin'" in capsys.readouterr().err
