@@ -68,9 +68,12 @@ def run(args) -> int:
         print("--write-srdf needs a CELL", file=sys.stderr)
         return 2
     rows, errors, notes, done = [], [], [], []
-    entries: list[tuple[str, str]] = [(args.cell, "given")] if args.cell else []
-    if not args.cell:
-        files = sample_files("cells")
+    files = sample_files("cells")
+    if args.cell:
+        found = [f for f in files if f.name == args.cell]
+        entries: list[tuple[str, str]] = [(args.cell, found[0].source if found else "file")]
+    else:
+        entries = []
         for f in files:
             dup = duplicate_of(f, files)
             if dup:
@@ -106,10 +109,11 @@ def run(args) -> int:
             out["wrote"] = done
         print(json.dumps(out, indent=2))
     else:
+        width = max([10] + [len(r["source"]) for r in rows])
         for r in rows:
             tools = ", ".join(f"{t['name']} ({t['kind']})" for t in r["tools"])
             robot = Path(r["robot"]).name if r["robot"] else "?"
-            print(f"{r['name']:<22} {robot:<16} {r['source']:<10} {tools}")
+            print(f"{r['name']:<22} {robot:<16} {r['source']:<{width}} {tools}")
         for m in done:
             print(m)
         for n in notes:

@@ -20,7 +20,7 @@ EXAMPLE = "docs/examples/custom_robot"
 CELL = f"{EXAMPLE}/cells/ur5e_bin.yaml"
 PROGRAM = f"{EXAMPLE}/programs/ur5e_bin_picking.json"
 DOCS = (ROOT / "docs" / "cells.md").read_text(encoding="utf-8")
-ROW = "ur5e_bin               ur5e.urdf        given      suction (suction)"
+ROW = "ur5e_bin               ur5e.urdf        file       suction (suction)"
 LISTED = f"ur5e_bin               ur5e.urdf        {EXAMPLE} suction (suction)"
 
 
