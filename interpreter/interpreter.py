@@ -34,6 +34,12 @@ from interpreter.variables import HIDDEN_PREFIX, initial_variables, user_view
 
 YIELD_EVERY = 1024
 
+SAFE_STATE_CALL_S = 1.0
+"""Timeout of each call that drives a device to its safe state…"""
+
+SAFE_STATE_TOTAL_S = 2.0
+"""…and of all of them together (they run at once): a stop never hangs on a dead device."""
+
 OVERRUN_FACTOR = 1.2
 """A trajectory must be confirmed within its duration (× time_scale) × this factor…"""
 
@@ -83,6 +89,9 @@ class Outcome:
     wall_s: float
     variables: dict[str, Any]
     robot: dict[str, Any] = field(default_factory=lambda: {"motion_s": 0.0, "trajectories": 0})
+    #: What was driven to the cell's safe state after a stop or failure (see
+    #: :meth:`Interpreter.drive_safe_state`): ``[{"device", "action", "ok", "error"}]``.
+    safe_state: list[dict[str, Any]] = field(default_factory=list)
 
 
 class _Stopped(Exception):
@@ -130,6 +139,13 @@ class Interpreter:
         self._task: asyncio.Task | None = None
         self._in_await = False
         self._started = False
+        self._fault: RunError | None = None
+        #: Service id → methods this run called (for the safe state).
+        self._used: dict[str, set[str]] = {}
+        #: (service id, port) of every digital output this run switched, → last value.
+        self._switched: dict[tuple[str, int], bool] = {}
+        #: The outcome of stopping the robot since its last motion began (None: not stopped).
+        self._robot_stopped: dict[str, Any] | None = None
 
     # -- control from other tasks -----------------------------------------------------
 
@@ -159,6 +175,26 @@ class Interpreter:
         self._wake.set()
         if self._in_await and self._task is not None and not self._task.done():
             self._task.cancel()
+
+    def fault(self, code: str, message: str) -> None:
+        """End the run as ``failed`` with ``code`` at the current node, as promptly as :meth:`stop`.
+
+        Used for a safety stop the robot reports (LANGUAGE.md run result, ``E_ROBOT_STOP``).
+        """
+        if self._fault is None:
+            node = self.node
+            self._fault = RunError(code, getattr(node, "routine", None),
+                                   getattr(node, "source", None), message)
+        self.stop()
+
+    def _on_service_event(self, event: Any) -> None:
+        from interpreter.protocol import STOP_EVENTS
+
+        if event.event in STOP_EVENTS:
+            what = event.event.replace("_", " ")
+            self.fault("E_ROBOT_STOP", f"{event.service} reported a {what}: "
+                       f"{event.reason or 'no reason given'}; motion stays refused until it is "
+                       f"cleared ({event.service}.reset_protective_stop)")
 
     @property
     def paused(self) -> bool:
@@ -207,6 +243,11 @@ class Interpreter:
             from interpreter.rpc import ServiceError
 
             raise ServiceError("unknown_service", "no services are connected", srv_id, method)
+        self._used.setdefault(srv_id, set()).add(method)
+        if method == "set_digital_output" and isinstance(params, dict):
+            port, value = params.get("port"), params.get("value")
+            if isinstance(port, int) and isinstance(value, bool):
+                self._switched[(srv_id, port)] = value
         if method == "execute_trajectory" and srv_id == "robot":
             return await self._execute(params, timeout_s, on_progress)
         return await self.services.call(srv_id, method, params, timeout_s)
@@ -218,6 +259,7 @@ class Interpreter:
 
         budget = execution_budget(params, self.time_scale)
         limit = timeout_s if budget is None else min(timeout_s, budget)
+        self._robot_stopped = None
         try:
             extra = {"on_progress": on_progress} if on_progress is not None else {}
             result = await self.services.call("robot", "execute_trajectory", params, limit,
@@ -235,6 +277,18 @@ class Interpreter:
         self.robot["trajectories"] += 1
         if isinstance(result, dict) and isinstance(result.get("t"), (int, float)):
             self.robot["motion_s"] += float(result["t"])
+        if isinstance(result, dict) and result.get("completed") is False:
+            # a motion stopped short is never success (UR's protective stop, MoveIt's
+            # execution monitor): the caller takes its exception port
+            from interpreter.rpc import ServiceError
+
+            why = str(result.get("reason") or "the robot gave no reason")
+            where = ""
+            if isinstance(result.get("t"), (int, float)) and isinstance(
+                    result.get("duration"), (int, float)):
+                where = f" (at t = {result['t']:.3g} s of {result['duration']:.3g} s)"
+            raise ServiceError("incomplete", f"the motion did not complete: {why}{where}",
+                               "robot", "execute_trajectory")
         return result
 
     async def stop_robot(self) -> None:
@@ -243,8 +297,88 @@ class Interpreter:
             return
         try:
             await asyncio.wait_for(self.services.call("robot", "stop", {}, 1.0), 1.5)
-        except Exception:  # noqa: BLE001 - the robot may be gone; the run reports that
-            pass
+            self._robot_stopped = {"device": "robot", "action": "stop", "ok": True,
+                                   "error": None}
+        except Exception as e:  # noqa: BLE001 - the robot may be gone; the run reports that
+            self._robot_stopped = {"device": "robot", "action": "stop", "ok": False,
+                                   "error": getattr(e, "message", None) or repr(e)}
+
+    async def drive_safe_state(self) -> list[dict[str, Any]]:
+        """Drive what this run used to the cell's ``safe_state`` (planner/cell.py).
+
+        The robot's motion is stopped; each output the run switched goes to its declared
+        state (`keep`, `off`, `on`); each device the run called and declared `off` is
+        stopped (vibrator, conveyor) or has the outputs the run switched on switched off
+        (`io`). All calls run at once, each with a short timeout; nothing here raises or
+        hangs. Returns ``[{"device", "action", "ok", "error"}]``.
+        """
+        if self.services is None or not self._used:
+            return []
+        from planner.cell import SafeState
+
+        safe = getattr(self.cell, "safe_state", None) or SafeState()
+        devices = {d.id: d for d in getattr(self.cell, "devices", None) or []}
+        todo: list[tuple[str, str, str, str, dict[str, Any]]] = []  # device, action, call…
+        kept: list[dict[str, Any]] = []
+        if self._robot_stopped is not None:  # already stopped (overrun, stop mid-motion)
+            kept.append(dict(self._robot_stopped))
+        elif "execute_trajectory" in self._used.get("robot", ()):
+            todo.append(("robot", "stop", "robot", "stop", {}))
+        for srv, port in sorted(self._switched):
+            if srv != "robot":
+                continue
+            state = safe.output(port)
+            if state == "keep":
+                kept.append({"device": f"robot/output/{port}", "action": "keep", "ok": True,
+                             "error": None})
+            else:
+                todo.append((f"robot/output/{port}", state, "robot", "set_digital_output",
+                             {"port": port, "value": state == "on"}))
+        for srv in sorted(self._used):
+            dev = devices.get(srv)
+            if dev is None:
+                continue
+            if safe.device(srv) == "keep":
+                kept.append({"device": srv, "action": "keep", "ok": True, "error": None})
+            elif dev.kind in ("vibrator", "conveyor"):
+                todo.append((srv, "stop", srv, "stop", {}))
+            elif dev.kind == "io":
+                for (s2, port), value in sorted(self._switched.items()):
+                    if s2 == srv and value:
+                        todo.append((f"{srv}/output/{port}", "off", srv, "set_digital_output",
+                                     {"port": port, "value": False}))
+
+        async def one(item: tuple[str, str, str, str, dict[str, Any]]) -> dict[str, Any]:
+            device, action, srv, method, params = item
+            try:
+                await asyncio.wait_for(self.services.call(srv, method, params,
+                                                          SAFE_STATE_CALL_S),
+                                       SAFE_STATE_CALL_S + 0.5)
+                return {"device": device, "action": action, "ok": True, "error": None}
+            except Exception as e:  # noqa: BLE001 - recorded: the device may be gone
+                msg = getattr(e, "message", None) or str(e) or type(e).__name__
+                code = getattr(e, "code", None)
+                return {"device": device, "action": action, "ok": False,
+                        "error": f"{code}: {msg}" if code else msg}
+
+        tasks = [asyncio.ensure_future(one(i)) for i in todo]
+        done: list[dict[str, Any]] = []
+        if tasks:
+            finished, pending = await asyncio.wait(tasks, timeout=SAFE_STATE_TOTAL_S)
+            for t in pending:
+                t.cancel()
+            for item, t in zip(todo, tasks, strict=True):
+                if t in finished:
+                    done.append(t.result())
+                else:
+                    done.append({"device": item[0], "action": item[1], "ok": False,
+                                 "error": f"no answer within {SAFE_STATE_TOTAL_S:g} s"})
+        out = done + kept
+        for r in out:
+            self.log("info" if r["ok"] else "warning",
+                     f"safe state: {r['device']} {r['action']}: "
+                     f"{'ok' if r['ok'] else r['error']}")
+        return out
 
     # -- running -----------------------------------------------------------------------
 
@@ -275,6 +409,8 @@ class Interpreter:
         t0 = time.monotonic()
         self.bus.restart_clock()
         status, error = "finished", None
+        listen = getattr(self.services, "listen", None)
+        unlisten = listen(self._on_service_event) if callable(listen) else None
         try:
             try:
                 self._in_await = True
@@ -297,10 +433,17 @@ class Interpreter:
             if self._task is not None:
                 self._task.uncancel()
             status = "stopped"
+        finally:
+            if unlisten is not None:
+                unlisten()
+        if status == "stopped" and self._fault is not None:
+            status, error = "failed", self._fault
+        safe_state = await self.drive_safe_state() if status != "finished" else []
         wall = time.monotonic() - t0
         self.bus.emit(RunEnded, status=status, error=error.to_json() if error else None)
         return Outcome(status, error, self.steps, wall,
-                       user_view(self.vars, self.program.builtins), dict(self.robot))
+                       user_view(self.vars, self.program.builtins), dict(self.robot),
+                       safe_state)
 
     def _fail(self, node: BNode, code: str, message: str) -> _Ended:
         return _Ended("failed", RunError(code, node.routine, node.source, message))

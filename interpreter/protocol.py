@@ -7,7 +7,8 @@ are the single definition.
 
 A request ``{"id", "service", "method", "params", "ts"}`` is answered by exactly one
 response with the same ``id`` carrying either ``result`` or ``error``; zero or more
-progress notifications with that ``id`` may come first.
+progress notifications with that ``id`` may come first. A server may also send
+:class:`Event` frames (no ``id``) at any time: a robot's protective or emergency stop.
 """
 
 from __future__ import annotations
@@ -41,8 +42,10 @@ ErrorCode = Literal[
     "internal",
     "timeout",
     "disconnected",
+    "incomplete",
 ]
-"""Error codes. ``timeout`` and ``disconnected`` are produced by the client itself."""
+"""Error codes. ``timeout`` and ``disconnected`` are produced by the client itself,
+``incomplete`` by the interpreter for a motion the robot answered ``completed: false``."""
 
 ERROR_CODES: tuple[str, ...] = ErrorCode.__args__  # type: ignore[attr-defined]
 
@@ -94,6 +97,24 @@ class Progress(_Frame):
     id: str = Field(..., description="The request's id.")
     ts: float = Field(default_factory=now, description="Send time, seconds since the Unix epoch.")
     progress: dict[str, Any] = Field(..., description="Method-specific progress data.")
+
+
+EventKind = Literal["protective_stop", "emergency_stop", "protective_stop_cleared"]
+"""Events a service reports on its own. ``protective_stop`` and ``emergency_stop`` stop
+every run using the service; motion stays refused until the stop is cleared
+(``robot.reset_protective_stop``), which is reported as ``protective_stop_cleared``."""
+
+STOP_EVENTS: frozenset[str] = frozenset({"protective_stop", "emergency_stop"})
+"""Events that stop the run (LANGUAGE.md run result: status ``failed``, code ``E_ROBOT_STOP``)."""
+
+
+class Event(_Frame):
+    """Something a service reports on its own (not an answer to a call), sent to every client."""
+
+    event: EventKind = Field(..., description="What happened.")
+    service: str = Field(..., min_length=1, description="Service id that reports it, e.g. `robot`.")
+    ts: float = Field(default_factory=now, description="Send time, seconds since the Unix epoch.")
+    reason: str = Field("", description="Why, as the service tells it (e.g. `collision at wrist_3_joint`).")
 
 
 def error_response(request_id: str | None, code: str, message: str) -> Response:
@@ -168,8 +189,8 @@ def parse_request(text: str | bytes) -> Request:
         raise FrameError("params nested too deeply", rid) from None
 
 
-def parse_server_frame(text: str | bytes) -> Response | Progress:
-    """Parse a frame sent by a server (a response or a progress notification)."""
+def parse_server_frame(text: str | bytes) -> Response | Progress | Event:
+    """Parse a frame sent by a server (a response, a progress notification or an event)."""
     if isinstance(text, bytes):
         raise FrameError("binary frame from the server")
     try:
@@ -180,7 +201,8 @@ def parse_server_frame(text: str | bytes) -> Response | Progress:
         raise FrameError("JSON nested too deeply") from None
     if not isinstance(data, dict):
         raise FrameError("a server frame must be a JSON object")
-    model = Progress if "progress" in data else Response
+    model: type[Response | Progress | Event] = (
+        Progress if "progress" in data else Event if "event" in data else Response)
     try:
         return model.model_validate(data)
     except ValidationError as e:

@@ -24,6 +24,7 @@ from websockets.exceptions import ConnectionClosed
 from interpreter.protocol import (
     MAX_FRAME_BYTES,
     SUBPROTOCOL,
+    Event,
     FrameError,
     Progress,
     Request,
@@ -34,6 +35,7 @@ from interpreter.protocol import (
 log = logging.getLogger(__name__)
 
 ProgressCallback = Callable[[dict[str, Any]], Any]
+EventCallback = Callable[[Event], Any]
 
 HEARTBEAT_INTERVAL_S = 0.2
 """Seconds between the client's WebSocket pings (its heartbeat)."""
@@ -94,6 +96,7 @@ class ServiceClient:
         self._prefix = secrets.token_hex(4)
         self._closed_error: ServiceError | None = None
         self._tasks: set[asyncio.Task] = set()
+        self._listeners: list[EventCallback] = []
         self.malformed_frames = 0
         self.late_responses = 0
         self.unmatched_responses = 0
@@ -182,6 +185,17 @@ class ServiceClient:
             if not fut.done():
                 fut.cancel()
 
+    def listen(self, callback: EventCallback) -> Callable[[], None]:
+        """Call ``callback(event)`` for every :class:`~interpreter.protocol.Event` the server
+        sends (a protective stop…); returns the function that stops listening."""
+        self._listeners.append(callback)
+
+        def remove() -> None:
+            if callback in self._listeners:
+                self._listeners.remove(callback)
+
+        return remove
+
     async def close(self) -> None:
         """Close the connection; calls still in flight fail with ``disconnected``."""
         self._stop_heartbeat()
@@ -247,6 +261,13 @@ class ServiceClient:
         except FrameError as e:
             self.malformed_frames += 1
             log.warning("malformed frame from %s dropped: %s", self.url, e)
+            return
+        if isinstance(frame, Event):
+            for cb in list(self._listeners):
+                try:
+                    cb(frame)
+                except Exception:  # noqa: BLE001 — a listener bug must not kill the reader
+                    log.exception("event listener for %s failed", self.url)
             return
         rid = frame.id
         pending = self._pending.get(rid) if rid is not None else None
@@ -343,6 +364,21 @@ class ServiceRegistry:
             )
         client, service = route
         return await client.call(service, method, params, timeout_s, on_progress)
+
+    def listen(self, callback: EventCallback) -> Callable[[], None]:
+        """Listen to the events of every connection (see :meth:`ServiceClient.listen`)."""
+        removers = []
+        seen: set[int] = set()
+        for client, _ in self._routes.values():
+            if id(client) not in seen:
+                seen.add(id(client))
+                removers.append(client.listen(callback))
+
+        def remove() -> None:
+            for r in removers:
+                r()
+
+        return remove
 
     async def close(self) -> None:
         """Close every connection."""

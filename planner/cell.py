@@ -266,6 +266,36 @@ class Device(_Strict):
     )
 
 
+OutputSafe = Literal["keep", "off", "on"]
+DeviceSafe = Literal["off", "keep"]
+
+
+class SafeState(_Strict):
+    """Where outputs and devices go when a run stops, fails, loses a service or the server
+    shuts down: the runtime drives every output the run switched and every device the run
+    called to this state (best effort, each call with a short timeout; a run that finishes
+    is left as its program left it), always stops the robot's motion, and records each
+    action in the run result's `safe_state` (docs/services.md §7)."""
+
+    outputs: dict[int, OutputSafe] = Field(default_factory=dict, description=(
+        "Per robot digital output (port number): `keep` (leave it as it is, e.g. the suction "
+        "of a held part, so it is not dropped), `off` or `on`. Outputs not listed follow "
+        "`default_output`."))
+    default_output: OutputSafe = Field("keep", description=(
+        "Safe state of robot outputs not listed in `outputs`."))
+    devices: dict[str, DeviceSafe] = Field(default_factory=dict, description=(
+        "Per device id: `off` (a vibrator or conveyor is stopped, an `io` device's outputs "
+        "the run switched on are switched off) or `keep`. Devices not listed are `off`."))
+
+    def output(self, port: int) -> str:
+        """The safe state of robot output ``port``."""
+        return self.outputs.get(port, self.default_output)
+
+    def device(self, srv_id: str) -> str:
+        """The safe state of device ``srv_id``."""
+        return self.devices.get(srv_id, "off")
+
+
 class Cell(_Strict):
     """One workstation."""
 
@@ -279,6 +309,9 @@ class Cell(_Strict):
     conveyors: list[Conveyor] = Field(default_factory=list)
     camera: Camera
     devices: list[Device] = Field(default_factory=list)
+    safe_state: SafeState = Field(default_factory=SafeState, description=(
+        "Safe state of outputs and devices, applied when a run stops, fails, loses a "
+        "service or the server shuts down (defaults: devices off, outputs kept)."))
     source: str | None = Field(None, description="Set by the loader: the file this cell came from.")
 
     @model_validator(mode="after")
@@ -305,6 +338,10 @@ class Cell(_Strict):
         for d in self.devices:
             if d.target is not None and d.target not in targets:
                 problems.append(f"device {d.id!r} targets unknown {d.target!r}")
+        for sid in self.safe_state.devices:
+            if sid not in {d.id for d in self.devices}:
+                problems.append(f"safe_state.devices: no device {sid!r} in the cell (devices: "
+                                f"{', '.join(d.id for d in self.devices) or 'none'})")
         if problems:
             raise ValueError("; ".join(problems))
         return self
@@ -599,5 +636,5 @@ def _docs() -> str:
         "the centre of its belt. Moving the object in the cell file moves those targets with "
         "it. `world` is the world frame; no object may be called so.",
         [Cell, RobotSpec, SuctionTool, ParallelJawTool, SuctionZone, ToolGeometry, Obstacle,
-         Bin, Pallet, Conveyor, Camera, Device, BoxShape, CylinderShape, SphereShape, MeshShape,
+         Bin, Pallet, Conveyor, Camera, Device, SafeState, BoxShape, CylinderShape, SphereShape, MeshShape,
          Pose])

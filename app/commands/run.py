@@ -46,7 +46,7 @@ def _not_started(code: str, routine: str | None, node: str | None, message: str,
             "error": {"code": code, "routine": routine, "node": node, "message": message},
             "steps": 0, "wall_s": 0.0, "plans": [],
             "robot": {"motion_s": 0.0, "trajectories": 0},
-            "objects": {"picked": 0, "placed": 0}, "variables": variables}
+            "objects": {"picked": 0, "placed": 0}, "variables": variables, "safe_state": []}
 
 
 def register(sub) -> None:

@@ -3,6 +3,11 @@
 Every request is handled in its own task, so a slow call (a trajectory) never
 blocks a quick one (``get_joints``) on the same connection. A bad frame is
 answered with an error and the connection goes on.
+
+The server watches every connection with its own heartbeat (a ping every
+:data:`HEARTBEAT_INTERVAL_S`): a connection whose peer stays silent for
+:data:`HEARTBEAT_TIMEOUT_S` is dropped and its calls are cancelled — the robot stops
+where it is — within 0.5 s of the silence starting, as when the connection closes.
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from app.sim.world import World
 from interpreter.protocol import (
     MAX_FRAME_BYTES,
     SUBPROTOCOL,
+    Event,
     FrameError,
     Progress,
     Request,
@@ -38,6 +44,17 @@ log = logging.getLogger(__name__)
 MAX_IN_FLIGHT = 1024
 """Most calls one connection may have running at once; more are refused."""
 
+HEARTBEAT_INTERVAL_S = 0.1
+"""Seconds between the server's pings on each connection."""
+
+HEARTBEAT_TIMEOUT_S = 0.3
+"""A ping not answered within this many seconds: the connection is lost, its calls cancelled.
+
+A silence is thus noticed within ``HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S`` (+ one
+50 ms step) = 0.45 s. Time the event loop was blocked is not counted (as the client does)."""
+
+_HEARTBEAT_STEP_S = 0.05
+
 
 def _params_message(err: ValidationError) -> str:
     parts = []
@@ -54,6 +71,19 @@ class ServiceHost:
         self.services = services
         self.connections: set[ServerConnection] = set()
         self.bad_frames = 0
+        #: Connections dropped because their peer fell silent (the server's heartbeat).
+        self.heartbeat_losses = 0
+        self._senders: dict[ServerConnection, object] = {}
+        for svc in services.values():
+            svc.announce = self.broadcast
+
+    async def broadcast(self, event: Event) -> None:
+        """Send ``event`` to every open connection (before any answer sent after it)."""
+        for ws, send in list(self._senders.items()):
+            try:
+                await asyncio.wait_for(send(event), 1.0)  # type: ignore[operator]
+            except (ConnectionClosed, TimeoutError):
+                log.info("event %s not delivered to %s", event.event, ws.remote_address)
 
     async def handle(self, ws: ServerConnection) -> None:
         """Serve one connection until it closes; its calls still running are cancelled."""
@@ -66,6 +96,8 @@ class ServiceHost:
             async with lock:
                 await ws.send(text)
 
+        self._senders[ws] = send
+        watch = asyncio.create_task(self._watch(ws, tasks), name="sim-heartbeat")
         try:
             async for text in ws:
                 try:
@@ -87,11 +119,39 @@ class ServiceHost:
         except ConnectionClosed:
             pass
         finally:
+            watch.cancel()
+            self._senders.pop(ws, None)
             self.connections.discard(ws)
             for t in list(tasks.values()):
                 t.cancel()
             if tasks:
                 await asyncio.gather(*tasks.values(), return_exceptions=True)
+
+    async def _watch(self, ws: ServerConnection, tasks: dict[str, asyncio.Task]) -> None:
+        """Ping the peer; no pong in time: cancel the connection's calls and drop it."""
+        loop = asyncio.get_running_loop()
+        while True:
+            await asyncio.sleep(HEARTBEAT_INTERVAL_S)
+            try:
+                pong = await ws.ping()
+            except ConnectionClosed:
+                return
+            waited = 0.0
+            while not pong.done():
+                t = loop.time()
+                await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
+                # a step that took much longer means the loop was blocked: count it as one step
+                waited += min(loop.time() - t, 2 * _HEARTBEAT_STEP_S)
+                if waited >= HEARTBEAT_TIMEOUT_S and not pong.done():
+                    self.heartbeat_losses += 1
+                    log.warning("connection from %s silent for %g s: its %d calls are cancelled",
+                                ws.remote_address, HEARTBEAT_TIMEOUT_S, len(tasks))
+                    for task in list(tasks.values()):
+                        task.cancel()
+                    ws.transport.abort()
+                    return
+            if not pong.cancelled() and pong.exception() is not None:
+                return
 
     async def _call(self, req: Request, send) -> None:
         resp = await self.dispatch(req, send)

@@ -13,13 +13,13 @@ import math
 import time
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.sim.world import SpawnError, World
-from interpreter.protocol import Trajectory
+from interpreter.protocol import Event, Trajectory
 from planner.cell import Device
 
 Progress = Callable[[dict[str, Any]], Awaitable[None]]
@@ -73,6 +73,8 @@ class Service:
         self.id = srv_id
         self.world = world
         self.time_scale = time_scale
+        #: Sends an :class:`~interpreter.protocol.Event` to every client (set by the host).
+        self.announce: Callable[[Event], Awaitable[None]] | None = None
 
     def methods(self) -> dict[str, MethodSpec]:
         """The protocol methods of this service by name."""
@@ -132,6 +134,16 @@ class TrajectoryParams(Trajectory):
     """The trajectory to execute (the trajectory wire format)."""
 
 
+class SafetyStopParams(BaseModel):
+    """A safety stop the simulated safety controller raises."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    kind: Literal["protective_stop", "emergency_stop"] = Field(
+        "protective_stop", description="Protective stop (a collision, a light curtain) or e-stop.")
+    reason: str = Field("triggered", max_length=500, description="Why, as the controller tells it.")
+
+
 def _interp(times: np.ndarray, Q: np.ndarray, t: float) -> np.ndarray:
     i = int(np.searchsorted(times, t, side="right"))
     if i <= 0:
@@ -152,6 +164,18 @@ class RobotService(Service):
         self._motion: asyncio.Task | None = None
         self._trajectory_t = 0.0
         self._stop = asyncio.Event()
+        self._stop_reason = ""
+        #: ``normal``, or the latched safety stop (``protective_stop``/``emergency_stop``).
+        self.safety = "normal"
+        self.safety_reason = ""
+
+    def _halt(self, reason: str) -> bool:
+        """Stop the current motion where it is; its answer gives ``reason``. True if it moved."""
+        moving = self._motion is not None and not self._motion.done()
+        if moving:
+            self._stop_reason = reason
+        self._stop.set()
+        return moving
 
     def check_trajectory(self, traj: Trajectory) -> None:
         """Raise :class:`Refused` naming the first reason ``traj`` cannot be executed."""
@@ -225,11 +249,15 @@ class RobotService(Service):
     @method(TrajectoryParams)
     async def execute_trajectory(self, params: TrajectoryParams, progress: Progress) -> dict:
         """Move along the trajectory in (scaled) real time; answers when the motion ends."""
+        if self.safety != "normal":
+            raise Refused(f"{self.safety.replace('_', ' ')} active ({self.safety_reason}): "
+                          "call reset_protective_stop first")
         if self._motion is not None and not self._motion.done():
             raise Refused("a trajectory is already executing")
         self.check_trajectory(params)
         self._motion = asyncio.current_task()
         self._stop.clear()
+        self._stop_reason = ""
         T = np.array([p.t for p in params.points])
         Q = np.array([p.positions for p in params.points])
         duration = float(T[-1])
@@ -264,16 +292,38 @@ class RobotService(Service):
         positions = [float(v) for v in self.world.joints]
         await progress({"t": self._trajectory_t, "fraction": self._trajectory_t / duration if duration else 1.0,
                         "positions": positions})
-        return {"completed": completed, "joint_names": list(self.world.robot.joint_names),
-                "positions": positions, "duration": duration, "t": self._trajectory_t,
-                "wall_s": time.monotonic() - t0}
+        out = {"completed": completed, "joint_names": list(self.world.robot.joint_names),
+               "positions": positions, "duration": duration, "t": self._trajectory_t,
+               "wall_s": time.monotonic() - t0}
+        if not completed:
+            out["reason"] = self._stop_reason or "stopped"
+        return out
 
     @method(NoParams)
     async def stop(self, params: NoParams, progress: Progress) -> dict:
         """Stop the current motion where it is (its `execute_trajectory` answers `completed: false`)."""
-        moving = self._motion is not None and not self._motion.done()
-        self._stop.set()
-        return {"stopped": moving}
+        return {"stopped": self._halt("stopped by a robot.stop call")}
+
+    @method(SafetyStopParams)
+    async def protective_stop(self, params: SafetyStopParams, progress: Progress) -> dict:
+        """Simulate the safety controller: stop now, report the event to every client, latch.
+
+        Motion is refused until `reset_protective_stop`."""
+        self.safety, self.safety_reason = params.kind, params.reason
+        if self.announce is not None:  # the event reaches clients before the motion's answer
+            await self.announce(Event(event=params.kind, service=self.id, reason=params.reason))
+        moving = self._halt(f"{params.kind.replace('_', ' ')}: {params.reason}")
+        return {"safety": self.safety, "stopped": moving}
+
+    @method(NoParams)
+    async def reset_protective_stop(self, params: NoParams, progress: Progress) -> dict:
+        """Clear a latched protective or emergency stop (the operator's explicit action)."""
+        was = self.safety
+        self.safety, self.safety_reason = "normal", ""
+        if was != "normal" and self.announce is not None:
+            await self.announce(Event(event="protective_stop_cleared", service=self.id,
+                                      reason=f"{was} cleared"))
+        return {"safety": "normal", "cleared": was != "normal"}
 
     @method(OutputParams)
     async def set_digital_output(self, params: OutputParams, progress: Progress) -> dict:
@@ -295,13 +345,14 @@ class RobotService(Service):
             "joint_names": list(w.robot.joint_names),
             "positions": [float(v) for v in w.joints],
             "moving": self._motion is not None and not self._motion.done(),
+            "safety": self.safety,
             "digital_outputs": {str(k): v for k, v in sorted(w.outputs.items())},
             "digital_inputs": {str(p): w.holding(p) for p in ports},
             "attached": {str(p): w.attached_to(p) for p in ports if w.attached_to(p)},
         }
 
     async def shutdown(self) -> None:
-        self._stop.set()
+        self._halt("the robot service is shutting down")
 
 
 # --------------------------------------------------------------------------- devices
@@ -380,18 +431,34 @@ class ConveyorService(Service):
         super().__init__(srv_id, world, time_scale)
         self.target = target
         self.running = False
+        self._stop = asyncio.Event()
 
     @method(AdvanceParams)
     async def advance(self, params: AdvanceParams, progress: Progress) -> dict:
-        """Run the belt: objects placed on it leave, the next queued box arrives if the spot is free."""
+        """Run the belt: objects placed on it leave, the next queued box arrives if the spot is free.
+
+        A `stop` during the run ends it early: nothing is carried away, nothing arrives."""
         if self.running:
             raise Refused("the conveyor is already moving")
         self.running = True
+        self._stop.clear()
         try:
-            await self.sleep(params.seconds)
+            if self.time_scale > 0 and params.seconds > 0:
+                try:
+                    await asyncio.wait_for(self._stop.wait(), params.seconds * self.time_scale)
+                    return {**self.world.conveyor_status(self.target), "carried_away": [],
+                            "arrived": None, "running": False, "stopped": True}
+                except TimeoutError:
+                    pass
             return {**self.world.conveyor_advance(self.target), "running": False}
         finally:
             self.running = False
+
+    @method(NoParams)
+    async def stop(self, params: NoParams, progress: Progress) -> dict:
+        """Stop the belt now (a running `advance` ends early, carrying nothing)."""
+        self._stop.set()
+        return {"running": False}
 
     @method(NoParams)
     async def status(self, params: NoParams, progress: Progress) -> dict:
@@ -399,6 +466,7 @@ class ConveyorService(Service):
         return {**self.world.conveyor_status(self.target), "running": self.running}
 
     async def shutdown(self) -> None:
+        self._stop.set()
         self.running = False
 
 

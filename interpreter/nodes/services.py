@@ -61,8 +61,12 @@ class CallService(NodeType):
         if not isinstance(req, dict):
             raise NodeError("E_BAD_REQUEST", f"request variable {p.request_var!r} does not hold "
                             f"a dict (it holds {type(req).__name__})")
+        extra = {}
+        if p.srv_id == "robot" and p.method == "execute_trajectory":
+            extra["on_progress"] = self._progress(ctx)
         try:
-            result = await ctx.call(p.srv_id, p.method, req, p.timeout_s)
+            # a robot motion the robot stops short raises ServiceError `incomplete`: `error`
+            result = await ctx.call(p.srv_id, p.method, req, p.timeout_s, **extra)
         except ServiceTimeout as e:
             ctx.exception = f"{p.srv_id}.{p.method}: timeout: {e.message}"
             return "timeout"
@@ -73,6 +77,19 @@ class CallService(NodeType):
             ctx.set(p.response_save_var, result)
         forget_gone(ctx, result)
         return "ok"
+
+    def _progress(self, ctx: Any) -> Any:
+        from interpreter.events import RobotProgress
+
+        bus = ctx.bus
+
+        def progress(d: Any) -> None:
+            if bus.active and isinstance(d, dict):
+                bus.emit(RobotProgress, routine=self.routine, node=self.node,
+                         elapsed=float(d.get("t", 0.0)), fraction=float(d.get("fraction", 0.0)),
+                         positions=list(d.get("positions") or []))
+
+        return progress
 
     def simulate(self, variables: dict[str, Any]) -> str:
         if self.params.request_var:

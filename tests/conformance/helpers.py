@@ -16,7 +16,8 @@ from interpreter.compiler import compile_program
 from tests.interpreter.progs import R as routine  # compact routine notation, shared
 
 FIXTURES = Path(__file__).parent / "fixtures"
-RESULT_KEYS = {"status", "error", "steps", "wall_s", "plans", "robot", "objects", "variables"}
+RESULT_KEYS = {"status", "error", "steps", "wall_s", "plans", "robot", "objects", "variables",
+               "safe_state"}  # safe_state: added by the stop policy (docs/services.md §7)
 DIAG_KEYS = {"severity", "code", "routine", "node", "port", "message"}
 
 

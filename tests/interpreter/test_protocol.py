@@ -107,3 +107,15 @@ def test_trajectory_and_perception_formats():
     assert p.objects[0].grasps[0].symmetry == 4
     with pytest.raises(ValueError):
         PerceptionResult.model_validate({"frame": "camera", "timestamp": 1.0})
+
+
+def test_event_frames_parse_and_stop_events_are_named():
+    from interpreter.protocol import STOP_EVENTS, Event
+
+    ev = parse_server_frame('{"event": "protective_stop", "service": "robot", "ts": 0, '
+                            '"reason": "light curtain"}')
+    assert isinstance(ev, Event) and ev.reason == "light curtain"
+    assert ev.event in STOP_EVENTS and "protective_stop_cleared" not in STOP_EVENTS
+    with pytest.raises(FrameError):
+        parse_server_frame('{"event": "coffee_break", "service": "robot"}')
+    assert "incomplete" in ERROR_CODES

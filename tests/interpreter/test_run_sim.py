@@ -33,7 +33,7 @@ def test_sample_programs_check_and_run(path):
     result = asyncio.run(run_program(r.program, time_scale=0.0, seed=1))
     assert result["status"] == "finished", result["error"]
     assert set(result) == {"status", "error", "steps", "wall_s", "plans", "robot", "objects",
-                           "variables"}
+                           "variables", "safe_state"}
     assert result["plans"] == [] and result["steps"] > 0
     json.dumps(result)
 

@@ -21,6 +21,7 @@ import { summarize } from "./summary";
 import { ParamForm, targetParams } from "./ParamForm";
 import { Timeline, type PlanRow } from "./Timeline";
 import { emptyProgram, type Catalog, type Json, type NodeTypeInfo, type ProgramDoc, type ProgramEdge, type ProgramNode, type Routine } from "./types";
+import { SafeStatePanel } from "./SafeStatePanel";
 
 const nodeTypes = { kilo: FlowNode };
 const clone = <T,>(x: T): T => JSON.parse(JSON.stringify(x)) as T;
@@ -1205,6 +1206,7 @@ export default function App() {
                   <li key={i} data-testid="trace-item" onClick={() => focusNode(k.split("/")[0], k.split("/")[1])}>{k}</li>
                 ))}
               </ol>
+              <SafeStatePanel result={run.result} />
               {run.result && <pre className="result" data-testid="run-result">{JSON.stringify(run.result, null, 2)}</pre>}
             </div>
           )}
