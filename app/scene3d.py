@@ -1,8 +1,15 @@
 """The 3D view: a viser scene of the cell, the robot, objects, tool paths and a pose gizmo.
 
-The viser server runs on loopback in this process (its own thread and event
-loop) and is reached only through the app at ``/viser/``
-(:mod:`app.routers.scene`), which checks the origin. What it shows:
+The viser server runs in this process (its own thread and event loop) and is
+reached only through the app at ``/viser/`` (:mod:`app.routers.scene`), whose
+middleware checks Host, token and Origin. It opens **no TCP port**: it listens
+on a Unix socket in a private folder (mode 0700, see :class:`PrivateSocket`)
+and its handshake also requires a per-process secret header, no ``Origin`` and
+a fixed ``Host`` — only the app's proxy has the secret. viser 1.1.1 has no
+option for a Unix socket, so :func:`_viser_on_private_socket` hands its server
+module a ``websockets`` whose ``serve`` listens there; if viser ever stops
+using it, :class:`Scene3D` refuses to start rather than open a TCP port. What
+it shows:
 
 * the cell of the program being edited: obstacles, bins, pallets, conveyors,
   the camera, and the robot's links (pinocchio forward kinematics of the
@@ -23,9 +30,19 @@ Viser callbacks run on viser's threads; they hand work to the app's loop with
 from __future__ import annotations
 
 import asyncio
+import contextlib
+import hmac
 import logging
+import os
 import queue
+import secrets
+import shutil
+import socket
+import stat
+import tempfile
 import threading
+import time
+import types
 from pathlib import Path
 from typing import Any
 
@@ -68,17 +85,162 @@ def _framed(p: Any) -> FramedPose | None:
         return None
 
 
+SECRET_HEADER = "X-Kilobot-Viser-Secret"
+"""Header carrying the per-process secret the viser handshake requires."""
+VISER_HOST = "kilobot-viser"
+"""``Host`` the viser handshake requires (the proxy's; no browser sends it)."""
+
+
+class PrivateSocket:
+    """A listening Unix socket in a fresh folder only this user can enter, and a secret.
+
+    It is bound here, in the caller's thread, so a failure is an exception at
+    start (not a retry loop inside viser). :meth:`check` is viser's handshake
+    hook: the secret header, ``Host`` :data:`VISER_HOST`, no ``Origin`` and a
+    WebSocket upgrade are required, anything else is refused before viser sees it.
+    """
+
+    def __init__(self):
+        base = tempfile.gettempdir() if len(tempfile.gettempdir()) < 60 else "/tmp"
+        _remove_stale(Path(base))  # (the limit: sun_path is ~107 bytes)
+        self.folder = Path(tempfile.mkdtemp(prefix="kilobot-3d-", dir=base))  # mode 0700
+        self.path = str(self.folder / "viser.sock")
+        self.secret = secrets.token_urlsafe(32)
+        self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+        try:
+            self.sock.bind(self.path)
+            os.chmod(self.path, 0o600)
+            self.sock.listen(64)
+        except OSError:
+            self.close()
+            raise
+        self.used = False
+        self.refused = 0
+
+    def check(self, connection, request):
+        """viser's ``process_request``: None lets the handshake go on, else the refusal."""
+        h = request.headers
+        problem = None
+        if not hmac.compare_digest(h.get(SECRET_HEADER, "").encode(), self.secret.encode()):
+            problem = (403, "the 3D view is reached only through the KiloBot IDE at /viser/")
+        elif h.get("Host", "") != VISER_HOST:
+            problem = (421, "host refused")
+        elif "Origin" in h:
+            problem = (403, "origin refused")
+        elif h.get("Upgrade", "").lower() != "websocket":
+            problem = (404, "the 3D view page is served by the IDE at /viser/")
+        if problem is None:
+            return None
+        self.refused += 1
+        return connection.respond(*problem)
+
+    def close(self) -> None:
+        """Close the socket and remove its folder."""
+        with contextlib.suppress(OSError):
+            self.sock.close()
+        shutil.rmtree(self.folder, ignore_errors=True)
+
+
+def _remove_stale(base: Path) -> None:
+    """Remove this user's ``kilobot-3d-*`` folders whose socket nobody listens on (left by a
+    killed server). Linux only (it reads ``/proc/net/unix``); elsewhere nothing is removed."""
+    try:
+        listening = {line.split()[-1] for line in
+                     Path("/proc/net/unix").read_text().splitlines()[1:]
+                     if len(line.split()) > 7}
+    except OSError:
+        return
+    for d in base.glob("kilobot-3d-*"):
+        with contextlib.suppress(OSError):
+            st = d.lstat()
+            if stat.S_ISDIR(st.st_mode) and st.st_uid == os.getuid() \
+                    and time.time() - st.st_mtime > 60 \
+                    and str(d / "viser.sock") not in listening:  # (60 s: not one being made)
+                shutil.rmtree(d)
+
+
+_PRIVATE: dict[str, PrivateSocket] = {}
+_PRIVATE_LOCK = threading.Lock()
+
+
+def _viser_on_private_socket() -> None:
+    """Give viser's server module a ``websockets`` whose ``serve`` uses a :class:`PrivateSocket`.
+
+    viser 1.1.1 calls ``websockets.asyncio.server.serve(handler, host, port, ...)``
+    from ``viser.infra._infra``. For a ``host`` registered in ``_PRIVATE`` the
+    replacement listens on that Unix socket and runs the private socket's check
+    before the handshake; any other host goes to the real ``serve`` unchanged.
+    Only viser's own module sees the replacement.
+    """
+    import websockets
+    import websockets.asyncio
+    import websockets.asyncio.server as real_server
+    from viser.infra import _infra
+
+    with _PRIVATE_LOCK:
+        if getattr(_infra.websockets, "_kilobot_private", False):
+            return
+        _infra.websockets = _shim(  # type: ignore[attr-defined]
+            websockets, _kilobot_private=True,
+            asyncio=_shim(websockets.asyncio, server=_shim(real_server, serve=_serve)))
+
+
+def _shim(real, **over):
+    """A module that is ``real`` except for the names in ``over``."""
+    m = types.ModuleType(real.__name__)
+    m.__dict__.update(over)
+    m.__getattr__ = lambda name: getattr(real, name)  # type: ignore[method-assign]
+    return m
+
+
+def _serve(handler, host=None, port=None, **kwargs):
+    """``websockets.asyncio.server.serve`` as viser's module sees it (see above)."""
+    import websockets.asyncio.server as real_server
+
+    with _PRIVATE_LOCK:
+        priv = _PRIVATE.pop(host, None) if isinstance(host, str) else None
+    if priv is None:
+        return real_server.serve(handler, host, port, **kwargs)
+    priv.used = True
+    kwargs["process_request"] = priv.check
+    kwargs["origins"] = [None]  # second line: a handshake with any Origin is refused
+    return real_server.serve(handler, unix=True, sock=priv.sock, **kwargs)
+
+
 class Scene3D:
     """The viser server and what it shows (see the module doc)."""
 
-    def __init__(self, loop: asyncio.AbstractEventLoop | None = None, port: int = 0,
+    def __init__(self, loop: asyncio.AbstractEventLoop | None = None,
                  workspace: Path | None = None):
+        import rich
         import viser
 
         self.loop = loop
         #: The workspace whose ``cells/`` cell names are also looked up in.
         self.workspace = workspace
-        self.server = viser.ViserServer(host="127.0.0.1", port=port, verbose=False)
+        _viser_on_private_socket()
+        self.private = PrivateSocket()
+        key = f"kilobot-private-{id(self.private)}-{secrets.token_hex(4)}"
+        with _PRIVATE_LOCK:
+            _PRIVATE[key] = self.private
+        console = rich.get_console()
+        quiet, console.quiet = console.quiet, True  # viser prints a URL panel that means nothing
+        try:
+            self.server = viser.ViserServer(host=key, port=0, verbose=False)
+        except BaseException:
+            with _PRIVATE_LOCK:
+                _PRIVATE.pop(key, None)
+            self.private.close()
+            raise
+        finally:
+            console.quiet = quiet
+        if not self.private.used:  # fail safe: never a viser on a TCP port
+            self.server.stop()
+            self.private.close()
+            raise RuntimeError("viser did not listen on the private socket (changed viser "
+                               "internals?); the 3D view is not started")
+        # Sharing would open a public tunnel to the view: never.
+        self.server.request_share_url = lambda *a, **k: None  # type: ignore[method-assign]
         self.server.gui.configure_theme(show_share_button=False, show_logo=False,
                                         control_width="small")
         # The panel is docked and minimised: the view is small beside the editor.
@@ -108,16 +270,20 @@ class Scene3D:
         self._worker = threading.Thread(target=self._drain, name="scene3d", daemon=True)
         self._worker.start()
 
-    @property
-    def port(self) -> int:
-        """Loopback port of the viser server (the app proxies it)."""
-        return int(self.server.get_port())
+    def connect(self, subprotocols=None, **kwargs):
+        """Open a WebSocket to the viser server (for the app's proxy): ``await`` it."""
+        from websockets.asyncio.client import unix_connect
+
+        return unix_connect(self.private.path, f"ws://{VISER_HOST}/",
+                            additional_headers={SECRET_HEADER: self.private.secret},
+                            subprotocols=subprotocols, **kwargs)
 
     def stop(self) -> None:
-        """Stop the worker and the viser server."""
+        """Stop the worker and the viser server, remove the private socket."""
         self._inbox.put(None)
         self._worker.join(5)
         self.server.stop()
+        self.private.close()
 
     def flush(self, timeout: float = 10.0) -> None:
         """Wait until every event handed to :meth:`on_event` is drawn."""

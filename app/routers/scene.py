@@ -1,8 +1,9 @@
 """The 3D view through the app: ``/viser/`` (client page + proxied WebSocket) and ``/api/scene``.
 
-The viser server listens on loopback only; the browser reaches it here, on the
-app's own port, so the security middleware (host, token, origin) applies to
-it like to every other route.
+The viser server opens no port: it listens on a private Unix socket and wants a
+per-process secret (:mod:`app.scene3d`). The browser reaches it only here, on
+the app's own port, so the security middleware (host, token, origin) applies
+to it like to every other route.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from typing import Any
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse
 
-from app.routers.deps import Scene
+from app.routers.deps import Scene, plain_name
 from app.routers.schemas import (
     HelloMessage,
     JointsResponse,
@@ -58,12 +59,11 @@ async def _proxy(ws: WebSocket) -> None:
     if scene is None:
         await ws.close(code=1011, reason="3D view off")
         return
-    from websockets.asyncio.client import connect
-
     protos = ws.scope.get("subprotocols") or []
     try:
-        upstream = await connect(f"ws://127.0.0.1:{scene.port}", subprotocols=protos or None,
-                                 max_size=None, open_timeout=10, compression=None)
+        # The viser server's private Unix socket and secret (app.scene3d): this is its only door.
+        upstream = await scene.connect(subprotocols=protos or None, max_size=None,
+                                       open_timeout=10, compression=None)
     except Exception as e:
         await ws.close(code=1011, reason=f"3D view unreachable: {e}"[:120])
         return
@@ -99,7 +99,7 @@ async def _proxy(ws: WebSocket) -> None:
 
 @router.websocket("/viser")
 async def viser_ws(ws: WebSocket) -> None:
-    """The viser client's WebSocket, relayed to the loopback viser server."""
+    """The viser client's WebSocket, relayed to the viser server's private socket."""
     await _proxy(ws)
 
 
@@ -112,6 +112,7 @@ async def viser_ws_slash(ws: WebSocket) -> None:
 @router.post("/api/scene/select", tags=["scene"], summary="Select a node in the 3D view")
 def select(body: SelectRequest, scene: Scene) -> dict[str, Any]:
     """Show the cell and put the gizmo on the node's pose (or joint) parameter."""
+    plain_name(body.cell, "cell")
     return _need(scene).select(body)
 
 
@@ -141,11 +142,7 @@ def joints(scene: Scene, cell: str | None = None, frame: str = "world") -> Joint
     """
     s = _need(scene)
     if cell:
-        from app.store import NAME_RE
-
-        if not NAME_RE.match(cell):
-            raise HTTPException(400, f"`cell` must be the name of a cell (got {cell[:80]!r})")
-        s.show_cell(cell)
+        s.show_cell(plain_name(cell, "cell", 400))
     try:
         return JointsResponse(**s.current_joints(frame))
     except KeyError as e:
