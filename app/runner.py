@@ -63,6 +63,8 @@ class Run:
         self._given_services = services
         self._interpreter_cls = interpreter_cls or _default_interpreter(program, planner_pool)
         self._sim: Any = None
+        self._stopped_sim: Any = None  # a stopped simulation, until release() frees it
+        self._world: Any = None  # kept after the services stop, until release()
         self._registry: Any = None
         self.interpreter: Interpreter | None = None
         self._task: asyncio.Task | None = None
@@ -91,8 +93,8 @@ class Run:
 
     @property
     def world(self) -> Any:
-        """The simulated world (None when services were given)."""
-        return self._sim.world if self._sim is not None else None
+        """The simulated world (None when services were given, or once released)."""
+        return self._sim.world if self._sim is not None else self._world
 
     @property
     def variables(self) -> dict[str, Any]:
@@ -149,6 +151,20 @@ class Run:
         assert self._result is not None
         return self._result
 
+    def release(self) -> None:
+        """Drop what only a live run needs — world, interpreter, subscribers — and keep the
+        result (the server calls this when a run has ended; a finished run's world is then
+        freed at once, not at the next full garbage collection)."""
+        if self._task is not None and not self._task.done():
+            raise RunStateError("the run is still going")
+        if self._stopped_sim is not None:
+            _detach(self._stopped_sim)
+            self._stopped_sim = None
+        self._world = None
+        self.interpreter = None
+        self._given_services = None
+        self.bus.unsubscribe_all()
+
     # -- the run -------------------------------------------------------------------------
 
     async def _services(self) -> Any:
@@ -198,6 +214,10 @@ class Run:
                     await self._sim.stop()
                 except Exception:  # noqa: BLE001 - the result is already recorded
                     pass
+                else:  # stopped: nothing of it runs any more; release() breaks its cycles
+                    self._stopped_sim = self._sim
+                self._world = self._sim.world
+                self._sim = self._registry = None
 
     def _finish(self, o: Outcome, emit: bool = False) -> None:
         if emit:
@@ -217,7 +237,27 @@ class Run:
                       "trajectories": o.robot.get("trajectories", 0)},
             "objects": objects,
             "variables": o.variables,
+            # what a stop or failure drove to the cell's safe state (planner/cell.py)
+            "safe_state": list(o.safe_state),
         }
+
+
+def _detach(sim: Any) -> None:
+    """Break the reference cycles of a stopped simulation that hold its world.
+
+    The services' method tables hold bound methods of the services, the services the
+    world, and the websockets server (itself cyclic) the service host: left as they are,
+    a run's world (some 50 MB: the robot's models, the scene's objects) would stay until
+    the next full garbage collection. Emptied here, only small cyclic objects wait for
+    it. The world object itself is left intact (``Run.world`` until :meth:`Run.release`).
+    """
+    services = dict(getattr(sim, "services", None) or {})
+    for svc in services.values():
+        svc.__dict__.clear()
+    host = getattr(sim, "host", None)
+    if host is not None:
+        host.__dict__.clear()
+    sim.services = {}
 
 
 def _default_interpreter(program: BackendProgram, pool: Any = None) -> type[Interpreter]:

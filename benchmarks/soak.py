@@ -3,11 +3,18 @@
     .venv/bin/python benchmarks/soak.py                 # the full soak (long: ~1 h)
     .venv/bin/python benchmarks/soak.py --quick         # a few minutes
     .venv/bin/python benchmarks/soak.py --cases 200000 --kills 2000 --json
+    .venv/bin/python benchmarks/soak.py --only runs loop --runs 200 --loop-s 120
 
 Each section repeats, at a larger scale, a check of ``tests/reliability/`` and
 prints what it tried and what went wrong. Promised zeros: crashes, hangs,
 corrupted or lost files, escapes, server errors, wrong ports, leaked tasks. The
 exit status is 1 when one of them is not zero.
+
+The memory sections (``runs``: 1,000 sequential runs of a small loop program through
+the HTTP API; ``loop``: one run looping without a step limit for ``--loop-s``
+seconds, 600 by default) print the server's resident memory over time, its start,
+end and slope, and draw the curve to ``benchmarks/out/soak_<section>.png`` (the samples in ``.csv`` beside).
+
 """
 
 from __future__ import annotations
@@ -24,7 +31,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "reliability")]
+sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "reliability"), str(ROOT / "tests" / "app")]
 
 ZERO_KEYS = ("crashes", "hangs", "vague_errors", "corrupted_or_lost", "escapes", "server_errors",
              "wrong_port", "leaked_tasks", "not_noticed", "not_stopped", "dropped_connections")
@@ -300,10 +307,149 @@ def _api_test(op, strategy, client, counts: dict, examples: list, n: int):
     return one
 
 
+# --------------------------------------------------------------------------- memory
+
+OUT = ROOT / "benchmarks" / "out"
+
+
+def rss_mb() -> float:
+    """Resident memory of this process, MB."""
+    import os
+
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+    except OSError:  # not Linux: the peak instead
+        import resource
+
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3
+
+
+def _slope(xs: list[float], ys: list[float]) -> float | None:
+    """Least-squares slope of ys over xs."""
+    if len(xs) < 2:
+        return None
+    mx, my = statistics.fmean(xs), statistics.fmean(ys)
+    var = sum((x - mx) ** 2 for x in xs)
+    return sum((x - mx) * (y - my) for x, y in zip(xs, ys, strict=True)) / var if var else None
+
+
+def _plot(name: str, xs: list[float], ys: list[float], xlabel: str, title: str) -> str | None:
+    """The RSS curve as ``benchmarks/out/soak_<name>.png``; None without matplotlib."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return None
+    OUT.mkdir(parents=True, exist_ok=True)
+    fig, ax = plt.subplots(figsize=(8, 4), dpi=100)
+    ax.plot(xs, ys, lw=1.2)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("server RSS, MB")
+    ax.set_ylim(0, max(ys, default=1.0) * 1.15)
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = OUT / f"soak_{name}.png"
+    fig.savefig(path)
+    plt.close(fig)
+    (OUT / f"soak_{name}.csv").write_text(
+        f"{xlabel},rss_mb\n" + "".join(f"{x:g},{y:.1f}\n" for x, y in zip(xs, ys, strict=True)),
+        encoding="utf-8")
+    return str(path.relative_to(ROOT))
+
+
+def _memory_client(d: str):
+    from tests.apiclient import make_client
+
+    return make_client(Path(d))
+
+
+def soak_runs(n: int, every: int = 10) -> dict:
+    """``n`` sequential runs of a small loop program through the API; RSS after each."""
+    import gc
+
+    from test_api_runs import program, wait_end
+
+    xs, ys, statuses = [], [], {}
+    with tempfile.TemporaryDirectory() as d, _memory_client(d) as client:
+        start = rss_mb()
+        t0 = time.monotonic()
+        for k in range(1, n + 1):
+            r = client.post("/api/runs", json={"program": program(0.0, loops=5),
+                                               "time_scale": 0})
+            st = wait_end(client, r.json()["run_id"], 120)["status"] if r.status_code == 201 \
+                else f"http {r.status_code}"
+            statuses[st] = statuses.get(st, 0) + 1
+            xs.append(k)
+            ys.append(rss_mb())
+            if k % every == 0 or k == n:
+                print(f"  run {k:5d}  rss {ys[-1]:7.1f} MB  {time.monotonic() - t0:7.1f} s",
+                      flush=True)
+        kept = len(client.app.state.runs.runs)
+        gc.collect()
+        objects = len(gc.get_objects())
+    half = len(xs) // 2
+    slope = _slope(xs[half:], ys[half:])
+    png = _plot("runs", xs, ys, "runs", f"{n} sequential runs (small loop program)")
+    return {"runs": n, "statuses": statuses, "rss_start_mb": round(start, 1),
+            "rss_after_first_run_mb": round(ys[0], 1), "rss_end_mb": round(ys[-1], 1), "rss_max_mb": round(max(ys), 1),
+            "slope_mb_per_100_runs_second_half": round(slope * 100, 2) if slope else slope,
+            "runs_kept": kept, "gc_objects_end": objects,
+            "s_per_run": round((time.monotonic() - t0) / n, 2), "png": png}
+
+
+def soak_loop(seconds: float, every_s: float = 1.0) -> dict:
+    """One run of a loop without a step limit for ``seconds``; RSS every ``every_s``."""
+    from test_api_runs import program, wait_end
+
+    xs, ys, evs = [], [], []
+    with tempfile.TemporaryDirectory() as d, _memory_client(d) as client:
+        start = rss_mb()
+        r = client.post("/api/runs", json={"program": program(0.0, loops=10**15),
+                                           "time_scale": 0})
+        rid = r.json()["run_id"]
+        t0 = time.monotonic()
+        xs.append(0.0)
+        ys.append(rss_mb())
+        evs.append(0)
+        next_print = 0.0
+        while time.monotonic() - t0 < seconds:
+            time.sleep(every_s)
+            xs.append(time.monotonic() - t0)
+            ys.append(rss_mb())
+            evs.append(client.get(f"/api/runs/{rid}").json()["events"])
+            if xs[-1] >= next_print:
+                print(f"  t {xs[-1]:6.0f} s  rss {ys[-1]:7.1f} MB  events {evs[-1]:,}",
+                      flush=True)
+                next_print += 10
+        page = client.get(f"/api/runs/{rid}/events", params={"limit": 10_000})
+        page_bytes = len(page.content)
+        client.post(f"/api/runs/{rid}/stop")
+        info = wait_end(client, rid, 120)
+        log = client.app.state.runs.runs[rid].log
+        kept = {"in_memory": log.in_memory, "spilled": log.spilled, "dropped": log.dropped,
+                "spill_file_bytes": log.path.stat().st_size if log.path else 0}
+    warm = [i for i, x in enumerate(xs) if x >= min(30.0, seconds / 4)]
+    slope = _slope([xs[i] for i in warm], [ys[i] for i in warm]) if warm else None
+    png = _plot("loop", xs, ys, "seconds", f"one run looping for {seconds:.0f} s")
+    return {"seconds": seconds, "status": info["status"], "events": info["events"],
+            "events_per_s": round(info["events"] / seconds), "events_kept": kept,
+            "largest_page_bytes": page_bytes, "rss_start_mb": round(start, 1),
+            "rss_end_mb": round(ys[-1], 1) if ys else None,
+            "rss_max_mb": round(max(ys), 1) if ys else None,
+            "slope_mb_per_min_after_warmup": round(slope * 60, 2) if slope is not None else None,
+            "png": png}
+
+
 # --------------------------------------------------------------------------- main
 
-FULL = {"cases": 1_000_000, "kills": 1000, "faults": 300, "frames": 5000, "api_cases": 100}
-QUICK = {"cases": 20_000, "kills": 200, "faults": 40, "frames": 500, "api_cases": 20}
+FULL = {"cases": 1_000_000, "kills": 1000, "faults": 300, "frames": 5000, "api_cases": 100,
+        "runs": 1000, "loop_s": 600.0}
+QUICK = {"cases": 20_000, "kills": 200, "faults": 40, "frames": 500, "api_cases": 20,
+         "runs": 50, "loop_s": 60.0}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -315,11 +461,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--frames", type=int, help="malformed frames (default 5000)")
     p.add_argument("--api-cases", type=int,
                    help="schemathesis cases per operation and mode (default 100)")
+    p.add_argument("--runs", type=int, help="sequential runs, memory soak (default 1000)")
+    p.add_argument("--loop-s", type=float,
+                   help="seconds one looping run goes, memory soak (default 600)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true",
-                   help="small numbers (20,000 cases, 200 kills, 40 faults, 500 frames, 20 api)")
+                   help="small numbers (20,000 cases, 200 kills, 40 faults, 500 frames, 20 api, "
+                        "50 runs, a 60 s loop)")
     p.add_argument("--only", nargs="*", help="sections to run (saves fuzz expressions faults "
-                                             "protocol api)")
+                                             "protocol api runs loop)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     a = p.parse_args(argv)
     sizes = QUICK if a.quick else FULL
@@ -334,6 +484,8 @@ def main(argv: list[str] | None = None) -> int:
         "faults": lambda: soak_faults(a.faults, a.seed),
         "protocol": lambda: soak_protocol(a.frames, a.seed),
         "api": lambda: soak_api(a.api_cases),
+        "runs": lambda: soak_runs(a.runs),
+        "loop": lambda: soak_loop(a.loop_s),
     }
     figures = {}
     for name, fn in sections.items():

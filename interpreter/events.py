@@ -6,12 +6,22 @@ subscriber has its own bounded queue, and when a subscriber falls behind the
 **oldest** queued event is dropped to make room (counted in
 :attr:`EventQueue.dropped`; ``seq`` gaps show where). ``run_ended`` is always
 delivered. With no subscriber, emitting costs one attribute test.
+
+:class:`EventLog` keeps the events of a run (as JSON dicts) in bounded memory: the
+latest in a ring, older ones in a spill file, read back a page at a time.
 """
 
 from __future__ import annotations
 
 import asyncio
+import bisect
+import contextlib
+import itertools
+import json
+import os
 import time
+from collections import deque
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, Field, TypeAdapter
@@ -208,6 +218,11 @@ class EventBus:
             self._subs.remove(q)
         self.active = bool(self._subs)
 
+    def unsubscribe_all(self) -> None:
+        """Stop delivering to every subscriber."""
+        self._subs.clear()
+        self.active = False
+
     def emit(self, cls: type[EventBase], **fields: Any) -> EventBase | None:
         """Build an event of ``cls`` and deliver it to every subscriber."""
         if not self._subs:
@@ -218,3 +233,155 @@ class EventBus:
         for q in self._subs:
             q.offer(ev)
         return ev
+
+
+# --------------------------------------------------------------------------- the event log
+
+LOG_MEMORY_EVENTS = 5_000
+"""Events of a run kept in memory (the latest ones)."""
+
+LOG_SPILL_BYTES = 16 * 1024 * 1024
+"""Most bytes of a run's events written to its spill file (JSON lines, ~100,000 events)."""
+
+_INDEX_EVERY = 256
+
+
+class EventLog:
+    """The events of one run (JSON-able dicts, each with its ``seq``), in bounded memory.
+
+    The latest :data:`LOG_MEMORY_EVENTS` are in memory (a ring); older ones move to a
+    spill file in ``spill_dir`` (a folder, or a function giving it, called on the first
+    spill; the file is JSON lines, created on the first spill) until it holds
+    ``spill_bytes``; later ones pushed out of the ring are dropped (counted in
+    :attr:`dropped`). So a log keeps the beginning of a run (on disk) and its end (in
+    memory); a gap in ``seq`` shows what was dropped between. Without ``spill_dir``
+    nothing is spilled. :meth:`close` removes the file. Not thread-safe: use it from the
+    event loop that appends.
+    """
+
+    def __init__(self, spill_dir: Any = None, name: str = "events",
+                 memory: int = LOG_MEMORY_EVENTS, spill_bytes: int = LOG_SPILL_BYTES):
+        if memory < 1:
+            raise ValueError("memory must be >= 1")
+        self.memory = memory
+        self.spill_bytes = spill_bytes
+        self._spill_dir = spill_dir
+        self._name = name
+        self._ring: deque[tuple[int, dict]] = deque()
+        #: Events appended; the last ``seq`` seen.
+        self.total = 0
+        self.last_seq = 0
+        #: Events neither in memory nor on disk any more.
+        self.dropped = 0
+        self.path: Any = None
+        self._writer: Any = None
+        self._spilled = 0
+        self._spill_last = 0
+        self._bytes = 0
+        self._full = False
+        self._index: list[tuple[int, int]] = []  # (seq, byte offset) of every 256th spilled
+
+    def __len__(self) -> int:
+        """Events kept (in memory and on disk)."""
+        return len(self._ring) + self._spilled
+
+    @property
+    def in_memory(self) -> int:
+        """Events kept in memory."""
+        return len(self._ring)
+
+    @property
+    def spilled(self) -> int:
+        """Events kept in the spill file."""
+        return self._spilled
+
+    def append(self, event: dict) -> None:
+        """Add the next event (its ``seq`` must not be lower than the last one's)."""
+        seq = event.get("seq")
+        seq = int(seq) if isinstance(seq, int) else self.last_seq
+        self.last_seq = max(self.last_seq, seq)
+        self.total += 1
+        self._ring.append((seq, event))
+        if len(self._ring) > self.memory:
+            self._spill(*self._ring.popleft())
+
+    def _spill(self, seq: int, event: dict) -> None:
+        if self._spill_dir is None or self._full:
+            self.dropped += 1
+            return
+        line = json.dumps(event, separators=(",", ":"), default=str).encode() + b"\n"
+        if self._bytes + len(line) > self.spill_bytes:
+            self._full = True
+            self.dropped += 1
+            self.seal()
+            return
+        try:
+            if self._writer is None:
+                if self.path is None:
+                    where = self._spill_dir() if callable(self._spill_dir) else self._spill_dir
+                    self.path = Path(where) / f"{self._name}.jsonl"
+                self._writer = open(self.path, "ab")  # noqa: SIM115 - kept open while appending
+            self._writer.write(line)
+        except OSError:
+            self._full = True
+            self.dropped += 1
+            return
+        if self._spilled % _INDEX_EVERY == 0:
+            self._index.append((seq, self._bytes))
+        self._bytes += len(line)
+        self._spilled += 1
+        self._spill_last = seq
+
+    def page(self, after: int = 0, limit: int = 1000) -> list[dict]:
+        """Up to ``limit`` kept events with ``seq > after``, oldest first."""
+        out: list[dict] = []
+        if limit <= 0:
+            return out
+        if self._spilled and self._spill_last > after:
+            out.extend(self._read_spill(after, limit))
+            if out:
+                after = max(after, int(out[-1].get("seq") or 0))
+        if len(out) < limit:
+            start = bisect.bisect_right(self._ring, after, key=lambda x: x[0])
+            out.extend(d for _, d in itertools.islice(self._ring, start, start + limit - len(out)))
+        return out
+
+    def _read_spill(self, after: int, limit: int) -> list[dict]:
+        if self._writer is not None:
+            self._writer.flush()
+        k = max(0, bisect.bisect_right(self._index, after, key=lambda x: x[0]) - 1)
+        out: list[dict] = []
+        try:
+            with open(self.path, "rb") as f:
+                f.seek(self._index[k][1])
+                pos = self._index[k][1]
+                for line in f:
+                    pos += len(line)
+                    if pos > self._bytes:
+                        break
+                    d = json.loads(line)
+                    if int(d.get("seq") or 0) > after:
+                        out.append(d)
+                        if len(out) >= limit:
+                            break
+        except (OSError, ValueError):
+            pass
+        return out
+
+    def seal(self) -> None:
+        """Close the spill file for writing (the run ended); it can still be read."""
+        if self._writer is not None:
+            with contextlib.suppress(OSError):
+                self._writer.close()
+            self._writer = None
+
+    def close(self) -> None:
+        """Forget every event and remove the spill file."""
+        self.seal()
+        self._ring.clear()
+        if self.path is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(self.path)
+        self._spilled = 0
+        self._index.clear()
+        self._full = True
