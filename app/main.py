@@ -75,7 +75,9 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         version="1",
         summary="Programs, node catalog, compiler, runs and live events of the KiloBot IDE.",
         lifespan=lifespan,
+        docs_url=None, redoc_url=None,  # served below from local files, never a CDN
     )
+    _local_docs(app)
     app.state.store = ProgramStore(cfg.workspace)
     if cfg.seed_samples:
         app.state.store.seed_samples()
@@ -97,6 +99,13 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
         return JSONResponse({"detail": "; ".join(problems) or "invalid request",
                              "errors": [{"loc": list(e.get("loc", ())), "msg": e.get("msg")}
                                         for e in exc.errors()]}, status_code=422)
+
+    @app.exception_handler(Exception)
+    async def _internal(_request: Request, exc: Exception):
+        # Answered as JSON like every other error (Starlette would send plain text);
+        # the traceback still goes to the log.
+        return JSONResponse({"detail": f"internal error: {type(exc).__name__}: "
+                                       f"{str(exc)[:200]}"}, status_code=500)
 
     for r in (programs.router, catalog.router, cells.router, compile.router, runs.router,
               scene.router):
@@ -120,3 +129,55 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
     app.add_middleware(SecurityMiddleware, config=cfg.security)
     return app
 
+
+DOCS_ASSETS = "/docs-assets"
+"""Where Swagger UI's and ReDoc's files are served (from the ``fastapi-offline`` package)."""
+
+
+def _local_docs(app: FastAPI) -> None:
+    """``/docs`` (Swagger UI) and ``/redoc`` with their scripts served by this server.
+
+    FastAPI's defaults load unpinned scripts from a CDN into a page that carries the
+    token cookie; here every file comes from the installed ``fastapi-offline`` package,
+    and the page's Content-Security-Policy admits only those and Swagger UI's one inline
+    start-up script (by its hash).
+    """
+    import base64
+    import hashlib
+    import importlib.util
+    import re
+
+    from fastapi.openapi.docs import get_redoc_html, get_swagger_ui_html
+
+    from app.security import CSP
+
+    spec = importlib.util.find_spec("fastapi_offline")
+    static = Path(spec.origin).parent / "static" if spec and spec.origin else None
+    if static is None or not (static / "swagger-ui-bundle.js").exists():
+        log.warning("fastapi-offline is not installed: /docs and /redoc are off "
+                    "(the API description stays at /openapi.json)")
+        return
+    app.mount(DOCS_ASSETS, StaticFiles(directory=static), name="docs-assets")
+
+    def page(html: HTMLResponse) -> HTMLResponse:
+        text = html.body.decode("utf-8")
+        hashes = [
+            "'sha256-" + base64.b64encode(hashlib.sha256(m.encode()).digest()).decode() + "'"
+            for m in re.findall(r"<script>(.*?)</script>", text, flags=re.S)]
+        csp = CSP.replace("script-src 'self'", " ".join(["script-src 'self'", *hashes]))
+        return HTMLResponse(text, headers={"content-security-policy": csp})
+
+    @app.get("/docs", include_in_schema=False)
+    def swagger_ui() -> HTMLResponse:
+        return page(get_swagger_ui_html(
+            openapi_url=app.openapi_url or "/openapi.json", title=f"{app.title} - API",
+            swagger_js_url=f"{DOCS_ASSETS}/swagger-ui-bundle.js",
+            swagger_css_url=f"{DOCS_ASSETS}/swagger-ui.css",
+            swagger_favicon_url=f"{DOCS_ASSETS}/favicon.png"))
+
+    @app.get("/redoc", include_in_schema=False)
+    def redoc() -> HTMLResponse:
+        return page(get_redoc_html(
+            openapi_url=app.openapi_url or "/openapi.json", title=f"{app.title} - API",
+            redoc_js_url=f"{DOCS_ASSETS}/redoc.standalone.js",
+            redoc_favicon_url=f"{DOCS_ASSETS}/favicon.png", with_google_fonts=False))

@@ -15,6 +15,10 @@ HTTP request and WebSocket handshake, before any route runs:
   ``Origin`` is not this server is refused *before* it is accepted (Starlette's
   CORS middleware does not cover WebSockets and uvicorn checks nothing).
 * **Body size** — a request body larger than ``max_body`` bytes is answered 413.
+
+The 3D view has no port of its own (its viser server listens on a private Unix
+socket that wants a per-process secret, :mod:`app.scene3d`): it is reached only
+through the app's ``/viser`` proxy, so these rules are its rules too.
 """
 
 from __future__ import annotations
@@ -22,11 +26,26 @@ from __future__ import annotations
 import hmac
 import ipaddress
 import json
+import re
 from dataclasses import dataclass, field
 from http.cookies import SimpleCookie
-from urllib.parse import parse_qs, urlsplit
+from urllib.parse import parse_qs, urlencode, urlsplit
 
 LOOPBACK_NAMES = {"localhost", "127.0.0.1", "::1", "[::1]"}
+
+CSP = ("default-src 'self'; script-src 'self'; style-src 'self' 'unsafe-inline'; "
+       "img-src 'self' data: blob:; font-src 'self' data:; connect-src 'self'; "
+       "frame-src 'self'; worker-src 'self' blob:; object-src 'none'; base-uri 'none'; "
+       "form-action 'self'; frame-ancestors 'none'")
+"""Content-Security-Policy of every answer that sets none itself: this server's own
+scripts only, nothing from another site, and no page may frame it."""
+CSP_3D = ("default-src 'self'; script-src 'self' 'unsafe-inline' 'unsafe-eval' blob: "
+          "'wasm-unsafe-eval'; style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; "
+          "font-src 'self' data:; connect-src 'self' data: blob:; worker-src 'self' blob:; "
+          "object-src 'none'; base-uri 'none'; form-action 'self'; frame-ancestors 'self'")
+"""The 3D view's page (``/viser/``): viser's client is one inline, self-unpacking script,
+and the editor shows it in a frame — so inline scripts are allowed and framing by this
+server's own pages only; still nothing is loaded from, or sent to, another site."""
 TOKEN_COOKIE = "kilobot_token"
 DEFAULT_MAX_BODY = 2 * 1024 * 1024
 
@@ -64,12 +83,16 @@ class SecurityConfig:
             )
 
 
+_HOST_RE = re.compile(r"^(?:\[(?P<v6>[0-9a-f.]*:[0-9a-f:.]*)\]|(?P<name>[a-z0-9.\-]+))(?::\d{1,5})?$")
+
+
 def _host_name(host_header: str) -> str:
-    """``Host`` header without its port (IPv6 brackets kept off)."""
-    h = host_header.strip().lower()
-    if h.startswith("["):
-        return h[1:h.find("]")] if "]" in h else h
-    return h.rsplit(":", 1)[0] if h.count(":") == 1 else h
+    """``Host`` header without its port (IPv6 brackets kept off); ``""`` when it is not
+    a well-formed ``host[:port]`` (``[::1]evil``, ``localhost@evil``, spaces…)."""
+    m = _HOST_RE.match(host_header.strip().lower())
+    if not m:
+        return ""
+    return m.group("v6") or m.group("name")
 
 
 class SecurityMiddleware:
@@ -92,8 +115,13 @@ class SecurityMiddleware:
             query = parse_qs(scope.get("query_string", b"").decode("latin-1"))
             if query.get("token", [None])[0] and scope["type"] == "http":
                 set_cookie = self.config.token
+                if self._is_navigation(scope, headers):
+                    # A browser's first visit: set the cookie and go to the same address
+                    # without the token, so it stays neither in the address bar nor in
+                    # the history (nor in a Referer).
+                    return await self._redirect_without_token(scope, send)
         if scope["type"] == "http":
-            send = self._wrap_send(send, set_cookie)
+            send = self._wrap_send(send, set_cookie, scope.get("path", ""))
             receive = await self._read_body(receive, headers)
             if receive is None:
                 return await self._refuse(
@@ -145,16 +173,58 @@ class SecurityMiddleware:
 
     # ------------------------------------------------------------------ plumbing
 
-    def _wrap_send(self, send, cookie_token: str | None):
-        if not cookie_token:
-            return send
+    @staticmethod
+    def _is_navigation(scope, headers: dict[str, str]) -> bool:
+        """A browser loading a page (not a script or an API client asking for JSON)."""
+        if scope.get("method") not in ("GET", "HEAD"):
+            return False
+        mode = headers.get("sec-fetch-mode")
+        if mode is not None:
+            return mode == "navigate"
+        return "text/html" in headers.get("accept", "")
+
+    def _cookie(self, token: str) -> bytes:
+        return f"{TOKEN_COOKIE}={token}; Path=/; HttpOnly; SameSite=Strict".encode("latin-1")
+
+    async def _redirect_without_token(self, scope, send) -> None:
+        pairs = [(k, v) for k, v in parse_qs(scope.get("query_string", b"").decode("latin-1"),
+                                              keep_blank_values=True).items() if k != "token"]
+        query = urlencode([(k, x) for k, vs in pairs for x in vs])
+        path = scope.get("raw_path") or scope.get("path", "/").encode("utf-8")
+        location = (scope.get("root_path", "").encode("utf-8") + path
+                    + (b"?" + query.encode("latin-1") if query else b""))
+        body = json.dumps({"detail": "token accepted; continue without it in the address"}
+                          ).encode()
+        await send({"type": "http.response.start", "status": 303,
+                    "headers": [(b"location", location or b"/"),
+                                (b"set-cookie", self._cookie(self.config.token or "")),
+                                (b"cache-control", b"no-store"),
+                                (b"content-type", b"application/json"),
+                                (b"content-length", str(len(body)).encode()),
+                                *self._page_headers(scope.get("path", ""))]})
+        await send({"type": "http.response.body", "body": body})
+
+    @staticmethod
+    def _page_headers(path: str) -> list[tuple[bytes, bytes]]:
+        """Headers every answer gets (unless the route set its own): no framing by other
+        sites, a Content-Security-Policy, no MIME sniffing, no Referer."""
+        viser = path.startswith("/viser")
+        return [(b"x-frame-options", b"SAMEORIGIN" if viser else b"DENY"),
+                (b"content-security-policy", (CSP_3D if viser else CSP).encode()),
+                (b"x-content-type-options", b"nosniff"),
+                (b"referrer-policy", b"no-referrer")]
+
+    def _wrap_send(self, send, cookie_token: str | None, path: str = ""):
+        extra = self._page_headers(path)
 
         async def wrapped(message):
             if message["type"] == "http.response.start":
-                cookie = f"{TOKEN_COOKIE}={cookie_token}; Path=/; HttpOnly; SameSite=Strict"
-                message = {**message,
-                           "headers": [*message.get("headers", []),
-                                       (b"set-cookie", cookie.encode("latin-1"))]}
+                headers = list(message.get("headers", []))
+                have = {k.lower() for k, _ in headers}
+                headers += [(k, v) for k, v in extra if k not in have]
+                if cookie_token:
+                    headers.append((b"set-cookie", self._cookie(cookie_token)))
+                message = {**message, "headers": headers}
             await send(message)
 
         return wrapped
@@ -207,7 +277,8 @@ class SecurityMiddleware:
         body = json.dumps({"detail": message}).encode()
         await send({"type": "http.response.start", "status": status,
                     "headers": [(b"content-type", b"application/json"),
-                                (b"content-length", str(len(body)).encode())]})
+                                (b"content-length", str(len(body)).encode()),
+                                *self._page_headers(scope.get("path", ""))]})
         await send({"type": "http.response.body", "body": body})
 
 

@@ -32,10 +32,12 @@ control characters, and the resolved path must stay inside the folder.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import hashlib
 import json
 import logging
+import math
 import os
 import re
 import tempfile
@@ -83,6 +85,77 @@ class StaleRevision(StoreError):
     def __init__(self, message: str, current: int):
         super().__init__(message)
         self.current = current
+
+
+class BadDocument(StoreError):
+    """The document cannot be stored as JSON: too deep, a lone surrogate, NaN or Infinity."""
+
+    status = 422
+
+
+class StorageFull(StoreError):
+    """The disk (or the user's quota) is full: nothing was changed."""
+
+    status = 507
+
+
+MAX_DEPTH = 64
+"""Deepest nesting of lists and objects accepted in a program document (the document
+itself uses 6 levels down to a node's parameters). Deeper documents are refused before
+anything is written: they cannot be answered as JSON nor run."""
+
+
+def _where(path: tuple, doc: object) -> str:
+    """``routine 'main', node 'w': routines[0].nodes[1].params.x`` for a path into ``doc``."""
+    shown = "".join(f"[{p}]" if isinstance(p, int) else f".{p}" for p in path).lstrip(".")
+    shown = shown.encode("utf-8", "backslashreplace").decode("utf-8")
+    if len(shown) > 120:
+        shown = shown[:60] + "…" + shown[-40:]
+    try:
+        if path[0] == "routines" and path[2] == "nodes":
+            routine = doc["routines"][path[1]]
+            node = routine["nodes"][path[3]]
+            return (f"routine {str(routine.get('name'))[:64]!r}, node "
+                    f"{str(node.get('id'))[:64]!r}: {shown}")
+    except (IndexError, KeyError, TypeError, AttributeError):
+        pass
+    return shown or "the document"
+
+
+def check_document(doc: object, max_depth: int = MAX_DEPTH) -> None:
+    """Refuse (:class:`BadDocument`, naming the place) what JSON cannot hold safely.
+
+    Nesting deeper than ``max_depth``, strings or keys with a lone surrogate (not
+    encodable as UTF-8), and NaN / Infinity (not JSON). Walks without recursion.
+    """
+    stack: list[tuple[object, tuple, int]] = [(doc, (), 1)]
+    while stack:
+        value, path, depth = stack.pop()
+        if isinstance(value, dict | list):
+            if depth > max_depth:
+                raise BadDocument(f"{_where(path, doc)}: nested more than {max_depth} levels "
+                                  "deep (the limit of a program document)")
+            items = value.items() if isinstance(value, dict) else enumerate(value)
+            for k, v in items:
+                if isinstance(k, str):
+                    _check_text(k, (*path, k), doc)
+                stack.append((v, (*path, k), depth + 1))
+        elif isinstance(value, str):
+            _check_text(value, path, doc)
+        elif isinstance(value, float) and not math.isfinite(value):
+            raise BadDocument(f"{_where(path, doc)}: {value} is not a JSON number")
+
+
+def _check_text(text: str, path: tuple, doc: object) -> None:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        raise BadDocument(f"{_where(path, doc)}: text with a lone surrogate (not valid "
+                          "Unicode; cannot be stored as UTF-8)") from None
+
+
+def _full(e: OSError) -> bool:
+    return e.errno in (errno.ENOSPC, errno.EDQUOT)
 
 
 @dataclass
@@ -219,6 +292,13 @@ class ProgramStore:
             data = json.loads(f.read_text(encoding="utf-8"))
         except json.JSONDecodeError as e:
             raise StoreError(f"stored program {name!r} is not valid JSON: {e}") from None
+        except RecursionError:
+            raise BadDocument(f"stored program {name!r} is nested too deeply to be read "
+                              f"(limit {MAX_DEPTH} levels)") from None
+        try:
+            check_document(data)
+        except BadDocument as e:
+            raise BadDocument(f"stored program {name!r} cannot be served: {e}") from None
         return Stored(name, self.revision(name), data)
 
     def history(self, name: str) -> list[dict]:
@@ -270,16 +350,49 @@ class ProgramStore:
             raise StaleRevision(
                 f"program {name!r} was changed elsewhere: you edited revision {base}, "
                 f"the stored one is {current}; reload it or save under another name", current)
-        if current > 0 and f.exists():
-            hist = self._history_dir(name)
-            atomic_write(hist / f"{current}.json", f.read_text(encoding="utf-8"))
-            self._prune(hist)
-        # numbers go on after every version kept or recorded, so none is ever reused
-        new = max(current, self._last_kept(name), self._record(name)[0]) + 1
-        text = json.dumps(program, indent=2, ensure_ascii=False) + "\n"
-        atomic_write(f, text)
-        atomic_write(self._rev_file(name), f"{new} {_digest(text.encode('utf-8'))}\n")
+        check_document(program)
+        text = json.dumps(program, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+        kept = None
+        try:
+            if current > 0 and f.exists():
+                hist = self._history_dir(name)
+                kept = hist / f"{current}.json"
+                atomic_write(kept, f.read_text(encoding="utf-8"))
+                self._prune(hist)
+            # numbers go on after every version kept or recorded, so none is ever reused
+            new = max(current, self._last_kept(name), self._record(name)[0]) + 1
+            atomic_write(f, text)
+            try:
+                atomic_write(self._rev_file(name), f"{new} {_digest(text.encode('utf-8'))}\n")
+            except OSError:
+                self._undo_file(f, kept if current > 0 else None)
+                raise
+        except OSError as e:
+            if _full(e):
+                raise StorageFull(f"program {name!r} was not saved: the disk is full "
+                                  f"({e.strerror}); the stored revision {current} is "
+                                  "unchanged") from None
+            raise
         return Stored(name, new, program)
+
+    @staticmethod
+    def _undo_file(f: Path, kept: Path | None) -> None:
+        """Put back the committed file after a save failed before its record was written.
+
+        A hard link of the kept copy needs no data space, so this works on a full disk;
+        whatever still fails is rolled back when the store next opens (the digest differs).
+        """
+        try:
+            if kept is None:
+                f.unlink(missing_ok=True)
+                return
+            tmp = f.with_name(f".{f.name}.undo.tmp")
+            tmp.unlink(missing_ok=True)
+            os.link(kept, tmp)
+            os.replace(tmp, f)
+        except OSError as e:
+            log.error("program %s: failed save not undone (%s); rolled back at next start",
+                      f.stem, e)
 
     def restore(self, name: str, revision: int, base_revision: int) -> Stored:
         """Make an earlier version the current one (as a new revision)."""

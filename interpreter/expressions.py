@@ -7,6 +7,7 @@ compiled into a code object. Limits:
 
 - source length ≤ :data:`MAX_LENGTH` characters, tree depth ≤ :data:`MAX_DEPTH`;
 - results of ``+`` and ``*`` on strings and lists ≤ :data:`MAX_SIZE` items;
+- lists and dicts built nest ≤ :data:`MAX_VALUE_DEPTH` levels;
 - integers ≤ :data:`MAX_INT_BITS` bits (``9**9**9`` is refused before it is computed);
 - a step budget per evaluation (:data:`MAX_STEPS`), charged for every operation
   and for the items a built-in function walks.
@@ -26,6 +27,10 @@ from typing import Any
 MAX_LENGTH = 1000
 MAX_DEPTH = 32
 MAX_SIZE = 100_000
+MAX_VALUE_DEPTH = 48
+"""Deepest nesting of lists and dicts an expression may build: deeper values could not be
+sent as events nor stored (a program document nests at most 64 levels,
+:data:`app.store.MAX_DEPTH`)."""
 MAX_INT_BITS = 4096
 MAX_STEPS = 200_000
 
@@ -108,15 +113,17 @@ def _weight(v: Any, budget: _Budget) -> int:
     if not isinstance(v, (list, tuple, dict)):
         return 1
     total = 0
-    stack = [v]
+    stack = [(v, 1)]
     while stack:
-        x = stack.pop()
+        x, depth = stack.pop()
+        if depth > MAX_VALUE_DEPTH:
+            raise ExpressionError(f"value nested more than {MAX_VALUE_DEPTH} levels deep")
         items = x.values() if isinstance(x, dict) else x
         total += len(x) + 1
         if total > MAX_SIZE:
             raise ExpressionError(f"value too large (more than {MAX_SIZE} items in all)")
         budget.charge(len(x) // 32 + 1)
-        stack.extend(y for y in items if isinstance(y, (list, tuple, dict)))
+        stack.extend((y, depth + 1) for y in items if isinstance(y, (list, tuple, dict)))
     return total
 
 

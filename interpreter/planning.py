@@ -507,6 +507,8 @@ async def execute_step(ctx: Any, impl: Any, step: StepPlan) -> None:
             res = await ctx.call("robot", "execute_trajectory", wire,
                                  traj.duration * scale + 30.0, on_progress=progress)
         except ServiceError as e:
+            if e.code == "incomplete":  # stopped short (robot.stop, a safety stop, shutdown)
+                raise NodeError("E_ROBOT", e.message) from None
             raise NodeError("E_ROBOT", f"the robot did not execute the trajectory: {e.code}: "
                             f"{e.message}") from None
         planning = getattr(ctx, "planning", None)

@@ -35,6 +35,8 @@ import asyncio
 import concurrent.futures
 import multiprocessing
 import os
+import sys
+import threading
 import time
 from collections import deque
 from typing import Any, Literal
@@ -128,16 +130,44 @@ def _worker_solve(cell: Any, key: str, seed: int, factory: Any, state: Any, acti
 
 
 PARENT_POLL_S = 0.5
-"""How often a planner worker checks that the process that started it is alive."""
+"""How often a planner worker's watchdog thread checks that its parent is alive (the
+fallback where the kernel's parent-death signal is not used, see :func:`_exit_with_parent`)."""
+
+_PR_SET_PDEATHSIG = 1
 
 
-def _exit_with_parent(parent: int) -> None:
+def _kill_with_parent() -> bool:
+    """Ask the kernel (Linux ``prctl(PR_SET_PDEATHSIG, SIGKILL)``) to kill this process the
+    moment its parent dies; False where that is not available."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        return libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
+
+
+def _exit_with_parent(parent: int, kernel: bool = True) -> None:
     """Worker initializer: end this worker when its parent is gone.
 
     A parent killed outright (``kill -9``, out of memory) never tells its
-    ProcessPoolExecutor worker, which would wait for work forever; this thread
-    notices the parent's pid is no longer this process's parent and exits."""
-    import threading
+    ProcessPoolExecutor worker, which would wait for work forever — or plan on for
+    seconds. Two guards, both independent of what the worker is doing:
+
+    * ``kernel`` (the parent started the worker from its main thread): the kernel
+      SIGKILLs the worker when its parent dies (Linux ``PR_SET_PDEATHSIG``). This needs
+      no Python code to run, so it works also while a plan holds the GIL in a long
+      native call — where a thread of the worker could wait its turn for seconds.
+      (The signal is tied to the *thread* that started the worker, hence main thread only.)
+    * a watchdog thread that polls the parent pid every :data:`PARENT_POLL_S` and exits
+      the process (``os._exit``) once the parent is no longer its parent.
+    """
+    if kernel and _kill_with_parent() and os.getppid() != parent:
+        os._exit(0)  # the parent died before the signal was armed
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -174,9 +204,12 @@ class PlannerPool:
             raise RuntimeError("the planner pool is closed")
         if self._executor is None:
             if self.mode == "process":
+                # The worker is started by the thread that submits first; the kernel's
+                # parent-death signal follows that thread, so only the main thread's.
+                main = threading.current_thread() is threading.main_thread()
                 self._executor = concurrent.futures.ProcessPoolExecutor(
                     1, mp_context=multiprocessing.get_context("spawn"),
-                    initializer=_exit_with_parent, initargs=(os.getpid(),))
+                    initializer=_exit_with_parent, initargs=(os.getpid(), main))
             else:
                 self._executor = concurrent.futures.ThreadPoolExecutor(
                     1, thread_name_prefix="kilobot-planner")

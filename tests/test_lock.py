@@ -21,7 +21,7 @@ from packaging.requirements import Requirement
 from packaging.utils import canonicalize_name
 
 ROOT = Path(__file__).resolve().parent.parent
-FIX = "stale: run `.venv/bin/python scripts/lock.py`, then `make install`"
+FIX = "stale: run `.venv/bin/python scripts/lock.py`, then `make install-test`"
 
 
 def locked() -> dict[str, str]:
@@ -91,7 +91,7 @@ def test_installed_versions_are_the_locked_ones():
             have = None
         if have != version:
             wrong.append(f"{name}: locked {version}, installed {have}")
-    assert not wrong, "the environment is not the lock's: run `make install`\n" + "\n".join(wrong)
+    assert not wrong, "the environment is not the lock's: run `make install-test`\n" + "\n".join(wrong)
 
 
 def test_audit_reads_every_locked_package():

@@ -18,12 +18,37 @@ def register(sub) -> None:
     p.add_argument("--workspace", default=None,
                    help="folder of the programs, and of your own cells/ and scenes/ "
                         "(default: $KILOBOT_WORKSPACE or the user's data folder)")
-    p.add_argument("--token", default=os.environ.get("KILOBOT_TOKEN"),
-                   help="shared secret required from every client (default $KILOBOT_TOKEN); "
-                        "use `--token auto` to generate one")
+    p.add_argument("--token", default=None,
+                   help="shared secret required from every client; `--token auto` generates "
+                        "one. Any other value is visible to every user of the machine in the "
+                        "process list: prefer --token-file or $KILOBOT_TOKEN")
+    p.add_argument("--token-file", default=None, metavar="FILE",
+                   help="read the shared secret from the first line of FILE")
     p.add_argument("--no-3d", action="store_true", help="do not start the 3D view")
     p.add_argument("--open", action="store_true", help="open the IDE in the web browser")
     p.set_defaults(func=run)
+
+
+def _token(args) -> str | None:
+    """The token: ``--token`` (warned about unless ``auto``), ``--token-file``, or
+    ``$KILOBOT_TOKEN``."""
+    if args.token is not None:
+        if args.token != "auto":
+            print("kilobot serve: warning: a token given with --token can be read by every "
+                  "user of this machine in the process list; use --token-file FILE or "
+                  "KILOBOT_TOKEN instead", file=sys.stderr)
+        return args.token
+    if getattr(args, "token_file", None):
+        path = Path(args.token_file).expanduser()
+        try:
+            lines = path.read_text(encoding="utf-8").splitlines()
+        except OSError as e:
+            raise OSError(f"cannot read --token-file {path}: {e.strerror}") from None
+        token = lines[0].strip() if lines else ""
+        if not token:
+            raise ValueError(f"--token-file {path} is empty")
+        return token
+    return os.environ.get("KILOBOT_TOKEN") or None
 
 
 def run(args) -> int:
@@ -35,7 +60,11 @@ def run(args) -> int:
     from app.security import SecurityConfig, is_loopback
     from planner.cell import default_workspace
 
-    token = args.token
+    try:
+        token = _token(args)
+    except (OSError, ValueError) as e:
+        print(f"kilobot serve: {e}", file=sys.stderr)
+        return 2
     if token == "auto":
         token = secrets.token_urlsafe(18)
     sec = SecurityConfig(host=args.host, token=token or None)
@@ -66,6 +95,20 @@ def run(args) -> int:
         threading.Timer(1.0, webbrowser.open, args=(url,)).start()
     config = uvicorn.Config(app, log_level="warning", ws_max_size=sec.max_body,
                             timeout_graceful_shutdown=5)
-    server = uvicorn.Server(config)
+    server = _server_class()(config)
     server.run(sockets=[sock])
     return 0
+
+
+def _server_class():
+    import uvicorn
+
+    class Server(uvicorn.Server):
+        """uvicorn's server, printing ``KiloBot IDE: ready`` once it accepts connections."""
+
+        async def startup(self, sockets=None) -> None:
+            await super().startup(sockets=sockets)
+            if self.started:  # the app (3D view included) is up and the port listens
+                print("KiloBot IDE: ready", flush=True)
+
+    return Server

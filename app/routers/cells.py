@@ -12,7 +12,7 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException
 
-from app.routers.deps import Store
+from app.routers.deps import Store, plain_name
 from app.routers.schemas import CellInfo, SceneInfo
 from app.store import NAME_RE
 from planner.cell import (
@@ -30,8 +30,7 @@ router = APIRouter(prefix="/api", tags=["cells"])
 
 
 def _check(name: str, kind: str) -> None:
-    if not NAME_RE.match(name):
-        raise HTTPException(400, f"invalid {kind} name {name!r}")
+    plain_name(name, kind, 400)
 
 
 def _cells(workspace: Path) -> list[tuple[CellInfo, Cell | None]]:

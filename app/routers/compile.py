@@ -7,7 +7,7 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException
 
-from app.routers.deps import Store
+from app.routers.deps import Store, plain_name
 from app.routers.schemas import CompileResponse, Diagnostic
 
 router = APIRouter(prefix="/api", tags=["compile"])
@@ -27,15 +27,18 @@ def compile_document(program: dict[str, Any], workspace: Path | None = None):
 
     Over HTTP a program's ``cell`` must be the name of a cell of the server (shipped, in
     the ``workspace``, or in KILOBOT_SAMPLES): a path would let a request read (and echo
-    parts of) any file (422).
+    parts of) any file (422). A document :func:`app.store.check_document` refuses (too
+    deep, lone surrogates, NaN) is answered 422 naming the place (routine and node).
     """
-    from app.store import NAME_RE
+    from app.store import BadDocument, check_document
 
+    try:
+        check_document(program)
+    except BadDocument as e:
+        raise HTTPException(422, str(e)) from None
     cell = program.get("cell") if isinstance(program, dict) else None
-    if isinstance(cell, str) and not NAME_RE.match(cell):
-        raise HTTPException(
-            422, f"`cell` must be the name of a cell of the server (got {cell[:80]!r}); "
-                 "a path to a cell file is accepted only by `kilobot check` and `kilobot run`")
+    if isinstance(cell, str):
+        plain_name(cell, "cell")
     try:
         from interpreter.compiler import compile_program
     except ImportError as e:

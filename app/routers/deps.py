@@ -4,9 +4,23 @@ from __future__ import annotations
 
 from typing import Annotated
 
-from fastapi import Depends, Request
+from fastapi import Depends, HTTPException, Request
 
-from app.store import ProgramStore
+from app.store import NAME_RE, ProgramStore
+
+
+def plain_name(value: object, kind: str, status: int = 422) -> str:
+    """``value`` if it is a plain name (:data:`app.store.NAME_RE`), else HTTP ``status``.
+
+    Every cell, scene and program name a request carries goes through this: a path
+    (``../../etc/x``, ``/abs``) would let a request make the server read, parse and
+    echo any YAML or JSON file of the machine. Paths are for the command line only.
+    """
+    if not isinstance(value, str) or not NAME_RE.match(value):
+        raise HTTPException(status, f"`{kind}` must be the name of a {kind} of the server "
+                                    f"(got {str(value)[:80]!r}); a path is accepted only by "
+                                    "`kilobot check` and `kilobot run`")
+    return value
 
 
 def _store(request: Request) -> ProgramStore:

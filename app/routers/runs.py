@@ -1,9 +1,17 @@
 """``/api/runs``: start a program against the simulated services, control it, stream its events.
 
 A run is an :class:`app.runner.Run`. The :class:`RunManager` keeps each run's
-events so that a WebSocket opened late (or reopened) replays them from the
-start before following live ones, and hands robot and planning events to the
-3D scene.
+events so that a WebSocket opened late (or reopened with ``?since=<seq>``) replays
+them before following live ones, and hands robot and planning events to the 3D
+scene.
+
+Memory is bounded: a run's events are an :class:`interpreter.events.EventLog` (the
+latest :data:`~interpreter.events.LOG_MEMORY_EVENTS` in memory, older ones in a spill
+file of at most :data:`~interpreter.events.LOG_SPILL_BYTES` in a temporary folder, the
+rest dropped); a run that has ended releases its simulated world, services and
+interpreter (:meth:`app.runner.Run.release`) and keeps its result and its event log;
+beyond :data:`KEEP_RUNS` finished runs, the oldest are forgotten (log, spill file and
+record removed).
 
 With a ``records`` folder (``<workspace>/runs``), each run also leaves a small
 JSON record — written when it starts and when it ends — so that after a server
@@ -18,18 +26,21 @@ import contextlib
 import json
 import logging
 import os
+import shutil
+import tempfile
 import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, HTTPException, Query, WebSocket, WebSocketDisconnect
 
 from app.routers.compile import _as_dict, compile_document
 from app.routers.deps import Runs, Store
 from app.routers.schemas import HelloMessage, RunInfo, RunList, RunRequest, StreamEndMessage
 from app.store import StoreError
+from interpreter.events import LOG_MEMORY_EVENTS, LOG_SPILL_BYTES, EventLog, EventQueue
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +48,13 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 
 KEEP_RUNS = 20
 """Finished runs remembered (events and result); older ones are forgotten."""
+
+PAGE_DEFAULT = 1000
+"""Events per page of ``GET /api/runs/{id}/events`` when no ``limit`` is given."""
+PAGE_MAX = 10_000
+"""Most events per page of ``GET /api/runs/{id}/events``."""
+LISTENER_QUEUE = 2000
+"""Events queued for one WebSocket; one that lags more catches up from the event log."""
 
 
 def event_dict(ev: Any) -> dict:
@@ -56,8 +74,8 @@ class ManagedRun:
     run: Any
     cell: str | None = None
     status: str = "starting"
-    events: list[dict] = field(default_factory=list)
-    listeners: set[asyncio.Queue] = field(default_factory=set)
+    log: EventLog = field(default_factory=EventLog)
+    listeners: set[EventQueue] = field(default_factory=set)
     result: dict | None = None
     pump: asyncio.Task | None = None
     ended: asyncio.Event = field(default_factory=asyncio.Event)
@@ -69,7 +87,7 @@ class ManagedRun:
             if live in ("running", "paused"):
                 self.status = live
         return RunInfo(run_id=self.run_id, status=self.status, program=self.program,
-                       scene=self.scene, events=len(self.events), result=self.result)
+                       scene=self.scene, events=self.log.total, result=self.result)
 
 
 class RunManager:
@@ -86,8 +104,22 @@ class RunManager:
         # One planner worker for every run of this server: its planners are built once per
         # cell (the worker process starts on the first plan, or when warmed).
         self.planner_pool = PlannerPool()
+        self._spill_dir: Path | None = None
+        #: Per run: events kept in memory, and bytes of the spill file.
+        self.log_memory = LOG_MEMORY_EVENTS
+        self.log_spill_bytes = LOG_SPILL_BYTES
         if records is not None:
             self._load_records()
+
+    def _new_log(self, run_id: str) -> EventLog:
+        """An event log spilling to this server's temporary folder."""
+        return EventLog(self._spill_folder, run_id, self.log_memory, self.log_spill_bytes)
+
+    def _spill_folder(self) -> Path:
+        """This server's private folder of spill files, made when a run first spills."""
+        if self._spill_dir is None:
+            self._spill_dir = Path(tempfile.mkdtemp(prefix="kilobot-events-"))
+        return self._spill_dir
 
     # -- records of runs (survive a restart) -------------------------------------------
 
@@ -97,7 +129,7 @@ class RunManager:
         from app.store import atomic_write
 
         data = {"run_id": m.run_id, "program": m.program, "scene": m.scene, "cell": m.cell,
-                "status": m.status, "result": m.result, "events": len(m.events),
+                "status": m.status, "result": m.result, "events": m.log.total,
                 "pid": os.getpid(), "saved_at": time.time()}
         try:
             atomic_write(self.records / f"{m.run_id}.json", json.dumps(data, default=str))
@@ -114,7 +146,11 @@ class RunManager:
                 found.append((float(d.get("saved_at", 0)), d))
             except (OSError, ValueError, AttributeError):
                 log.warning("run record %s unreadable; ignored", p.name)
-        for _, d in sorted(found, key=lambda x: x[0])[-KEEP_RUNS:]:
+        found.sort(key=lambda x: x[0])
+        for _, d in found[:-KEEP_RUNS]:
+            if d.get("status") not in ("starting", "running", "paused"):
+                self._drop_record(str(d.get("run_id", "")))
+        for _, d in found[-KEEP_RUNS:]:
             rid = str(d.get("run_id", ""))
             if not rid or rid in self.runs:
                 continue
@@ -137,11 +173,10 @@ class RunManager:
             from app.runner import Run
         except ImportError as e:
             raise HTTPException(503, f"the runner is not available: {e}") from None
-        from app.store import NAME_RE
+        from app.routers.deps import plain_name
 
-        if req.scene is not None and not NAME_RE.match(str(req.scene)):
-            raise HTTPException(422, f"`scene` must be the name of a scene of the server "
-                                     f"(got {str(req.scene)[:80]!r})")
+        if req.scene is not None:
+            plain_name(req.scene, "scene")
         result = compile_document(program, self.workspace)
         if not result.ok:
             raise HTTPException(422, {
@@ -152,7 +187,8 @@ class RunManager:
                   planner_pool=self.planner_pool, workspace=self.workspace)
         rid = run.id
         m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
-                       scene=req.scene, run=run, cell=program.get("cell"))
+                       scene=req.scene, run=run, cell=program.get("cell"),
+                       log=self._new_log(str(rid)))
         queue = run.subscribe()
         self.runs[m.run_id] = m
         self._forget_old()
@@ -177,7 +213,11 @@ class RunManager:
                     m.status = str(d.get("status", "finished"))
                     break
             res = await m.run.wait()
-            m.result = res.model_dump(mode="json") if hasattr(res, "model_dump") else dict(res)
+            result = res.model_dump(mode="json") if hasattr(res, "model_dump") else dict(res)
+            # Free the world, services and interpreter now (before the result shows).
+            with contextlib.suppress(Exception):
+                m.run.release()
+            m.result = result
             m.status = str(m.result.get("status", m.status))
         except Exception as e:  # a fault of the runner: the run failed, the server goes on
             log.exception("run %s", m.run_id)
@@ -185,21 +225,24 @@ class RunManager:
             m.result = m.result or {"status": "failed", "error": {"code": "internal",
                                                                    "message": str(e)}}
         finally:
+            m.run.unsubscribe(queue)
+            m.log.seal()
             end = StreamEndMessage(run_id=m.run_id, status=m.status).model_dump()
             for q in list(m.listeners):
-                q.put_nowait(end)
+                q.offer(end)
             m.ended.set()
             self._record(m)
+            self._forget_old()
 
     def _publish(self, m: ManagedRun, d: dict) -> None:
-        m.events.append(d)
+        m.log.append(d)
         t = d.get("type")
         if t == "run_paused":
             m.status = "paused"
         elif t == "run_resumed":
             m.status = "running"
         for q in list(m.listeners):
-            q.put_nowait(d)
+            q.offer(d)
         if self.scene is not None:
             try:
                 self.scene.on_event(m.run_id, d)
@@ -207,9 +250,17 @@ class RunManager:
                 log.exception("3D scene could not show event %s", t)
 
     def _forget_old(self) -> None:
+        """Forget the oldest finished runs beyond :data:`KEEP_RUNS` (log, spill file, record)."""
         done = [r for r in self.runs.values() if r.ended.is_set()]
-        for r in done[: max(0, len(self.runs) - KEEP_RUNS)]:
+        for r in done[: max(0, len(done) - KEEP_RUNS)]:
             self.runs.pop(r.run_id, None)
+            r.log.close()
+            self._drop_record(r.run_id)
+
+    def _drop_record(self, run_id: str) -> None:
+        if self.records is not None and run_id:
+            with contextlib.suppress(OSError):
+                (self.records / f"{run_id}.json").unlink(missing_ok=True)
 
     def get(self, run_id: str) -> ManagedRun:
         """A run by id; 404 if unknown."""
@@ -228,6 +279,11 @@ class RunManager:
                     await asyncio.wait_for(m.ended.wait(), 5)
             if m.pump and not m.pump.done():
                 m.pump.cancel()
+        for m in self.runs.values():
+            m.log.close()
+        if self._spill_dir is not None:
+            shutil.rmtree(self._spill_dir, ignore_errors=True)
+            self._spill_dir = None
         self.planner_pool.close()
 
     async def warm(self, cell_name: str) -> None:
@@ -325,10 +381,26 @@ def get_result(run_id: str, runs: Runs) -> dict[str, Any]:
     return m.result
 
 
-@router.get("/{run_id}/events", summary="Events so far")
-def get_events(run_id: str, runs: Runs, since: int = 0) -> list[dict[str, Any]]:
-    """The events emitted so far (from index ``since``); the WebSocket streams them live."""
-    return runs.get(run_id).events[since:]
+@router.get("/{run_id}/events", summary="Events so far, a page at a time")
+async def get_events(
+        run_id: str, runs: Runs,
+        after: int | None = Query(None, ge=0, description=(
+            "Return events with `seq` above this (0: from the start). Continue with the "
+            "last event's `seq`; a page shorter than `limit` is the end so far.")),
+        limit: int = Query(PAGE_DEFAULT, ge=1, le=PAGE_MAX, description=(
+            f"Most events returned (default {PAGE_DEFAULT}, at most {PAGE_MAX}).")),
+        since: int | None = Query(None, ge=0, description="Old name of `after`.",
+                                  deprecated=True),
+) -> list[dict[str, Any]]:
+    """The run's kept events with ``seq > after``, oldest first, at most ``limit``.
+
+    A run keeps the latest 5,000 events in memory and older ones in a spill file (16 MiB);
+    events beyond are dropped, which shows as a gap in ``seq``. The WebSocket streams
+    them live.
+    """
+    m = runs.get(run_id)
+    start = after if after is not None else (since or 0)
+    return m.log.page(start, limit)
 
 
 def _control(name: str):
@@ -363,29 +435,51 @@ for _name in ("stop", "pause", "resume", "step"):
 
 
 @router.websocket("/{run_id}/events")
-async def run_events(ws: WebSocket, run_id: str) -> None:
-    """Every event of the run: first those already emitted, then live ones, then stream_end."""
+async def run_events(ws: WebSocket, run_id: str, since: int = 0) -> None:
+    """Every kept event of the run with ``seq > since`` (0: from the start), then live
+    ones, then stream_end. A client that reconnects passes the last ``seq`` it got."""
     runs: RunManager = ws.app.state.runs
     m = runs.runs.get(run_id)
     if m is None:
         await ws.close(code=4404, reason=f"no run with id {run_id}")
         return
     await ws.accept()
-    q: asyncio.Queue = asyncio.Queue()
-    backlog = list(m.events)
+    q = EventQueue(LISTENER_QUEUE)
     m.listeners.add(q)
+    sent = max(0, since)
     try:
         await ws.send_json(HelloMessage(stream="run").model_dump())
-        for d in backlog:
-            await ws.send_json(d)
-        if m.ended.is_set() and q.empty():
+        ended = m.ended.is_set()
+
+        async def catch_up() -> None:
+            """Send what the log has after ``sent`` (every event the queue had, and more)."""
+            nonlocal sent
+            while page := m.log.page(sent, PAGE_DEFAULT):
+                for d in page:
+                    await ws.send_json(d)
+                sent = max(sent, int(page[-1].get("seq") or sent))
+
+        # First from the log; again whenever the queue overflowed because this client
+        # lagged (the queue then lacks events the log has).
+        seen_drops = q.dropped
+        await catch_up()
+        if ended and q.empty():
             await ws.send_json(StreamEndMessage(run_id=m.run_id, status=m.status).model_dump())
             return
         while True:
             d = await q.get()
-            await ws.send_json(d)
+            while q.dropped != seen_drops:
+                seen_drops = q.dropped
+                await catch_up()
             if d.get("type") == "stream_end":
+                await ws.send_json(d)
                 return
+            seq = d.get("seq")
+            if isinstance(seq, int) and seq <= sent:
+                continue
+            await ws.send_json(d)
+            if isinstance(seq, int):
+                sent = seq
     except WebSocketDisconnect:
         pass
     finally:

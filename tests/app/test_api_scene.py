@@ -205,3 +205,18 @@ def test_a_cell_of_the_workspace_is_shown_and_reloaded_when_its_file_changes(cli
     os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))  # a later edit
     client.get("/api/scene/joints?cell=my_cell")
     assert scene.cell.frames()["tray"].position[0] == tray["pose"]["position"][0]
+
+
+@pytest.mark.parametrize("ref", ["../../../../etc/x", "/etc/hostname", "../cells/ur5_bin",
+                                 "ur5_bin.yaml"])
+def test_select_and_joints_take_plain_cell_names_only(client, tmp_path, ref):
+    # A cell file outside the search path: over HTTP it must not be loaded by its path.
+    secret = tmp_path / "secret.json"
+    secret.write_text('{"name": "hunter2"}')
+    for cell in (ref, str(secret)):
+        shown = client.app.state.scene.cell
+        r = client.post("/api/scene/select", json={"cell": cell, "node": None})
+        assert r.status_code == 422 and "name of a cell" in r.json()["detail"], r.text
+        r = client.get("/api/scene/joints", params={"cell": cell})
+        assert r.status_code == 400 and "name of a cell" in r.json()["detail"], r.text
+        assert client.app.state.scene.cell is shown

@@ -130,3 +130,43 @@ def test_planner_worker_of_a_killed_server_exits(tmp_path):
     for w in left:
         os.kill(w, signal.SIGKILL)
     assert not left, f"planner worker(s) {left} outlived the killed server"
+
+
+def _long_plan(tmp_path):
+    """bin_picking whose placing pose is inside the bin: the planner tries every candidate
+    pose before it gives up, so killing at ``planning_started`` kills mid-plan."""
+    import json
+
+    from planner.cell import samples_dir
+
+    doc = json.loads((samples_dir() / "programs" / "bin_picking.json").read_text("utf-8"))
+    doc["name"] = "long_plan"
+    doc["variables"]["inside_bin"] = {"position": [0.3, -0.3, 0.0],
+                                      "orientation": [1, 0, 0, 0]}
+    for r in doc["routines"]:
+        for n in r["nodes"]:
+            if n["id"] == "over":
+                n["params"]["target_var"] = "inside_bin"
+    path = tmp_path / "long_plan.json"
+    path.write_text(json.dumps(doc), "utf-8")
+    return path
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="subreaper is Linux only")
+def test_planner_worker_is_killed_with_its_server_while_it_plans(tmp_path):
+    # The worker must not go on planning (or wait for its next job) once its server is
+    # gone: the kernel kills it at once (SIGKILL on parent death), whatever Python in the
+    # worker is doing. A worker that noticed only later would exit with status 0.
+    import json
+
+    helper = os.path.join(os.path.dirname(__file__), "rel_orphan.py")
+    out = subprocess.run([sys.executable, helper, str(tmp_path / "ws"),
+                          str(_long_plan(tmp_path))], capture_output=True, text=True,
+                         timeout=170, cwd=os.path.dirname(os.path.dirname(
+                             os.path.dirname(os.path.abspath(__file__)))))
+    assert out.returncode == 0, out.stdout + out.stderr
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report["planning"], report
+    assert report["workers"], report
+    for w, how in report["workers"].items():
+        assert how == {"signal": signal.SIGKILL, "exit": None}, (w, how)
