@@ -11,6 +11,9 @@ import pytest
 #: Seconds a simulated robot gets to confirm a trajectory beyond its scaled duration, in tests.
 TEST_OVERRUN_SLACK_S = 5.0
 
+#: Seconds the simulated services wait for a silent peer that has calls running, in tests.
+TEST_HEARTBEAT_TIMEOUT_S = 5.0
+
 
 @pytest.fixture(scope="session", autouse=True)
 def _own_workspace(tmp_path_factory):
@@ -47,6 +50,10 @@ def _overrun_slack(monkeypatch):
     """
     monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", TEST_OVERRUN_SLACK_S)
     monkeypatch.setenv("KILOBOT_OVERRUN_SLACK_S", str(TEST_OVERRUN_SLACK_S))
+    # the same for the services' heartbeat: a test process's event loop on a busy machine can
+    # be late by more than 0.3 s; the rule itself is tested in tests/reliability/test_rel_safety.py
+    monkeypatch.setattr("app.sim.server.HEARTBEAT_TIMEOUT_S", TEST_HEARTBEAT_TIMEOUT_S)
+    monkeypatch.setenv("KILOBOT_HEARTBEAT_TIMEOUT_S", str(TEST_HEARTBEAT_TIMEOUT_S))
 
 
 @pytest.fixture

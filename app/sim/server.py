@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import os
 from dataclasses import dataclass, field
 
 from pydantic import ValidationError
@@ -47,11 +48,28 @@ MAX_IN_FLIGHT = 1024
 HEARTBEAT_INTERVAL_S = 0.1
 """Seconds between the server's pings on each connection."""
 
-HEARTBEAT_TIMEOUT_S = 0.3
-"""A ping not answered within this many seconds: the connection is lost, its calls cancelled.
+DEFAULT_HEARTBEAT_TIMEOUT_S = 0.3
+"""A ping not answered within this many seconds, while the connection has calls running: the
+connection is lost, its calls cancelled (the robot stops).
 
 A silence is thus noticed within ``HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S`` (+ one
-50 ms step) = 0.45 s. Time the event loop was blocked is not counted (as the client does)."""
+50 ms step) = 0.45 s. Time the event loop was blocked is not counted (as the client does).
+A silent peer with nothing running is kept: it moves nothing, and a client whose own event
+loop is busy for a moment (loading a robot) must not lose its connection for it."""
+
+
+def _heartbeat_timeout() -> float:
+    """``KILOBOT_HEARTBEAT_TIMEOUT_S`` (seconds) if set, else the default. Raising it trades
+    the 0.5 s stop on a lost connection for tolerance of a controller on an overloaded machine
+    (the test suite does, except where it tests this rule)."""
+    try:
+        return float(os.environ.get("KILOBOT_HEARTBEAT_TIMEOUT_S", DEFAULT_HEARTBEAT_TIMEOUT_S))
+    except ValueError:
+        return DEFAULT_HEARTBEAT_TIMEOUT_S
+
+
+HEARTBEAT_TIMEOUT_S = _heartbeat_timeout()
+"""The timeout in force (see :data:`DEFAULT_HEARTBEAT_TIMEOUT_S`)."""
 
 _HEARTBEAT_STEP_S = 0.05
 
@@ -142,6 +160,8 @@ class ServiceHost:
                 await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
                 # a step that took much longer means the loop was blocked: count it as one step
                 waited += min(loop.time() - t, 2 * _HEARTBEAT_STEP_S)
+                if not tasks:
+                    waited = 0.0  # nothing running: a silent peer moves nothing
                 if waited >= HEARTBEAT_TIMEOUT_S and not pong.done():
                     self.heartbeat_losses += 1
                     log.warning("connection from %s silent for %g s: its %d calls are cancelled",

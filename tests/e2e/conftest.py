@@ -63,7 +63,7 @@ def server(tmp_path_factory):
         cwd=ROOT, stdout=log, stderr=subprocess.STDOUT,
         # The browser shares the machine with the server: allow late confirmations of the
         # simulated robot (the overrun rule itself is tested in tests/reliability).
-        env={**os.environ, "KILOBOT_OVERRUN_SLACK_S": "5"})
+        env={**os.environ, "KILOBOT_OVERRUN_SLACK_S": "5", "KILOBOT_HEARTBEAT_TIMEOUT_S": "5"})
     url = f"http://127.0.0.1:{port}/"
     deadline = time.monotonic() + 90
     while True:

@@ -13,6 +13,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 
 import numpy as np
 import pytest
@@ -30,7 +31,7 @@ from rel_helpers import (
 
 from app.runner import Run
 from app.sim import load_scene, start_sim
-from app.sim.server import HEARTBEAT_INTERVAL_S, HEARTBEAT_TIMEOUT_S
+from app.sim.server import DEFAULT_HEARTBEAT_TIMEOUT_S, HEARTBEAT_INTERVAL_S
 from interpreter.rpc import ServiceClient, ServiceRegistry
 from planner.cell import SafeState, load_cell
 
@@ -225,11 +226,18 @@ async def test_a_protective_stop_event_fails_the_run_and_latches_until_reset(sim
 # --------------------------------------------------------------------------- item 6
 
 
+@pytest.fixture
+def shipped_heartbeat(monkeypatch):
+    """The shipped heartbeat timeout (the suite raises it for a busy machine)."""
+    monkeypatch.setattr("app.sim.server.HEARTBEAT_TIMEOUT_S", DEFAULT_HEARTBEAT_TIMEOUT_S)
+
+
 def test_the_server_heartbeat_notices_silence_within_half_a_second():
-    assert HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S + 0.05 <= 0.5
+    assert HEARTBEAT_INTERVAL_S + DEFAULT_HEARTBEAT_TIMEOUT_S + 0.05 <= 0.5
 
 
-async def test_a_silent_connection_cut_stops_the_simulated_robot_within_half_a_second(sim):
+async def test_a_silent_connection_cut_stops_the_simulated_robot_within_half_a_second(
+        sim, shipped_heartbeat):
     robot = sim.services["robot"]
     async with CutProxy(sim.url) as proxy:
         reg = await ServiceRegistry.connect({sid: proxy.url for sid in sim.service_ids()})
@@ -262,7 +270,8 @@ async def test_a_silent_connection_cut_stops_the_simulated_robot_within_half_a_s
         await reg.close()
 
 
-async def test_a_client_that_answers_the_heartbeat_is_not_dropped_during_a_long_call(sim):
+async def test_a_client_that_answers_the_heartbeat_is_not_dropped_during_a_long_call(
+        sim, shipped_heartbeat):
     reg = await sim.registry()
     res = await reg.call("vibrator", "start", {"seconds": 1.0}, 10.0)  # many heartbeats long
     assert res["running"] is False
@@ -271,6 +280,16 @@ async def test_a_client_that_answers_the_heartbeat_is_not_dropped_during_a_long_
     run = Run(compiled(doc), services=reg)
     await run.start()
     assert (await run.wait())["status"] == "finished"
+
+
+async def test_an_idle_client_whose_loop_is_busy_keeps_its_connection(sim, shipped_heartbeat):
+    """A silent peer with nothing running moves nothing: it is not dropped (a client busy
+    loading a robot for a second must still find its connection)."""
+    reg = await sim.registry()
+    time.sleep(1.0)  # this client's event loop blocked, as by a CPU-bound load
+    res = await reg.call("robot", "get_joints", {}, 5.0)
+    assert len(res["positions"]) == 6
+    assert sim.host.heartbeat_losses == 0
 
 
 # --------------------------------------------------------------------------- item 7
