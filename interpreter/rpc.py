@@ -53,6 +53,31 @@ loop does not declare a healthy connection lost.
 _HEARTBEAT_STEP_S = 0.05
 
 
+async def heartbeat(ws, interval: float, timeout: float, counting=lambda: True) -> bool:
+    """Ping ``ws`` every ``interval`` s until a ping stays unanswered for ``timeout`` s: then
+    ``True`` (the peer is lost). ``False`` when the connection closes first.
+
+    Time is counted in steps of ``_HEARTBEAT_STEP_S``; a step that took much longer (this
+    event loop was blocked) counts as one, and steps count only while ``counting()`` holds
+    (the services count only while a connection has calls running)."""
+    loop = asyncio.get_running_loop()
+    while True:
+        await asyncio.sleep(interval)
+        try:
+            pong = await ws.ping()
+        except ConnectionClosed:
+            return False
+        waited = 0.0
+        while not pong.done():
+            t = loop.time()
+            await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
+            waited = waited + min(loop.time() - t, 2 * _HEARTBEAT_STEP_S) if counting() else 0.0
+            if waited >= timeout and not pong.done():
+                return True
+        if not pong.cancelled() and pong.exception() is not None:
+            return False
+
+
 class ServiceError(Exception):
     """A call that failed: the service's error, or ``timeout`` / ``disconnected`` from the client."""
 
@@ -234,26 +259,10 @@ class ServiceClient:
 
     async def _beat(self, interval: float, timeout: float) -> None:
         """Ping every ``interval`` s; no pong within ``timeout`` s: the connection is lost."""
-        loop = asyncio.get_running_loop()
-        while self._closed_error is None:
-            await asyncio.sleep(interval)
-            try:
-                pong = await self._ws.ping()
-            except ConnectionClosed:
-                return
-            waited = 0.0
-            while not pong.done():
-                t = loop.time()
-                await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
-                # a step that took much longer means the loop was blocked: count it as one step
-                waited += min(loop.time() - t, 2 * _HEARTBEAT_STEP_S)
-                if waited >= timeout and not pong.done():
-                    self._fail_all(f"connection to {self.url} lost: no answer to the heartbeat "
-                                   f"within {timeout:g} s")
-                    self._ws.transport.abort()
-                    return
-            if not pong.cancelled() and pong.exception() is not None:
-                return
+        if await heartbeat(self._ws, interval, timeout):
+            self._fail_all(f"connection to {self.url} lost: no answer to the heartbeat "
+                           f"within {timeout:g} s")
+            self._ws.transport.abort()
 
     def _handle(self, text: str | bytes) -> None:
         try:

@@ -36,7 +36,7 @@ from interpreter.protocol import (
     error_response,
     parse_request,
 )
-from interpreter.rpc import ServiceRegistry
+from interpreter.rpc import ServiceRegistry, heartbeat
 from planner.cell import Cell
 from planner.robot import Robot
 
@@ -71,7 +71,6 @@ def _heartbeat_timeout() -> float:
 HEARTBEAT_TIMEOUT_S = _heartbeat_timeout()
 """The timeout in force (see :data:`DEFAULT_HEARTBEAT_TIMEOUT_S`)."""
 
-_HEARTBEAT_STEP_S = 0.05
 
 
 def _params_message(err: ValidationError) -> str:
@@ -146,32 +145,15 @@ class ServiceHost:
                 await asyncio.gather(*tasks.values(), return_exceptions=True)
 
     async def _watch(self, ws: ServerConnection, tasks: dict[str, asyncio.Task]) -> None:
-        """Ping the peer; no pong in time: cancel the connection's calls and drop it."""
-        loop = asyncio.get_running_loop()
-        while True:
-            await asyncio.sleep(HEARTBEAT_INTERVAL_S)
-            try:
-                pong = await ws.ping()
-            except ConnectionClosed:
-                return
-            waited = 0.0
-            while not pong.done():
-                t = loop.time()
-                await asyncio.wait({pong}, timeout=_HEARTBEAT_STEP_S)
-                # a step that took much longer means the loop was blocked: count it as one step
-                waited += min(loop.time() - t, 2 * _HEARTBEAT_STEP_S)
-                if not tasks:
-                    waited = 0.0  # nothing running: a silent peer moves nothing
-                if waited >= HEARTBEAT_TIMEOUT_S and not pong.done():
-                    self.heartbeat_losses += 1
-                    log.warning("connection from %s silent for %g s: its %d calls are cancelled",
-                                ws.remote_address, HEARTBEAT_TIMEOUT_S, len(tasks))
-                    for task in list(tasks.values()):
-                        task.cancel()
-                    ws.transport.abort()
-                    return
-            if not pong.cancelled() and pong.exception() is not None:
-                return
+        """Ping the peer; no pong in time while it has calls running: cancel them, drop it.
+        A silent peer with nothing running moves nothing and is kept."""
+        if await heartbeat(ws, HEARTBEAT_INTERVAL_S, HEARTBEAT_TIMEOUT_S, lambda: bool(tasks)):
+            self.heartbeat_losses += 1
+            log.warning("connection from %s silent for %g s: its %d calls are cancelled",
+                        ws.remote_address, HEARTBEAT_TIMEOUT_S, len(tasks))
+            for task in list(tasks.values()):
+                task.cancel()
+            ws.transport.abort()
 
     async def _call(self, req: Request, send) -> None:
         resp = await self.dispatch(req, send)
