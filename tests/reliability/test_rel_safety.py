@@ -76,52 +76,47 @@ async def sim():
 # --------------------------------------------------------------------------- item 5
 
 
-async def test_robot_stop_from_a_second_client_mid_move_takes_the_exception_port(sim):
+async def _stopped_mid_move(sim, doc: dict) -> tuple[dict, list[dict]]:
+    """Run ``doc`` on ``sim``; once the robot moves, `robot.stop` it from a second client (a
+    protective stop as another controller sees it). Returns the result and every event."""
     reg = await sim.registry()
     other = await ServiceClient.connect(sim.url)
     try:
-        run = Run(compiled(_pick_and_move(list(sim.world.joints))), services=reg)
+        run = Run(compiled(doc), services=reg)
         q = run.subscribe()
         await run.start()
         before = await _until_moving(q)
         assert (await other.call("robot", "stop", {}, 5.0))["stopped"] is True
         res = await run.wait()
-        events = before + await drain(q)
-        assert res["status"] == "failed", res
-        err = res["error"]
-        assert err["node"] == "move" and err["code"] == "E_UNHANDLED_EXCEPTION"
-        assert "'error'" in err["message"] and "incomplete" in err["message"]
-        assert "robot.stop" in err["message"]  # the reason the robot gave
-        assert "off" not in _entered(events)  # the suction was not switched off after it
-        assert sim.world.outputs.get(SUCTION) is True
-        check_event_stream(events)
+        return res, before + await drain(q)
     finally:
         await other.close()
+
+
+async def test_robot_stop_from_a_second_client_mid_move_takes_the_exception_port(sim):
+    res, events = await _stopped_mid_move(sim, _pick_and_move(list(sim.world.joints)))
+    assert res["status"] == "failed", res
+    err = res["error"]
+    assert err["node"] == "move" and err["code"] == "E_UNHANDLED_EXCEPTION"
+    assert "'error'" in err["message"] and "incomplete" in err["message"]
+    assert "robot.stop" in err["message"]  # the reason the robot gave
+    assert "off" not in _entered(events)  # the suction was not switched off after it
+    assert sim.world.outputs.get(SUCTION) is True
+    check_event_stream(events)
 
 
 async def test_an_incomplete_motion_leaves_through_a_wired_error_port_never_ok(sim):
-    reg = await sim.registry()
-    other = await ServiceClient.connect(sim.url)
-    try:
-        doc = _pick_and_move(list(sim.world.joints))
-        main = doc["routines"][0]
-        main["nodes"].append({"id": "why", "type": "Log", "params": {"message": "stopped short"}})
-        main["nodes"].append({"id": "halted", "type": "RoutineExit", "params": {"name": "halted"}})
-        main["edges"] += [{"from": "move", "port": "error", "to": "why"},
-                          {"from": "why", "port": "next", "to": "halted"}]
-        run = Run(compiled(doc), services=reg)
-        q = run.subscribe()
-        await run.start()
-        before = await _until_moving(q)
-        await other.call("robot", "stop", {}, 5.0)
-        res = await run.wait()
-        events = before + await drain(q)
-        assert res["status"] == "finished", res
-        left = [(e["node"], e["port"]) for e in events if e["type"] == "node_left"]
-        assert ("move", "error") in left and ("move", "ok") not in left
-        assert "off" not in _entered(events)
-    finally:
-        await other.close()
+    doc = _pick_and_move(list(sim.world.joints))
+    main = doc["routines"][0]
+    main["nodes"].append({"id": "why", "type": "Log", "params": {"message": "stopped short"}})
+    main["nodes"].append({"id": "halted", "type": "RoutineExit", "params": {"name": "halted"}})
+    main["edges"] += [{"from": "move", "port": "error", "to": "why"},
+                      {"from": "why", "port": "next", "to": "halted"}]
+    res, events = await _stopped_mid_move(sim, doc)
+    assert res["status"] == "finished", res
+    left = [(e["node"], e["port"]) for e in events if e["type"] == "node_left"]
+    assert ("move", "error") in left and ("move", "ok") not in left
+    assert "off" not in _entered(events)
 
 
 async def test_a_motion_node_of_a_plan_routine_stopped_short_fails_naming_node_and_reason(sim):
