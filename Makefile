@@ -11,16 +11,24 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 
-# The exact versions of requirements.lock (scripts/lock.py writes it from pyproject.toml).
-# `install` (what `make run` uses) installs KiloBot and what it needs to serve only: the
-# lock also pins the test tools, so they are filtered out by name (`-c` keeps the pins).
+# The exact versions and files of requirements.lock (scripts/lock.py writes it from
+# pyproject.toml), hash-checked: pip refuses a file whose sha256 is not the locked one.
+# Hash-checking mode admits no editable install, so the locked packages go first
+# (`--no-deps`: the lock is the whole closure), then KiloBot itself, editable, `--no-deps`.
+# `install` (what `make run` uses) installs only what KiloBot needs to serve: the lock's
+# runtime section, which `scripts/lock.py --runtime` prints.
 $(STAMP): pyproject.toml requirements.lock | $(BIN)/python
-	$(BIN)/pip install -q -c requirements.lock -e .
+	$(BIN)/python scripts/lock.py --runtime > $(VENV)/requirements-runtime.lock
+	$(BIN)/pip install -q --require-hashes --no-deps -r $(VENV)/requirements-runtime.lock
+	$(BIN)/pip install -q --no-deps -e .
+	$(BIN)/pip check
 	touch $(STAMP)
 
-# `install-test` adds the test tools (pytest, playwright, schemathesis...), same pins.
+# `install-test` adds the test tools (pytest, playwright, schemathesis...): the whole lock.
 $(TEST_STAMP): $(STAMP)
-	$(BIN)/pip install -q -r requirements.lock -e '.[test]'
+	$(BIN)/pip install -q --require-hashes --no-deps -r requirements.lock
+	$(BIN)/pip install -q --no-deps -e '.[test]'
+	$(BIN)/pip check
 	touch $(TEST_STAMP)
 
 install: $(STAMP)
