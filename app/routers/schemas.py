@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 
 
 class ProgramInfo(BaseModel):
@@ -147,6 +147,107 @@ class RunRequest(BaseModel):
     max_steps: int | None = Field(None, ge=1, description="Stop after this many node steps.")
 
 
+class RunResultError(BaseModel):
+    """Why a run failed or was aborted (LANGUAGE.md §8 `error`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    code: str = Field(..., description="Stable code, e.g. `E_UNHANDLED_EXCEPTION`, `E_ABORTED`.")
+    routine: str | None = Field(None, description="Routine the error happened in, if any.")
+    node: str | None = Field(None, description="Node id the error happened at, if any.")
+    message: str = Field("", description="What went wrong, for people.")
+
+
+class PlanFailureInfo(BaseModel):
+    """Why the planner found no plan for an invocation of a plan-routine."""
+
+    model_config = ConfigDict(extra="allow")
+
+    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
+    routine: str | None = Field(None, description="Routine of that node.")
+    constraint: str = Field("", description="The constraint that could not be met.")
+    message: str = Field("", description="Why there is no plan, for people.")
+    counts: dict[str, Any] = Field({}, description="Counts the planner gathered while searching.")
+
+
+class PlanRecord(BaseModel):
+    """One invocation of a plan-routine during the run (LANGUAGE.md §8 `plans`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    routine: str = Field(..., description="The plan-routine invoked.")
+    invocation: int = Field(..., description="Its invocation number, from 1 per routine.")
+    node: str | None = Field(None, description="Id of the node that invoked it.")
+    planning_s: float = Field(0.0, description="Time the planner took for this plan, seconds.")
+    waiting_s: float = Field(
+        0.0, description="Time the run waited for the plan at the invocation, seconds.")
+    preplanned: bool = Field(
+        False, description="The plan was made ahead of time, while the robot moved.")
+    hit: bool = Field(
+        False, description="The plan made ahead was used (its inputs equalled the variables).")
+    result: str = Field("ok", description="`ok` or `failed: <reason>`.")
+    failure: PlanFailureInfo | None = Field(
+        None, description="Why there is no plan; None when there is one.")
+
+
+class RobotUsage(BaseModel):
+    """What the robot did during the run (LANGUAGE.md §8 `robot`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    motion_s: float = Field(0.0, description="Robot motion time, seconds.")
+    trajectories: int = Field(0, description="Trajectories executed.")
+
+
+class ObjectCounts(BaseModel):
+    """Objects the run handled (LANGUAGE.md §8 `objects`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    picked: int = Field(0, description="Objects picked.")
+    placed: int = Field(0, description="Objects placed.")
+
+
+class SafeStateAction(BaseModel):
+    """One action of the run result's `safe_state` list (docs/services.md §7)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    device: str = Field(
+        ..., description="What was driven: `robot`, `robot/output/<port>`, a device id, or "
+                         "`<device>/output/<port>`.")
+    action: str = Field(..., description="`stop`, `off`, `on` or `keep`.")
+    ok: bool = Field(..., description="The action was done (a `keep` always is).")
+    error: str | None = Field(None, description="Why it was not done; None when it was.")
+
+
+class RunResult(BaseModel):
+    """The result of an ended run (LANGUAGE.md §8), as ``app.runner.Run`` builds it.
+
+    Keys this model does not declare are kept (``extra="allow"``). A result read back from
+    the record of an aborted run has only ``status`` and ``error``; the other fields then
+    hold their defaults."""
+
+    model_config = ConfigDict(extra="allow")
+
+    status: Literal["finished", "failed", "stopped", "aborted"] = Field(
+        ..., description="How the run ended; `aborted`: the server stopped while it was going.")
+    error: RunResultError | None = Field(
+        None, description="Why it failed or was aborted; None when it did not.")
+    steps: int = Field(0, description="Node steps executed.")
+    wall_s: float = Field(0.0, description="Wall-clock time of the run, seconds.")
+    # Plain defaults, not default_factory: pydantic copies them per instance, and the
+    # JSON schema then shows a default, so the web types mark the fields always present.
+    plans: list[PlanRecord] = Field([], description="Each invocation of a plan-routine, in order.")
+    robot: RobotUsage = Field(RobotUsage(), description="What the robot did.")
+    objects: ObjectCounts = Field(ObjectCounts(), description="Objects picked and placed.")
+    variables: dict[str, Any] = Field(
+        {}, description="The program's variables at the end of the run.")
+    safe_state: list[SafeStateAction] = Field(
+        [], description="What a stop or failure drove to the cell's safe state "
+                        "(docs/services.md §7); empty when the run finished.")
+
+
 class RunInfo(BaseModel):
     """State of a run."""
 
@@ -157,7 +258,7 @@ class RunInfo(BaseModel):
     program: str = Field(..., description="Name of the program being run.")
     scene: str | None = Field(None, description="Scene simulated.")
     events: int = Field(0, description="Events emitted so far.")
-    result: dict[str, Any] | None = Field(
+    result: RunResult | None = Field(
         None, description="The run result (LANGUAGE.md §8) once the run has ended.")
 
 

@@ -13,7 +13,7 @@ import {
 import { useCallback, useEffect, useMemo, useRef, useState } from "react";
 import { api, ApiError, wsUrl } from "./api";
 import { FlowNode, type FlowNodeData, type KiloNode } from "./FlowNode";
-import { assertNever, type CellInfo, type Diagnostic, type ProgramInfo, type RunEvent, type SceneInfo, type ServerMessage } from "./generated/api";
+import { assertNever, type CellInfo, type Diagnostic, type ProgramInfo, type RunEvent, type RunResult, type SceneInfo, type ServerMessage } from "./generated/api";
 import { edgeTypes, type KiloEdge } from "./edges";
 import { freshId, nodePorts } from "./graph";
 import { backEdges, edgeKey, estimatedSize, layoutRoutine, needsLayout, NODE_WIDTH } from "./layout";
@@ -91,7 +91,7 @@ interface RunState {
   plans: PlanRow[];
   t: number;
   error: { code?: string; routine?: string | null; node?: string | null; message?: string } | null;
-  result: Record<string, unknown> | null;
+  result: RunResult | null;
 }
 const idleRun = (): RunState => ({ id: null, status: "idle", active: null, preplan: null, robot: null, visited: new Set(), trace: [], variables: {}, log: [], plans: [], t: 0, error: null, result: null });
 
@@ -109,10 +109,9 @@ function planRow(rows: PlanRow[], routine: string, invocation: number): [PlanRow
 }
 
 /** Hit/miss and waiting of each invocation from the run result (LANGUAGE.md §8 `plans`). */
-function mergePlans(rows: PlanRow[], result: Record<string, unknown> | null | undefined): PlanRow[] {
-  const plans = (result?.plans ?? []) as { routine: string; invocation: number; hit?: boolean; preplanned?: boolean; result?: string }[];
+function mergePlans(rows: PlanRow[], result: RunResult | null | undefined): PlanRow[] {
   let out = rows;
-  for (const p of plans) {
+  for (const p of result?.plans ?? []) {
     const [next, r] = planRow(out, p.routine, p.invocation);
     if (p.hit !== undefined) r.hit = p.hit;
     if (p.preplanned !== undefined) r.preplanned = p.preplanned;

@@ -1,19 +1,13 @@
 /** What a stopped or failed run drove to the cell's safe state (run result `safe_state`). */
 
-/** One action of the run result's `safe_state` list (docs/services.md §7). */
-export interface SafeStateAction {
-  device: string;
-  action: string;
-  ok: boolean;
-  error: string | null;
-}
+import type { RunResult, SafeStateAction } from "./generated/api";
 
-function actions(result: Record<string, unknown> | null): SafeStateAction[] {
+function actions(result: RunResult | null): SafeStateAction[] {
   const list = result?.safe_state;
-  return Array.isArray(list) ? (list as SafeStateAction[]) : [];
+  return Array.isArray(list) ? list : [];
 }
 
-export function SafeStatePanel({ result }: { result: Record<string, unknown> | null }) {
+export function SafeStatePanel({ result }: { result: RunResult | null }) {
   const list = actions(result);
   if (!list.length) return null;
   return (

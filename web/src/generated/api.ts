@@ -143,6 +143,14 @@ export interface NodeLeft {
   port: string;
 }
 
+/** Objects the run handled (LANGUAGE.md §8 `objects`). */
+export interface ObjectCounts {
+  /** Objects picked. */
+  picked: number;
+  /** Objects placed. */
+  placed: number;
+}
+
 /** The 3D gizmo moved: the selected node's parameter has a new value. */
 export interface ParamEditedMessage {
   type: "param_edited";
@@ -154,6 +162,42 @@ export interface ParamEditedMessage {
   param: string;
   /** New value (a pose, or joint positions). */
   value: unknown;
+}
+
+/** Why the planner found no plan for an invocation of a plan-routine. */
+export interface PlanFailureInfo {
+  /** Node the planner could not satisfy, if known. */
+  node: string | null;
+  /** Routine of that node. */
+  routine: string | null;
+  /** The constraint that could not be met. */
+  constraint: string;
+  /** Why there is no plan, for people. */
+  message: string;
+  /** Counts the planner gathered while searching. */
+  counts: Record<string, unknown>;
+}
+
+/** One invocation of a plan-routine during the run (LANGUAGE.md §8 `plans`). */
+export interface PlanRecord {
+  /** The plan-routine invoked. */
+  routine: string;
+  /** Its invocation number, from 1 per routine. */
+  invocation: number;
+  /** Id of the node that invoked it. */
+  node: string | null;
+  /** Time the planner took for this plan, seconds. */
+  planning_s: number;
+  /** Time the run waited for the plan at the invocation, seconds. */
+  waiting_s: number;
+  /** The plan was made ahead of time, while the robot moved. */
+  preplanned: boolean;
+  /** The plan made ahead was used (its inputs equalled the variables). */
+  hit: boolean;
+  /** `ok` or `failed: <reason>`. */
+  result: string;
+  /** Why there is no plan; None when there is one. */
+  failure: PlanFailureInfo | null;
 }
 
 /** The planner finished an invocation: its choices, trajectories, or why it failed. */
@@ -270,6 +314,14 @@ export interface RobotProgress {
   positions?: number[];
 }
 
+/** What the robot did during the run (LANGUAGE.md §8 `robot`). */
+export interface RobotUsage {
+  /** Robot motion time, seconds. */
+  motion_s: number;
+  /** Trajectories executed. */
+  trajectories: number;
+}
+
 /** The run ended; the last event of a run. */
 export interface RunEnded {
   /** The run this event belongs to. */
@@ -298,7 +350,7 @@ export interface RunInfo {
   /** Events emitted so far. */
   events: number;
   /** The run result (LANGUAGE.md §8) once the run has ended. */
-  result: Record<string, unknown> | null;
+  result: RunResult | null;
 }
 
 /** Runs this server knows, newest first. */
@@ -323,6 +375,52 @@ export interface RunRequest {
   preplan: boolean;
   /** Stop after this many node steps. */
   max_steps: number | null;
+}
+
+/** The result of an ended run (LANGUAGE.md §8), as ``app.runner.Run`` builds it. */
+export interface RunResult {
+  /** How the run ended; `aborted`: the server stopped while it was going. */
+  status: "finished" | "failed" | "stopped" | "aborted";
+  /** Why it failed or was aborted; None when it did not. */
+  error: RunResultError | null;
+  /** Node steps executed. */
+  steps: number;
+  /** Wall-clock time of the run, seconds. */
+  wall_s: number;
+  /** Each invocation of a plan-routine, in order. */
+  plans: PlanRecord[];
+  /** What the robot did. */
+  robot: RobotUsage;
+  /** Objects picked and placed. */
+  objects: ObjectCounts;
+  /** The program's variables at the end of the run. */
+  variables: Record<string, unknown>;
+  /** What a stop or failure drove to the cell's safe state (docs/services.md §7); empty when the run finished. */
+  safe_state: SafeStateAction[];
+}
+
+/** Why a run failed or was aborted (LANGUAGE.md §8 `error`). */
+export interface RunResultError {
+  /** Stable code, e.g. `E_UNHANDLED_EXCEPTION`, `E_ABORTED`. */
+  code: string;
+  /** Routine the error happened in, if any. */
+  routine: string | null;
+  /** Node id the error happened at, if any. */
+  node: string | null;
+  /** What went wrong, for people. */
+  message: string;
+}
+
+/** One action of the run result's `safe_state` list (docs/services.md §7). */
+export interface SafeStateAction {
+  /** What was driven: `robot`, `robot/output/<port>`, a device id, or `<device>/output/<port>`. */
+  device: string;
+  /** `stop`, `off`, `on` or `keep`. */
+  action: string;
+  /** The action was done (a `keep` always is). */
+  ok: boolean;
+  /** Why it was not done; None when it was. */
+  error: string | null;
 }
 
 /** Body of a save: the program and the revision it was edited from. */
