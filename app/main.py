@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import gc
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +38,10 @@ class AppConfig:
     """Built editor bundle (``web/dist``), served at ``/``."""
     seed_samples: bool = True
     """Copy the shipped sample programs into the workspace on start."""
+    max_runs: int = runs.MAX_RUNS
+    """Most runs going at once; more are refused with 429 (``kilobot serve --max-runs``)."""
+    max_runs_per_cell: int = runs.MAX_RUNS_PER_CELL
+    """Most runs of one cell going at once (``kilobot serve --max-runs-per-cell``)."""
     warm_default: bool = False
     """Build, in the background at start, the planner of the cell of the program the IDE
     opens first (:meth:`app.store.ProgramStore.default_program`): its first run is then quick."""
@@ -57,10 +62,15 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
             view = await asyncio.to_thread(Scene3D, loop, workspace=app.state.store.root)
         app.state.scene = view
         store = app.state.store
-        app.state.runs = runs.RunManager(view, store.root / "runs", store.root)
+        app.state.runs = runs.RunManager(view, store.root / "runs", store.root,
+                                         max_runs=cfg.max_runs,
+                                         max_runs_per_cell=cfg.max_runs_per_cell)
         warming = [asyncio.create_task(app.state.runs.warm_program(store,
                                                                    store.default_program()))
                    ] if cfg.warm_default else []
+        # What start-up made (modules, the app, the 3D view) lives as long as the process:
+        # moved out of the collector's sight, a full collection does not walk it each time.
+        gc.freeze()
         try:
             yield
         finally:

@@ -70,6 +70,7 @@ class Run:
         self._task: asyncio.Task | None = None
         self._result: dict[str, Any] | None = None
         self._stop_requested = False
+        self._began = False  # _main has taken its first step
         self._pause_requested = False
         self._t0 = 0.0
 
@@ -140,8 +141,10 @@ class Run:
         self._stop_requested = True
         if self.interpreter is not None:
             self.interpreter.stop()
-        elif self._task is not None and not self._task.done():
-            self._task.cancel()
+        elif self._began and self._task is not None and not self._task.done():
+            self._task.cancel()  # interrupts starting the services
+        # (a task not yet begun sees the request first thing: cancelled before its first
+        # step, it would end without a result)
 
     async def wait(self) -> dict[str, Any]:
         """Wait for the end; returns the run result."""
@@ -174,15 +177,19 @@ class Run:
 
         cell = self.program.cell
         scene = self.scene
-        if isinstance(scene, str):
-            scene = load_scene(scene, self.workspace)
+        if isinstance(scene, str):  # files read and checked: off the event loop
+            scene = await asyncio.to_thread(load_scene, scene, self.workspace)
         elif scene is None:
-            scene = default_scene(cell, self.workspace)
+            scene = await asyncio.to_thread(default_scene, cell, self.workspace)
         self._sim = await start_sim(cell, scene, seed=self.seed, time_scale=self.time_scale)
         self._registry = await self._sim.registry()
         return self._registry
 
     async def _main(self) -> None:
+        self._began = True
+        if self._stop_requested:
+            self._finish(Outcome("stopped", None, 0, 0.0, {}), emit=True)
+            return
         try:
             try:
                 services = await self._services()

@@ -15,6 +15,15 @@ the HTTP API; ``loop``: one run looping without a step limit for ``--loop-s``
 seconds, 600 by default) print the server's resident memory over time, its start,
 end and slope, and draw the curve to ``benchmarks/out/soak_<section>.png`` (the samples in ``.csv`` beside).
 
+``burst``: ``--clients`` (50) clients start runs of the shipped samples at once on a real
+``kilobot serve``, on a fresh server and again once warm; it prints how many were
+admitted and refused (429), how many admitted runs failed (promised: none), and the
+answer times of ``/api/catalog`` asked all along (p50, p99, max). ``stops``: ``--stops``
+(200) runs ended at a random moment by a stop, a silently cut connection or a protective
+stop while the suction holds and the robot moves or the vibrator shakes; it prints the
+device states found on the service side afterwards (promised: right status, still within
+0.5 s, suction kept as the cell declares) and the time from the fault to standing still.
+
 """
 
 from __future__ import annotations
@@ -34,7 +43,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "reliability"), str(ROOT / "tests" / "app")]
 
 ZERO_KEYS = ("crashes", "hangs", "vague_errors", "corrupted_or_lost", "escapes", "server_errors",
-             "wrong_port", "leaked_tasks", "not_noticed", "not_stopped", "dropped_connections")
+             "wrong_port", "leaked_tasks", "not_noticed", "not_stopped", "dropped_connections",
+             "failed_runs", "wrong_status", "devices_not_safe", "moving_after_5s",
+             "not_still_within_0.5s")
 
 
 # --------------------------------------------------------------------------- sections
@@ -444,12 +455,125 @@ def soak_loop(seconds: float, every_s: float = 1.0) -> dict:
             "png": png}
 
 
+async def _stops(rounds: int, seed: int) -> dict:
+    """``rounds`` runs each ended at a random moment by a stop, a silently cut connection or
+    a protective stop, while the suction holds and the robot moves or the vibrator shakes;
+    then the devices are read on the service side."""
+    from rel_helpers import CutProxy, call_node, compiled, move_node, program, trajectory
+
+    from app.runner import Run
+    from app.sim import load_scene, start_sim
+    from interpreter.rpc import ServiceClient, ServiceRegistry
+    from planner.cell import load_cell
+
+    rng = random.Random(seed)
+    cell, scene = load_cell("ur5_bin"), load_scene("bin_parts")
+    suction = 1  # ur5_bin's suction output; its declared safe state: keep (a held part)
+    counts = {"stop": 0, "cut": 0, "protective": 0}
+    wrong_status = not_safe = moving_after = 0
+    to_still: dict[str, list[float]] = {f: [] for f in counts}
+    examples: list[str] = []
+    for k in range(rounds):
+        fault = ("stop", "cut", "protective")[k % 3]
+        stage = "move" if rng.random() < 0.5 else "shake"
+        counts[fault] += 1
+        sim = await start_sim(cell, scene, time_scale=1.0)
+        other = await ServiceClient.connect(sim.url)
+        async with CutProxy(sim.url) as proxy:
+            reg = await ServiceRegistry.connect({s: proxy.url for s in sim.service_ids()})
+            node = (move_node("stage", trajectory(list(sim.world.joints), 20.0))
+                    if stage == "move" else
+                    call_node("stage", "vibrator", "start", {"seconds": 20.0}, timeout_s=60.0))
+            doc = program([{"id": "on", "type": "SetDigitalOutput",
+                            "params": {"port": suction, "value": True}}, node])
+            run = Run(compiled(doc), services=reg, time_scale=1.0)
+            q = run.subscribe()
+            await run.start()
+            while True:  # until the stage is entered
+                ev = (await q.get()).model_dump(mode="json")
+                if ev["type"] == "node_entered" and ev["node"] == "stage":
+                    break
+            await asyncio.sleep(rng.uniform(0.05, 0.5))
+            t = time.monotonic()
+            if fault == "stop":
+                run.stop()
+            elif fault == "cut":
+                proxy.cut.set()
+            else:
+                await other.call("robot", "protective_stop", {"reason": "soak"}, 5.0)
+            robot, vib = sim.services["robot"], sim.services["vibrator"]
+            while (robot.moving or vib.running) and time.monotonic() - t < 5:
+                await asyncio.sleep(0.005)  # the service side stops by itself on a cut
+            to_still[fault].append(time.monotonic() - t)
+            res = await asyncio.wait_for(run.wait(), 30)
+            expected = "stopped" if fault == "stop" else "failed"
+            if res["status"] != expected:
+                wrong_status += 1
+                examples.append(f"{fault}/{stage}: {res['status']} {res['error']}")
+            if robot.moving or vib.running:
+                moving_after += 1
+                examples.append(f"{fault}/{stage}: still moving or shaking after 5 s")
+            if sim.world.outputs.get(suction) is not True:  # keep: the part is not dropped
+                not_safe += 1
+                examples.append(f"{fault}/{stage}: suction {sim.world.outputs.get(suction)}")
+            await proxy.close_all()
+            await reg.close()
+        await other.close()
+        await sim.stop()
+    return {"rounds": rounds, "faults": counts, "wrong_status": wrong_status,
+            "devices_not_safe": not_safe, "moving_after_5s": moving_after,
+            "not_still_within_0.5s": sum(x > 0.5 for xs in to_still.values() for x in xs),
+            # from the fault to the robot and the vibrator standing still (service side)
+            "fault_to_still_s": {f: {"median": round(statistics.median(xs), 3),
+                                     "max": round(max(xs), 3),
+                                     "over_0.5s": sum(x > 0.5 for x in xs)}
+                                 for f, xs in to_still.items() if xs},
+            "examples": examples[:3]}
+
+
+def soak_stops(rounds: int, seed: int) -> dict:
+    """Device states after random stops, cut connections and protective stops."""
+    return asyncio.run(_stops(rounds, seed))
+
+
+def soak_burst(clients: int, time_scale: float = 0.0) -> dict:
+    """``clients`` clients start runs of the shipped samples at once on a real server, twice:
+    on a fresh server (cold: cells not loaded yet) and again (warm); ``/api/catalog`` is
+    asked all along. Promised: no admitted run fails, every other is refused with 429."""
+    from rel_helpers import burst, served
+
+    samples = sorted((ROOT / "samples" / "programs").glob("*.json"))
+    docs = [json.loads(samples[k % len(samples)].read_text()) for k in range(clients)]
+    out: dict = {"clients": clients, "time_scale": time_scale}
+    failed = other = 0
+    with tempfile.TemporaryDirectory() as d, served(Path(d) / "ws", "--no-3d") as (_, url):
+        for phase in ("cold", "warm"):
+            t0 = time.monotonic()
+            got = asyncio.run(burst(url, docs, time_scale=time_scale))
+            codes = [s["status_code"] for s in got["starts"]]
+            lat = sorted(got["catalog_s"])
+            bad = [e for e in got["ends"] if e["status"] != "finished"]
+            failed += len(bad)
+            other += sum(c not in (201, 429) for c in codes)
+            out[phase] = {
+                "admitted": codes.count(201), "refused_429": codes.count(429),
+                "failed_admitted": len(bad), "burst_s": round(time.monotonic() - t0, 1),
+                "catalog_requests": len(lat),
+                "catalog_p50_ms": round(1000 * lat[len(lat) // 2], 1),
+                "catalog_p99_ms": round(1000 * lat[min(len(lat) - 1, int(len(lat) * 0.99))], 1),
+                "catalog_max_ms": round(1000 * lat[-1], 1),
+                "failures": [f"{e['program']}: {e['error']}" for e in bad[:3]]}
+    out["failed_runs"] = failed
+    out["server_errors"] = other
+    return out
+
+
 # --------------------------------------------------------------------------- main
 
 FULL = {"cases": 1_000_000, "kills": 1000, "faults": 300, "frames": 5000, "api_cases": 100,
-        "runs": 1000, "loop_s": 600.0}
+        "runs": 1000, "loop_s": 600.0, "clients": 50, "stops": 200}
 QUICK = {"cases": 20_000, "kills": 200, "faults": 40, "frames": 500, "api_cases": 20,
-         "runs": 50, "loop_s": 60.0}
+         "runs": 50, "loop_s": 60.0, "clients": 20, "stops": 30}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -464,12 +588,15 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--runs", type=int, help="sequential runs, memory soak (default 1000)")
     p.add_argument("--loop-s", type=float,
                    help="seconds one looping run goes, memory soak (default 600)")
+    p.add_argument("--clients", type=int, help="clients starting runs at once (default 50)")
+    p.add_argument("--stops", type=int,
+                   help="runs ended by a random stop, cut or protective stop (default 200)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--quick", action="store_true",
                    help="small numbers (20,000 cases, 200 kills, 40 faults, 500 frames, 20 api, "
                         "50 runs, a 60 s loop)")
     p.add_argument("--only", nargs="*", help="sections to run (saves fuzz expressions faults "
-                                             "protocol api runs loop)")
+                                             "protocol api runs loop burst stops)")
     p.add_argument("--json", action="store_true", help="print the figures as JSON")
     a = p.parse_args(argv)
     sizes = QUICK if a.quick else FULL
@@ -486,6 +613,8 @@ def main(argv: list[str] | None = None) -> int:
         "api": lambda: soak_api(a.api_cases),
         "runs": lambda: soak_runs(a.runs),
         "loop": lambda: soak_loop(a.loop_s),
+        "burst": lambda: soak_burst(a.clients),
+        "stops": lambda: soak_stops(a.stops, a.seed),
     }
     figures = {}
     for name, fn in sections.items():

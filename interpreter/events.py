@@ -249,6 +249,11 @@ _INDEX_EVERY = 256
 class EventLog:
     """The events of one run (JSON-able dicts, each with its ``seq``), in bounded memory.
 
+    Events are kept encoded (compact JSON bytes): a kept event is then one object the
+    garbage collector does not look into, rather than a tree of dicts it walks on every
+    full collection (with a server's 20 kept runs of 5,000 events each, those walks paused
+    the event loop for a quarter of a second).
+
     The latest :data:`LOG_MEMORY_EVENTS` are in memory (a ring); older ones move to a
     spill file in ``spill_dir`` (a folder, or a function giving it, called on the first
     spill; the file is JSON lines, created on the first spill) until it holds
@@ -267,7 +272,7 @@ class EventLog:
         self.spill_bytes = spill_bytes
         self._spill_dir = spill_dir
         self._name = name
-        self._ring: deque[tuple[int, dict]] = deque()
+        self._ring: deque[tuple[int, bytes]] = deque()
         #: Events appended; the last ``seq`` seen.
         self.total = 0
         self.last_seq = 0
@@ -301,15 +306,15 @@ class EventLog:
         seq = int(seq) if isinstance(seq, int) else self.last_seq
         self.last_seq = max(self.last_seq, seq)
         self.total += 1
-        self._ring.append((seq, event))
+        self._ring.append((seq, json.dumps(event, separators=(",", ":"), default=str).encode()))
         if len(self._ring) > self.memory:
             self._spill(*self._ring.popleft())
 
-    def _spill(self, seq: int, event: dict) -> None:
+    def _spill(self, seq: int, encoded: bytes) -> None:
         if self._spill_dir is None or self._full:
             self.dropped += 1
             return
-        line = json.dumps(event, separators=(",", ":"), default=str).encode() + b"\n"
+        line = encoded + b"\n"
         if self._bytes + len(line) > self.spill_bytes:
             self._full = True
             self.dropped += 1
@@ -343,7 +348,8 @@ class EventLog:
                 after = max(after, int(out[-1].get("seq") or 0))
         if len(out) < limit:
             start = bisect.bisect_right(self._ring, after, key=lambda x: x[0])
-            out.extend(d for _, d in itertools.islice(self._ring, start, start + limit - len(out)))
+            out.extend(json.loads(b) for _, b in
+                       itertools.islice(self._ring, start, start + limit - len(out)))
         return out
 
     def _read_spill(self, after: int, limit: int) -> list[dict]:

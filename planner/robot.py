@@ -8,6 +8,7 @@ loading; functions that need scratch space take or create their own
 from __future__ import annotations
 
 import math
+import threading
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -376,6 +377,43 @@ def _file_stamps(cell: Cell) -> tuple[tuple[str, int], ...]:
         except OSError:
             out.append((str(f), -1))
     return tuple(out)
+
+
+def shared_robot(cell: Cell) -> Robot:
+    """The robot of ``cell`` (:func:`load_robot`), built once per cell content and
+    modification times of the files it names, then shared.
+
+    A :class:`Robot` is immutable (every kinematics call makes its own ``pin.Data``), so
+    every simulated world of a cell can use one: a run then does not load the URDF and its
+    meshes again (about 0.4 s of C++ work that holds the interpreter lock, so that nothing
+    else of the process runs meanwhile).
+    """
+    key = (cell.model_dump_json(), _file_stamps(cell))
+    with _SHARED_LOCK:
+        entry = _SHARED.pop(key, None) or _SharedEntry()
+        _SHARED[key] = entry  # most recently used last
+        while len(_SHARED) > SHARED_ROBOTS:
+            _SHARED.pop(next(iter(_SHARED)))
+    with entry.lock:  # runs of one cell starting together load it once
+        if entry.robot is None:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", ComputedPairsWarning)  # check_cell says it
+                entry.robot = load_robot(cell)
+        return entry.robot
+
+
+SHARED_ROBOTS = 8
+"""Robots :func:`shared_robot` keeps (the least recently used is dropped)."""
+
+
+@dataclass(eq=False)
+class _SharedEntry:
+    lock: threading.Lock = field(default_factory=threading.Lock)
+    robot: Robot | None = None
+
+
+_SHARED: dict[tuple, _SharedEntry] = {}
+_SHARED_LOCK = threading.Lock()
 
 
 @lru_cache(maxsize=32)

@@ -24,6 +24,10 @@ def register(sub) -> None:
                         "process list: prefer --token-file or $KILOBOT_TOKEN")
     p.add_argument("--token-file", default=None, metavar="FILE",
                    help="read the shared secret from the first line of FILE")
+    p.add_argument("--max-runs", type=int, default=None, metavar="N",
+                   help="most runs going at once; more are refused with 429 (default 8)")
+    p.add_argument("--max-runs-per-cell", type=int, default=None, metavar="N",
+                   help="most runs of one cell going at once (default 4)")
     p.add_argument("--no-3d", action="store_true", help="do not start the 3D view")
     p.add_argument("--open", action="store_true", help="open the IDE in the web browser")
     p.set_defaults(func=run)
@@ -73,10 +77,16 @@ def run(args) -> int:
     except ValueError as e:
         print(f"kilobot serve: {e}", file=sys.stderr)
         return 2
+    limits = {k: v for k, v in (("max_runs", args.max_runs),
+                                ("max_runs_per_cell", args.max_runs_per_cell)) if v is not None}
+    if any(v < 1 for v in limits.values()):
+        print("kilobot serve: --max-runs and --max-runs-per-cell must be at least 1",
+              file=sys.stderr)
+        return 2
     ws = Path(args.workspace).expanduser() if args.workspace else default_workspace()
     # Build the planner of the first program's cell while the page loads.
     app = create_app(AppConfig(workspace=ws, security=sec, scene3d=not args.no_3d,
-                               warm_default=True))
+                               warm_default=True, **limits))
 
     sock = socket.socket(socket.AF_INET6 if ":" in args.host else socket.AF_INET)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)

@@ -21,7 +21,7 @@ def load_catalog() -> dict[str, Any]:
 
 
 @router.get("/catalog", summary="Node catalog")
-def get_catalog(request: Request) -> Response:
+async def get_catalog(request: Request) -> Response:
     """Every node type: family, ports, parameter JSON schema, where it is allowed."""
     # The registry does not change while the server runs: encode it once.
     body = getattr(request.app.state, "catalog_json", None)

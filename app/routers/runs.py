@@ -49,6 +49,15 @@ router = APIRouter(prefix="/api/runs", tags=["runs"])
 KEEP_RUNS = 20
 """Finished runs remembered (events and result); older ones are forgotten."""
 
+MAX_RUNS = 8
+"""Runs going at once on one server, by default (``kilobot serve --max-runs``)."""
+MAX_RUNS_PER_CELL = 4
+"""Runs of one cell going at once, by default (``kilobot serve --max-runs-per-cell``).
+
+Each run simulates its cell in its own world, and every run's plans share the server's
+planner worker: beyond these, runs would slow each other down until timeouts fail them.
+"""
+
 PAGE_DEFAULT = 1000
 """Events per page of ``GET /api/runs/{id}/events`` when no ``limit`` is given."""
 PAGE_MAX = 10_000
@@ -93,7 +102,8 @@ class ManagedRun:
 class RunManager:
     """The runs of this server process."""
 
-    def __init__(self, scene=None, records: Path | None = None, workspace: Path | None = None):
+    def __init__(self, scene=None, records: Path | None = None, workspace: Path | None = None,
+                 max_runs: int = MAX_RUNS, max_runs_per_cell: int = MAX_RUNS_PER_CELL):
         from interpreter.preplan import PlannerPool
 
         self.runs: dict[str, ManagedRun] = {}
@@ -104,6 +114,10 @@ class RunManager:
         # One planner worker for every run of this server: its planners are built once per
         # cell (the worker process starts on the first plan, or when warmed).
         self.planner_pool = PlannerPool()
+        #: Most runs going at once on this server, and of one cell (more are refused, 429).
+        self.max_runs = max_runs
+        self.max_runs_per_cell = max_runs_per_cell
+        self._admitting: list[str | None] = []  # cells of runs admitted, still compiling
         self._spill_dir: Path | None = None
         #: Per run: events kept in memory, and bytes of the spill file.
         self.log_memory = LOG_MEMORY_EVENTS
@@ -167,8 +181,37 @@ class RunManager:
             m.ended.set()
             self.runs[rid] = m
 
+    # -- admission ---------------------------------------------------------------------
+
+    def active(self, cell: str | None = None) -> int:
+        """Runs admitted and not ended (of ``cell``, or all): starting ones included."""
+        going = [m.cell for m in self.runs.values() if not m.ended.is_set()]
+        going += self._admitting
+        return len(going) if cell is None else sum(1 for c in going if c == cell)
+
+    def _admit(self, cell: str | None) -> None:
+        """Take a place for a run of ``cell``, or refuse it with 429 (nothing is started)."""
+        total, here = self.active(), self.active(cell)
+        limit = None
+        if total >= self.max_runs:
+            limit = f"{total} runs are going on this server (at most {self.max_runs})"
+        elif here >= self.max_runs_per_cell:
+            limit = (f"{here} runs of cell {cell!r} are going (at most "
+                     f"{self.max_runs_per_cell} per cell)")
+        if limit is not None:
+            raise HTTPException(429, f"too many runs at once: {limit}; wait for one to end "
+                                     "and start again (kilobot serve --max-runs and "
+                                     "--max-runs-per-cell set the limits)",
+                                headers={"Retry-After": "1"})
+        self._admitting.append(cell)
+
     async def start(self, program: dict, req: RunRequest) -> ManagedRun:
-        """Compile and start ``program``; 422 with the diagnostics when it does not compile."""
+        """Compile and start ``program``; 422 with the diagnostics when it does not compile,
+        429 when :attr:`max_runs` (or :attr:`max_runs_per_cell`) runs are going already.
+
+        Compiling, and loading the cell for the 3D view, run in a worker thread: the event
+        loop goes on serving every other request (and every run's services) meanwhile.
+        """
         try:
             from app.runner import Run
         except ImportError as e:
@@ -177,25 +220,38 @@ class RunManager:
 
         if req.scene is not None:
             plain_name(req.scene, "scene")
-        result = compile_document(program, self.workspace)
-        if not result.ok:
-            raise HTTPException(422, {
-                "message": "the program has errors; fix them before running it",
-                "diagnostics": [_as_dict(d) for d in result.diagnostics]})
-        run = Run(result.program, scene=req.scene, seed=req.seed, time_scale=req.time_scale,
-                  preplan=req.preplan, max_steps=req.max_steps, run_id=uuid.uuid4().hex[:12],
-                  planner_pool=self.planner_pool, workspace=self.workspace)
-        rid = run.id
-        m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
-                       scene=req.scene, run=run, cell=program.get("cell"),
-                       log=self._new_log(str(rid)))
-        queue = run.subscribe()
-        self.runs[m.run_id] = m
+        cell = program.get("cell") if isinstance(program, dict) else None
+        cell = cell if isinstance(cell, str) else None
+        self._admit(cell)
+        try:
+            result = await asyncio.to_thread(compile_document, program, self.workspace)
+            if not result.ok:
+                raise HTTPException(422, {
+                    "message": "the program has errors; fix them before running it",
+                    "diagnostics": [_as_dict(d) for d in result.diagnostics]})
+            run = Run(result.program, scene=req.scene, seed=req.seed,
+                      time_scale=req.time_scale, preplan=req.preplan, max_steps=req.max_steps,
+                      run_id=uuid.uuid4().hex[:12], planner_pool=self.planner_pool,
+                      workspace=self.workspace)
+            rid = run.id
+            m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
+                           scene=req.scene, run=run, cell=cell, log=self._new_log(str(rid)))
+            queue = run.subscribe()
+            self.runs[m.run_id] = m
+        finally:
+            self._admitting.remove(cell)
         self._forget_old()
-        if self.scene is not None and m.cell:
-            # Loading a cell's meshes takes a moment: not on the event loop.
-            await asyncio.to_thread(self.scene.follow_run, m.run_id, m.cell)
-        await run.start()
+        try:
+            if self.scene is not None and m.cell:
+                # Loading a cell's meshes takes a moment: not on the event loop.
+                await asyncio.to_thread(self.scene.follow_run, m.run_id, m.cell)
+            await run.start()
+        except BaseException:
+            m.status, m.result = "failed", {"status": "failed", "error": {
+                "code": "E_INTERNAL", "routine": None, "node": None,
+                "message": "the run could not be started"}}
+            m.ended.set()
+            raise
         m.status = "running"
         self._record(m)
         m.pump = asyncio.create_task(self._pump(m, queue))

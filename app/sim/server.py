@@ -267,7 +267,9 @@ async def start_sim(
     """
     if not time_scale >= 0:
         raise ValueError("time_scale must be >= 0")
-    world = World(cell, scene, seed=seed, robot=robot)
+    # Loading the robot and laying out the scene is CPU work: off the event loop, which
+    # serves every other run's services (and, in the server, every request) meanwhile.
+    world = await asyncio.to_thread(World, cell, scene, seed=seed, robot=robot)
     services = build_services(world, time_scale)
     svc_host = ServiceHost(services)
     server = await serve(

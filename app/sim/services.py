@@ -169,9 +169,14 @@ class RobotService(Service):
         self.safety = "normal"
         self.safety_reason = ""
 
+    @property
+    def moving(self) -> bool:
+        """Whether a trajectory is being executed now."""
+        return self._motion is not None and not self._motion.done()
+
     def _halt(self, reason: str) -> bool:
         """Stop the current motion where it is; its answer gives ``reason``. True if it moved."""
-        moving = self._motion is not None and not self._motion.done()
+        moving = self.moving
         if moving:
             self._stop_reason = reason
         self._stop.set()
@@ -344,7 +349,7 @@ class RobotService(Service):
         return {
             "joint_names": list(w.robot.joint_names),
             "positions": [float(v) for v in w.joints],
-            "moving": self._motion is not None and not self._motion.done(),
+            "moving": self.moving,
             "safety": self.safety,
             "digital_outputs": {str(k): v for k, v in sorted(w.outputs.items())},
             "digital_inputs": {str(p): w.holding(p) for p in ports},

@@ -33,7 +33,7 @@ from app.sim.scene import (
 from interpreter.protocol import PerceivedObject, PerceptionResult, now
 from planner.cell import BoxShape, Cell, CylinderShape, ParallelJawTool, SuctionTool
 from planner.geometry import Pose, inverse, rot_y, rot_z, translation
-from planner.robot import Robot, load_robot
+from planner.robot import Robot, shared_robot
 
 log = logging.getLogger(__name__)
 
@@ -140,7 +140,7 @@ class World:
         self.cell = cell
         self.scene = scene
         self.seed = seed if seed is not None else (scene.seed if scene else 0)
-        self.robot = robot or load_robot(cell)
+        self.robot = robot or shared_robot(cell)
         self.rng = np.random.default_rng(self.seed)
         self.joints = np.array(self.robot.home, dtype=float)
         self.outputs: dict[int, bool] = {}

@@ -5,19 +5,31 @@
   whose every method can be told to answer, fail, never answer, answer garbage,
   answer twice or drop the connection;
 * :class:`CutProxy` forwards TCP between a client and a server until it is told to
-  swallow every byte (a pulled cable: no close, no error, silence).
+  swallow every byte (a pulled cable: no close, no error, silence);
+* :func:`served` starts a real ``kilobot serve`` process; :func:`burst` has many clients
+  start runs on it at once while another asks for the catalog.
 """
 
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import json
+import os
+import re
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
 from typing import Any
 
+import httpx
 from websockets.asyncio.server import serve
 
 from interpreter.compiler import compile_program
 
+ROOT = Path(__file__).resolve().parents[2]
 CELL = "ur5_bin"
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 JOINTS = ["shoulder_pan_joint", "shoulder_lift_joint", "elbow_joint", "wrist_1_joint",
@@ -256,3 +268,99 @@ class CutProxy:
             t = asyncio.create_task(self._pipe(a, b))
             self._tasks.add(t)
             t.add_done_callback(self._tasks.discard)
+
+
+# --------------------------------------------------------------------------- a real server
+
+
+@contextlib.contextmanager
+def served(workspace: Path, *args: str, host: str = "127.0.0.1", token: str | None = None):
+    """A real ``kilobot serve`` on a free port (more command-line ``args`` given as they are);
+    yields ``(process, url)`` once it prints that it is ready, and terminates it after."""
+    cmd = [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--host", host,
+           "--workspace", str(workspace), *args]
+    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    if token:
+        env["KILOBOT_TOKEN"] = token
+    p = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         text=True, env=env)
+    reader = None
+    try:
+        url, seen = None, []
+        for line in p.stdout:  # the URL line, then "ready" once the app serves
+            seen.append(line)
+            m = re.search(r"(http://127\.0\.0\.1:\d+)/", line)
+            url = m.group(1) if m else url
+            if line.startswith("KiloBot IDE: ready"):
+                break
+        assert url and seen and seen[-1].startswith("KiloBot IDE: ready"), (
+            f"kilobot serve did not start: {''.join(seen)}")
+        # keep reading what the server prints, so that a full pipe never blocks it
+        reader = threading.Thread(target=lambda: seen.extend(p.stdout), daemon=True)
+        reader.start()
+        yield p, url
+    finally:
+        p.terminate()
+        try:
+            p.wait(20)
+        except subprocess.TimeoutExpired:
+            p.kill()
+            p.wait(10)
+        if reader is not None:
+            reader.join(10)
+        p.stdout.close()
+
+
+async def burst(url: str, programs: list[dict], *, token: str | None = None,
+                time_scale: float = 0.0, end_within_s: float = 900.0) -> dict:
+    """``len(programs)`` clients post a run each, all at once, while one more client asks
+    for ``/api/catalog`` over and over until every admitted run has ended.
+
+    Returns the answer of each start (``starts``: status code and detail), the end status
+    and error of each admitted run (``ends``), and the catalog's answer times in seconds
+    (``catalog_s``, a run-free request served during the burst; ``catalog_at_s``: when each
+    was asked, from the start of the burst).
+    """
+    headers = {"x-kilobot-token": token} if token else {}
+    limits = httpx.Limits(max_connections=len(programs) + 4)
+    timeout = httpx.Timeout(end_within_s)
+    async with httpx.AsyncClient(base_url=url, headers=headers, limits=limits,
+                                 timeout=timeout) as client:
+        done = asyncio.Event()
+        catalog_s: list[float] = []
+        catalog_at: list[float] = []
+        t_start = time.perf_counter()
+
+        async def poll_catalog():
+            while not done.is_set():
+                t = time.perf_counter()
+                r = await client.get("/api/catalog")
+                r.raise_for_status()
+                catalog_s.append(time.perf_counter() - t)
+                catalog_at.append(t - t_start)
+                await asyncio.sleep(0.01)
+
+        async def one(doc: dict):
+            r = await client.post("/api/runs", json={"program": doc, "time_scale": time_scale})
+            start = {"status_code": r.status_code, "detail": None if r.status_code == 201
+                     else r.json().get("detail"), "retry_after": r.headers.get("retry-after")}
+            if r.status_code != 201:
+                return start, None
+            rid = r.json()["run_id"]
+            while True:  # until the run has ended (bounded by the client's timeout)
+                info = (await client.get(f"/api/runs/{rid}")).json()
+                if info["result"] is not None:
+                    return start, {"run_id": rid, "program": doc.get("name"),
+                                   "status": info["result"]["status"],
+                                   "error": info["result"].get("error")}
+                await asyncio.sleep(0.1)
+
+        poller = asyncio.create_task(poll_catalog())
+        try:
+            got = await asyncio.wait_for(asyncio.gather(*(one(d) for d in programs)),
+                                         end_within_s)
+        finally:
+            done.set()
+            await poller
+    return {"starts": [s for s, _ in got], "ends": [e for _, e in got if e is not None],
+            "catalog_s": catalog_s, "catalog_at_s": catalog_at}

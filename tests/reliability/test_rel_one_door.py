@@ -17,16 +17,14 @@ import os
 import re
 import socket
 import stat
-import subprocess
-import sys
 import tempfile
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
 import pytest
 import viser
+from rel_helpers import served
 from websockets.exceptions import InvalidHandshake, InvalidStatus
 from websockets.sync.client import connect, unix_connect
 
@@ -41,44 +39,6 @@ REFUSED = {400, 401, 403, 404, 421}
 
 
 # --------------------------------------------------------------------------- the server
-
-
-@contextlib.contextmanager
-def serve(workspace: Path, host: str, token: str | None):
-    args = [sys.executable, "-m", "app.cli", "serve", "--port", "0", "--host", host,
-            "--workspace", str(workspace)]
-    if token:
-        args += ["--token", token]
-    p = subprocess.Popen(args, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
-    reader = None
-    try:
-        url, seen = None, []
-        for line in p.stdout:  # the URL line, then "ready" once the app serves
-            seen.append(line)
-            m = re.search(r"(http://127\.0\.0\.1:\d+)/", line)
-            url = m.group(1) if m else url
-            if line.startswith("KiloBot IDE: ready"):
-                break
-        assert url and seen[-1].startswith("KiloBot IDE: ready"), (
-            f"kilobot serve did not start: {''.join(seen)}")
-        r = httpx.get(f"{url}/api/health", headers={"x-kilobot-token": token or ""},
-                      timeout=60)
-        assert r.status_code == 200 and r.json()["scene3d"], r.text
-        # keep reading what the server prints, so that a full pipe never blocks it
-        reader = threading.Thread(target=lambda: seen.extend(p.stdout), daemon=True)
-        reader.start()
-        yield p, url
-    finally:
-        p.terminate()
-        try:
-            p.wait(20)
-        except subprocess.TimeoutExpired:
-            p.kill()
-            p.wait(10)
-        if reader is not None:
-            reader.join(10)
-        p.stdout.close()
 
 
 # --------------------------------------------------------------------------- /proc
@@ -256,7 +216,9 @@ def own_host(ep: Endpoint) -> str:
                          ids=["loopback+token", "all-interfaces+token", "loopback-no-token"])
 def test_no_port_of_the_process_lets_a_foreign_or_tokenless_client_reach_the_3d_view(
         tmp_path, host, token):
-    with serve(tmp_path / "ws", host, token) as (proc, url):
+    with served(tmp_path / "ws", host=host, token=token) as (proc, url):
+        assert httpx.get(f"{url}/api/health", headers={"x-kilobot-token": token or ""},
+                         timeout=60).json()["scene3d"]
         port = int(url.rsplit(":", 1)[1])
         # The proper path: the app's /viser, the app's origin, the token. It stays open
         # while the attacks run (the proxy's own connection to viser is then live too).
