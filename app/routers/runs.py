@@ -343,15 +343,19 @@ class RunManager:
         self.planner_pool.close()
 
     async def warm(self, cell_name: str) -> None:
-        """Build the planner of a cell in the worker now, so the first run starts at once.
+        """Load the robot model of a cell and build its planner in the worker now, so the
+        first run starts at once.
 
         A cell that cannot be loaded or built is logged in one line (its first run will
         report it in full).
         """
         from planner.cell import load_cell
+        from planner.robot import shared_robot
 
         try:
             cell = await asyncio.to_thread(load_cell, cell_name, self.workspace)
+            # the simulated worlds' robot model (this process), then the planner (its worker)
+            await asyncio.to_thread(shared_robot, cell)
             seconds = await self.planner_pool.warm(cell)
             log.info("planner for cell %s ready in %.1f s", cell_name, seconds)
         except asyncio.CancelledError:

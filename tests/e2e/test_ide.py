@@ -52,6 +52,8 @@ def open_ide(page, server, program: str | None = None, view3d: bool = False):
         page.wait_for_function(
             "n => document.querySelector('[data-testid=program-name]').value === n", arg=program)
     page.wait_for_selector("[data-testid=node-entry]")
+    # the cell's scenes are known (the per-type pose form offers their object types)
+    page.wait_for_selector("[data-testid=scene-select] option", state="attached", timeout=LONG)
 
 
 def drag_handle(page, src: str, dst: str):
