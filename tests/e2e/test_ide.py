@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from playwright.sync_api import TimeoutError as PlaywrightTimeout
 
 ROOT = Path(__file__).resolve().parents[2]
 LONG = 60_000  # ms; SwiftShader WebGL and the simulated cell are slow on 2 cores
@@ -52,8 +53,21 @@ def open_ide(page, server, program: str | None = None, view3d: bool = False):
         page.wait_for_function(
             "n => document.querySelector('[data-testid=program-name]').value === n", arg=program)
     page.wait_for_selector("[data-testid=node-entry]")
-    # the cell's scenes are known (the per-type pose form offers their object types)
-    page.wait_for_selector("[data-testid=scene-select] option", state="attached", timeout=LONG)
+    # the scenes are known (the per-type pose form offers their object types)
+    page.wait_for_selector("[data-testid=scene-select][data-loaded='1']", timeout=LONG)
+
+
+def select_node(page, node_id: str, field: str):
+    """Click node ``node_id`` until its form shows ``field``: a click can land on the canvas
+    while it still moves into place (fit to the routine) under load, and select nothing."""
+    for _ in range(3):
+        page.click(f"[data-testid=node-{node_id}]")
+        try:
+            page.wait_for_selector(f"[data-testid={field}]", timeout=10_000)
+            return
+        except PlaywrightTimeout:
+            continue
+    raise AssertionError(f"node {node_id!r} never showed its form field {field!r}")
 
 
 def drag_handle(page, src: str, dst: str):
@@ -323,7 +337,7 @@ def test_pose_per_object_type_is_edited_in_the_form(page, server):
          "params": {"target": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]}}})
     server.api("PUT", "api/programs/per_type", {"program": prog, "revision": 0})
     open_ide(page, server, "per_type")
-    page.click("[data-testid=node-place]")
+    select_node(page, "place", "param-target-per-type")
     # One pose becomes a map object type → pose, the first type from the cell's scenes.
     page.click("[data-testid=param-target-per-type]")
     page.wait_for_selector("[data-testid=param-target-map]")

@@ -108,7 +108,7 @@ function planRow(rows: PlanRow[], routine: string, invocation: number): [PlanRow
   return [next, row];
 }
 
-/** Hit/miss and waiting of each invocation from the run result (LANGUAGE.md §8 `plans`). */
+/** Hit/miss and waiting of each invocation from the run result (docs/language.md §8 `plans`). */
 function mergePlans(rows: PlanRow[], result: RunResult | null | undefined): PlanRow[] {
   let out = rows;
   for (const p of result?.plans ?? []) {
@@ -217,6 +217,7 @@ export default function App() {
   const [programs, setPrograms] = useState<ProgramInfo[]>([]);
   const [cells, setCells] = useState<CellInfo[]>([]);
   const [scenes, setScenes] = useState<SceneInfo[]>([]);
+  const [scenesLoaded, setScenesLoaded] = useState(false);
   const [scene, setScene] = useState<string>("");
   const [preplan, setPreplan] = useState(true);
   const [timeScale, setTimeScale] = useState(1);
@@ -347,7 +348,11 @@ export default function App() {
   useEffect(() => {
     api.catalog().then(setCatalog).catch((e: Error) => setCatalogError(e.message));
     api.cells().then(setCells).catch(() => undefined);
-    api.scenes().then(setScenes).catch(() => undefined);
+    api
+      .scenes()
+      .then(setScenes)
+      .catch(() => undefined)
+      .finally(() => setScenesLoaded(true));
     api
       .programs()
       .then(async (list) => {
@@ -997,7 +1002,7 @@ export default function App() {
         <button data-testid="fit" onClick={showRoutine} title="Show the routine (F); a long one is shown from its top at a readable zoom">Fit</button>
         <button data-testid="layout" onClick={() => void layoutActive()} title="Arrange the routine's nodes top to bottom (L); undo restores them">Layout</button>
         <span className="sep" />
-        <select data-testid="scene-select" value={scene} onChange={(e) => setScene(e.target.value)} title="Scene simulated by the run">
+        <select data-testid="scene-select" data-loaded={scenesLoaded ? "1" : "0"} value={scene} onChange={(e) => setScene(e.target.value)} title="Scene simulated by the run">
           <option value="">default scene</option>
           {scenes
             .filter((s) => s.cells?.includes(program.cell) && !s.error)
