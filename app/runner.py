@@ -2,7 +2,7 @@
 
 A run starts the simulated services of the program's cell (``app.sim``) — or
 uses services it is given — connects a service registry, runs the interpreter
-and builds the run result of LANGUAGE.md §8::
+and builds the run result of docs/language.md §8::
 
     run = Run(compiled, scene="bin_parts", seed=1, time_scale=0.0)
     events = run.subscribe()

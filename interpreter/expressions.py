@@ -1,4 +1,4 @@
-"""Safe expressions: the small Python-like expression language of LANGUAGE.md §2.
+"""Safe expressions: the small Python-like expression language of docs/language.md §2.
 
 User text is parsed with :mod:`ast` and checked against a whitelist of node
 kinds; the tree is then turned into a tree of plain Python closures that this
@@ -22,7 +22,7 @@ import math
 import re
 from collections.abc import Callable, Mapping
 from functools import lru_cache
-from typing import Any
+from typing import Any, cast
 
 MAX_LENGTH = 1000
 MAX_DEPTH = 32
@@ -144,8 +144,8 @@ def _add(a: Any, b: Any, budget: _Budget) -> Any:
             raise ExpressionError(f"result too large ({n} items; at most {MAX_SIZE})")
         budget.charge(n // 64)
         if isinstance(a, str):
-            return a + b
-        r = a + b
+            return a + cast(str, b)
+        r = a + cast(Any, b)
         _weight(r, budget)
         return r
     if _is_num(a) and _is_num(b):
@@ -472,7 +472,8 @@ class _Builder:
     def _Dict(self, node: ast.Dict) -> Evaluator:
         if any(k is None for k in node.keys):
             raise _refuse("dict unpacking (`**x`)")
-        pairs = [(self.build(k), self.build(v)) for k, v in zip(node.keys, node.values, strict=True)]
+        pairs = [(self.build(cast(ast.expr, k)), self.build(v))  # no None key: refused above
+                 for k, v in zip(node.keys, node.values, strict=True)]
 
         def f(vars: Mapping[str, Any], budget: _Budget) -> Any:
             budget.charge(len(pairs))

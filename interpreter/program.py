@@ -1,4 +1,4 @@
-"""The program file (LANGUAGE.md §1): pydantic models of the frontend graph, load and save.
+"""The program file (docs/language.md §1): pydantic models of the frontend graph, load and save.
 
 Loading keeps editor-only fields (``position``, ``label``, ``comment``,
 ``collapsed``) and unknown keys — at the top level and on routines, nodes and
@@ -11,11 +11,11 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Final, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
-FORMAT = "kilobot.program/1"
+FORMAT: Final = "kilobot.program/1"
 
 DEFAULT_PLAN_BUDGET_S = 10.0
 """Time the planner may take for one invocation of a plan-routine that sets no

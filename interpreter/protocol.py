@@ -105,7 +105,7 @@ every run using the service; motion stays refused until the stop is cleared
 (``robot.reset_protective_stop``), which is reported as ``protective_stop_cleared``."""
 
 STOP_EVENTS: frozenset[str] = frozenset({"protective_stop", "emergency_stop"})
-"""Events that stop the run (LANGUAGE.md run result: status ``failed``, code ``E_ROBOT_STOP``)."""
+"""Events that stop the run (docs/language.md §8: status ``failed``, code ``E_ROBOT_STOP``)."""
 
 
 class Event(_Frame):
@@ -119,7 +119,7 @@ class Event(_Frame):
 
 def error_response(request_id: str | None, code: str, message: str) -> Response:
     """An error response."""
-    return Response(id=request_id, error=ErrorBody(code=code, message=message))  # type: ignore[arg-type]
+    return Response(id=request_id, error=ErrorBody(code=code, message=message))
 
 
 def dumps(frame: BaseModel) -> str:

@@ -1,4 +1,4 @@
-"""The global variable map (LANGUAGE.md §3): built-ins, user variables, read-only rules.
+"""The global variable map (docs/language.md §3): built-ins, user variables, read-only rules.
 
 The map itself is a plain ``dict`` (speed matters: the interpreter reads and
 writes it on every node). This module knows which names are built-in for a
@@ -117,7 +117,7 @@ def initial_variables(cell: Any | None, user: dict[str, Any], jps: list[float] |
 
         v[perception_var(cell.camera.id)] = None
         for p in cell.pallets:
-            # pattern, placed boxes, free slots (LANGUAGE.md §3): an empty pallet
+            # pattern, placed boxes, free slots (docs/language.md §3): an empty pallet
             v[pallet_var(p.name)] = new_state(p)
     else:
         v[perception_var("camera")] = None

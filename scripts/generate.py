@@ -28,10 +28,18 @@ def _web_types() -> str:
     return web_types()
 
 
+#: Put into docs/nodes.md after its opening paragraph: where the rest of the language is.
+_LANGUAGE_LINK = ("The language these nodes belong to (program file, expressions, variables,\n"
+                  "routines and plan-routines, pre-planning, diagnostics, `kilobot check`/`run`\n"
+                  "and the run result) is specified in [language.md](language.md).")
+
+
 def _node_docs() -> str:
     from interpreter.registry import node_reference
 
-    return node_reference()
+    head, sep, rest = node_reference().partition("\n\n")
+    first, sep2, rest = rest.partition("\n\n")
+    return head + sep + first + sep2 + _LANGUAGE_LINK + "\n\n" + rest
 
 
 def _scene_docs() -> str:

@@ -6,7 +6,7 @@ naming the cell file and field, and self-collision pairs computed for want of an
 SRDF are a ``W_CELL`` warning.
 
 Exit 0 when there is no error, 1 when there are errors, 2 when the file cannot
-be read as JSON (LANGUAGE.md §8).
+be read as JSON (docs/language.md §8).
 """
 
 from __future__ import annotations

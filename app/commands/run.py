@@ -2,7 +2,7 @@
 [--max-steps N] [--json]``: run a program against the simulated services.
 
 Exit 0 when the run finished, 1 when it failed or the program has errors,
-2 when the file cannot be read as JSON (LANGUAGE.md §8).
+2 when the file cannot be read as JSON (docs/language.md §8).
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def _scale(text: str) -> float:
 
 def _not_started(code: str, routine: str | None, node: str | None, message: str,
                  variables: dict) -> dict:
-    """The run result of LANGUAGE.md §8 for a run that never started (diagnostics: stderr)."""
+    """The run result of docs/language.md §8 for a run that never started (diagnostics: stderr)."""
     return {"status": "failed",
             "error": {"code": code, "routine": routine, "node": node, "message": message},
             "steps": 0, "wall_s": 0.0, "plans": [],

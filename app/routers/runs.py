@@ -434,7 +434,7 @@ def get_run(run_id: str, runs: Runs) -> RunInfo:
 
 @router.get("/{run_id}/result", summary="Run result")
 def get_result(run_id: str, runs: Runs) -> dict[str, Any]:
-    """The run result (LANGUAGE.md §8); 409 while the run is still going."""
+    """The run result (docs/language.md §8); 409 while the run is still going."""
     m = runs.get(run_id)
     if m.result is None:
         raise HTTPException(409, f"run {run_id} has not ended yet (status {m.status})")

@@ -1,4 +1,4 @@
-"""`kilobot check` and `kilobot run` behave as LANGUAGE.md §8 says."""
+"""`kilobot check` and `kilobot run` behave as docs/language.md §8 says."""
 
 import json
 import re

@@ -1,1 +1,1 @@
-"""Conformance suite: every concrete statement of LANGUAGE.md, section by section."""
+"""Conformance suite: every concrete statement of docs/language.md, section by section."""

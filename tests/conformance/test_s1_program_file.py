@@ -1,4 +1,4 @@
-"""LANGUAGE.md §1: the program file."""
+"""docs/language.md §1: the program file."""
 
 import copy
 import json

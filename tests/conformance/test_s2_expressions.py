@@ -1,4 +1,4 @@
-"""LANGUAGE.md §2: expressions (the allowed subset, forbidden constructs, limits) and poses."""
+"""docs/language.md §2: expressions (the allowed subset, forbidden constructs, limits) and poses."""
 
 import pytest
 

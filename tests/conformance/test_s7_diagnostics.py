@@ -1,4 +1,4 @@
-"""LANGUAGE.md §7: diagnostics — shape, one program per code, all problems at once."""
+"""docs/language.md §7: diagnostics — shape, one program per code, all problems at once."""
 
 import pytest
 

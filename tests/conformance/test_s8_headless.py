@@ -1,4 +1,4 @@
-"""LANGUAGE.md §8: `kilobot check`, `kilobot run`, the run result, the HTTP equivalents."""
+"""docs/language.md §8: `kilobot check`, `kilobot run`, the run result, the HTTP equivalents."""
 
 import json
 import time

@@ -1,4 +1,4 @@
-"""LANGUAGE.md §9: service ids of every cell, and calls to methods a service lacks."""
+"""docs/language.md §9: service ids of every cell, and calls to methods a service lacks."""
 
 import asyncio
 

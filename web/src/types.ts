@@ -1,4 +1,4 @@
-// The program document (LANGUAGE.md §1) and the node catalog (GET /api/catalog).
+// The program document (docs/language.md §1) and the node catalog (GET /api/catalog).
 
 export type Json = null | boolean | number | string | Json[] | { [k: string]: Json };
 
