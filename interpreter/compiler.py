@@ -2,7 +2,7 @@
 
 :func:`compile_program` never raises on bad input: whatever it is given, it
 answers with a :class:`CompileResult` holding all diagnostics of
-LANGUAGE.md §7 that apply (each naming routine, node and port) and, when there
+docs/language.md §7 that apply (each naming routine, node and port) and, when there
 is no error, the :class:`~interpreter.backend.BackendProgram`.
 
 What the compiler consults about node types comes from the registry
@@ -15,6 +15,7 @@ one-node plan-routine.
 
 from __future__ import annotations
 
+import builtins
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -32,7 +33,7 @@ class Diagnostic(BaseModel):
     """One problem found by the compiler."""
 
     severity: Literal["error", "warning"] = Field(..., description="`error` or `warning`.")
-    code: str = Field(..., description="Stable code, e.g. `E_UNWIRED_PORT` (LANGUAGE.md §7).")
+    code: str = Field(..., description="Stable code, e.g. `E_UNWIRED_PORT` (docs/language.md §7).")
     routine: str | None = Field(None, description="Routine it is in, if any.")
     node: str | None = Field(None, description="Node id it is about, if any.")
     port: str | None = Field(None, description="Out-port it is about, if any.")
@@ -157,7 +158,8 @@ class _FNode:
     type: str
     spec: Node
     index: int
-    cls: type[NodeType] | None = None
+    # `builtins.type`: the field `type` above shadows the builtin in this class body.
+    cls: builtins.type[NodeType] | None = None
     impl: NodeType | None = None
     ports: list[str] | None = None
     exc: set[str] = field(default_factory=set)
@@ -187,7 +189,7 @@ class _FRoutine:
 
 
 _NODES = TypeAdapter(list[Node])
-#: Node fields only the editor uses (LANGUAGE.md §1).
+#: Node fields only the editor uses (docs/language.md §1).
 _EDITOR_FIELDS = frozenset({"position", "label", "comment", "collapsed"})
 _EDGES = TypeAdapter(list[Edge])
 
@@ -458,6 +460,11 @@ class _Compiler:
                         n.exc.add("PlanFailure")
                 else:
                     n.ports = n.impl.port_names()
+                    if cls.motion and r.kind == "routine":
+                        # a lone motion node is an implicit plan-routine: it leaves through
+                        # PlanFailure when it cannot be planned (docs/language.md §4)
+                        n.ports.append("PlanFailure")
+                        n.exc.add("PlanFailure")
             for e in r.edges:
                 src, dst = r.nodes.get(e.from_), r.nodes.get(e.to)
                 if src is None:
@@ -642,6 +649,249 @@ class _Compiler:
                                  "ends the run; it must lead to a RoutineExit, so the caller "
                                  "decides the recovery", p.name, nid, port)
 
+    # -- G2: branches the planner must decide --------------------------------------------
+
+    @staticmethod
+    def _what(n: _FNode) -> str:
+        """A node as the user knows it: type, id and label."""
+        label = n.spec.label
+        return f"{n.type} {n.id!r}" + (f" (“{label}”)" if label and label != n.id else "")
+
+    @staticmethod
+    def _normal_ports(r: _FRoutine, n: _FNode) -> list[str]:
+        """The out-ports a planning walk may take at ``n`` (no exception port or edge)."""
+        outs = r.out.get(n.id, {})
+        return [p for p in (n.ports or []) if p not in n.exc and not outs.get(p, ("", False))[1]]
+
+    def _normal_order(self, r: _FRoutine) -> list[str] | None:
+        """The nodes a planning walk can reach (no exception edges), in topological order;
+        None when they form a loop (reported as E_LOOP_IN_PLAN_ROUTINE)."""
+        if r.entry is None:
+            return None
+        succ: dict[str, list[str]] = {}
+        seen = {r.entry}
+        stack = [r.entry]
+        while stack:
+            nid = stack.pop()
+            outs = r.out.get(nid, {})
+            succ[nid] = [outs[p][0] for p in self._normal_ports(r, r.nodes[nid]) if p in outs]
+            for s2 in succ[nid]:
+                if s2 not in seen:
+                    seen.add(s2)
+                    stack.append(s2)
+        indeg = dict.fromkeys(seen, 0)
+        for nid in seen:
+            for s2 in succ[nid]:
+                indeg[s2] += 1
+        order, ready = [], [r.entry] if indeg[r.entry] == 0 else []
+        while ready:
+            nid = ready.pop()
+            order.append(nid)
+            for s2 in succ[nid]:
+                indeg[s2] -= 1
+                if indeg[s2] == 0:
+                    ready.append(s2)
+        return order if len(order) == len(seen) else None
+
+    def _sim_node(self, r: _FRoutine, n: _FNode, state: dict[str, str]
+                  ) -> tuple[dict[str, str], str | None, str | None]:
+        """What a planning walk does at plain node ``n`` when the variables of ``state`` are
+        known only upon execution (variable → the node that makes it so).
+
+        Mirrors :func:`interpreter.planning.sim_port` on the node's primitives. Returns
+        the state after the node, and when the walk cannot decide which port the node
+        leaves by: the variable it needed (None if it is internal to the node) and why.
+        """
+        from interpreter.variables import AVAILABLE_UPON_EXECUTION as AUE
+        from interpreter.variables import CannotSimulate
+
+        impl = n.impl
+        writes = impl.writes() | impl.system_writes()
+        killed = {k: v for k, v in state.items() if k not in writes}
+        b = Lowering(self.reg, r.name, n.id)
+        if impl.sugar:
+            try:
+                impl.lower(b)
+            except Exception:  # noqa: BLE001 - reported when building; nothing known here
+                return killed, None, None
+        else:
+            prim = Prim(impl, "")
+            prim.links = {p: p for p in n.ports or []}
+            b.prims.append(prim)
+            b.entry = prim
+        outs = r.out.get(n.id, {})
+        variables: dict[str, Any] = dict.fromkeys(state, AUE)
+        origin = dict(state)  # what makes each unknown variable unknown
+        prim = b.entry
+        for _ in range(len(b.prims) + 1):
+            if prim is None:
+                break
+            ports = prim.impl.port_names()
+            exc = {p.name for p in prim.impl.ports if p.exception}
+            for port in ports:
+                target = prim.links.get(port)
+                if target is None:
+                    exc.add(port)
+                elif isinstance(target, str):
+                    edge = outs.get(target)
+                    if edge is None or edge[1] or target in n.exc:
+                        exc.add(port)
+            normal = [p for p in ports if p not in exc]
+            try:
+                port = prim.impl.simulate(variables)
+            except CannotSimulate as e:
+                if exc and normal:
+                    port = normal[0]
+                elif len(normal) == 1:
+                    src = origin.get(e.variable, self._what(n))
+                    for v in prim.impl.writes() | prim.impl.system_writes():
+                        variables[v] = AUE
+                        origin[v] = src
+                    port = normal[0]
+                else:
+                    v = e.variable
+                    if v in state and not v.startswith(HIDDEN_PREFIX):
+                        return killed, v, state[v]
+                    return killed, None, None
+            except Exception:  # noqa: BLE001 - values the compiler does not know: no verdict
+                return killed, "", None
+            for k, v in variables.items():
+                if v is AUE:
+                    origin.setdefault(k, self._what(n))
+            if port is None and len(ports) == 1:
+                port = ports[0]
+            if port in exc and normal:
+                port = normal[0]
+            target = prim.links.get(port)
+            prim = target if isinstance(target, Prim) else None
+        after = {k: origin.get(k, self._what(n)) for k, v in variables.items() if v is AUE}
+        return after, "", None
+
+    def _plan_flow(self, p: _FRoutine, r: _FRoutine, entry_state: dict[str, str],
+                   depth: int, found: dict[tuple[str, str], Diagnostic]
+                   ) -> dict[str, dict[str, str]] | None:
+        """Walk routine ``r`` (``p`` itself, or an ordinary routine inlined into it) as the
+        planner does, with the variables known only upon execution *on every path* (must
+        analysis): a branch that reads one of them cannot be decided. Returns the state at
+        each exit name, None when it cannot tell (a loop, too deep)."""
+        order = self._normal_order(r) if depth < 16 else None
+        if order is None:
+            return None
+        ins: dict[str, dict[str, str]] = {r.entry: entry_state}
+        exits: dict[str, dict[str, str]] = {}
+        via = "" if r is p else f" (routine {r.name!r} is inlined into it)"
+
+        def meet(nid: str, st: dict[str, str]) -> None:
+            old = ins.get(nid)
+            ins[nid] = dict(st) if old is None else {k: v for k, v in old.items() if k in st}
+
+        for nid in order:
+            n = r.nodes[nid]
+            st = ins.get(nid, {})
+            outs = r.out.get(nid, {})
+            normal = [q for q in self._normal_ports(r, n) if q in outs]
+            if n.impl is None:
+                for q in normal:
+                    meet(outs[q][0], st)
+                continue
+            if n.cls.motion:
+                after = dict(st)
+                for v in n.impl.system_writes():
+                    after.setdefault(v, f"motion:{self._what(n)}")
+                for q in normal:
+                    meet(outs[q][0], after)
+                continue
+            if n.impl.op == 2:
+                name = n.impl.params.name
+                old = exits.get(name)
+                exits[name] = dict(st) if old is None else {
+                    k: v for k, v in old.items() if k in st}
+                continue
+            if n.impl.op == 3:
+                continue
+            if n.impl.op == 1:
+                callee = self.routines.get(n.impl.params.routine)
+                res = None
+                if callee is not None and callee.kind == "routine":
+                    res = self._plan_flow(p, callee, st, depth + 1, found)
+                for q in normal:
+                    meet(outs[q][0], res.get(q, {}) if res is not None else {})
+                continue
+            if n.cls.dynamic_ports == "options":  # PlannerSelect: the planner's own choice
+                for q in normal:
+                    meet(outs[q][0], st)
+                continue
+            after, var, src = self._sim_node(r, n, st)
+            if var is None:
+                ports = ", ".join(f"`{q}`" for q in self._normal_ports(r, n))
+                found.setdefault((r.name, nid), Diagnostic(
+                    severity="error", code="E_NODE_NOT_ALLOWED", routine=r.name, node=nid,
+                    message=f"{self._what(n)} cannot be inside plan-routine {p.name!r}{via}: "
+                    f"which port it leaves by ({ports}) is known only when it runs, and the "
+                    "planner plans the whole routine before any of it runs. Put it before the "
+                    f"RoutineInvoke of {p.name!r} (in an ordinary routine) and branch there, "
+                    "or let the planner choose with a PlannerSelect"))
+            elif var and src is not None:
+                if src.startswith("motion:"):
+                    why = (f"which depends on what the planner chooses at {src[7:]}; decide "
+                           "it with a PlannerSelect, or branch after the plan-routine")
+                else:
+                    why = (f"which depends on the answer of {src}, known only when it runs "
+                           "(services are not called while planning); branch on it after the "
+                           "plan-routine, or let the planner choose with a PlannerSelect")
+                found.setdefault((r.name, nid), Diagnostic(
+                    severity="error", code="E_UNDECIDABLE_BRANCH", routine=r.name, node=nid,
+                    message=f"{self._what(n)} in plan-routine {p.name!r}{via} reads "
+                    f"{var!r}, {why}"))
+            for q in normal:
+                meet(outs[q][0], after)
+        return exits
+
+    def check_plan_branches(self) -> None:
+        """Refuse branches inside plan-routines that the planner cannot decide (docs/language.md
+        §5: only data flow over variables known at planning time, and PlannerSelect)."""
+        if any(d.code == "E_RECURSION" for d in self.diags):
+            return
+        found: dict[tuple[str, str], Diagnostic] = {}
+        for p in self.routines.values():
+            if p.kind == "plan" and p.entry is not None:
+                self._plan_flow(p, p, {}, 0, found)
+        self.diags += found.values()
+
+    # -- G3: routines that look like forgotten plan-routines ------------------------------
+
+    def check_plan_suggestions(self) -> None:
+        inlined: set[str] = set()  # ordinary routines planned as part of a plan-routine
+        stack = [c for r in self.routines.values() if r.kind == "plan"
+                 for _, c in self.invokes(r)]
+        while stack:
+            name = stack.pop()
+            if name in inlined or self.routines[name].kind != "routine":
+                continue
+            inlined.add(name)
+            stack += [c for _, c in self.invokes(self.routines[name])]
+        invoked = {c for r in self.routines.values() for _, c in self.invokes(r)}
+        for r in self.routines.values():
+            if r.kind != "routine" or r.name not in invoked or r.name in inlined:
+                continue
+            work = [n for n in r.nodes.values() if n.cls is not None
+                    and n.cls.entry_for is None and n.cls.op not in (2, 3)]
+            motion = [n for n in work if n.cls.motion]
+            if len(motion) < 2 or 2 * len(motion) < len(work):
+                continue
+            if self._loops_in(r.name, set()) or any(
+                    self.routines[c].kind == "plan" for _, c in self.invokes(r)):
+                continue  # it could not be a plan-routine as it is
+            names = ", ".join(f"{n.id!r}" for n in motion[:4]) + (
+                ", …" if len(motion) > 4 else "")
+            self.warn("W_PLAN_ROUTINE_SUGGESTED", f"routine {r.name!r} is mostly motion nodes "
+                      f"({len(motion)} of {len(work)}: {names}), yet it is an ordinary "
+                      "routine: each motion node is planned alone, when the robot gets there, "
+                      "so the planner cannot choose e.g. a grasp that suits the place that "
+                      "follows, and a later one can fail after the earlier ones moved. If they "
+                      "belong together, make it a plan-routine: set `kind: plan` and start it "
+                      "with a PlanRoutineEntry", r.name)
+
     @staticmethod
     def _stop_after(r: _FRoutine, start: str) -> str | None:
         seen = {start}
@@ -809,6 +1059,7 @@ class _Compiler:
                 inv = b.add(RoutineInvoke, {"routine": sub})
                 for p in ports:
                     inv.links[p] = p
+                inv.links["PlanFailure"] = "PlanFailure"
             else:
                 prim = Prim(impl, "")
                 b.prims.append(prim)
@@ -914,6 +1165,8 @@ class _Compiler:
         self.check_reachability()
         self.check_recursion()
         self.check_plan_routines()
+        self.check_plan_branches()
+        self.check_plan_suggestions()
         self.check_variables()
         if any(d.severity == "error" for d in self.diags):
             return CompileResult(self.diags, None, data)

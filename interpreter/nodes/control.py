@@ -7,7 +7,7 @@ from typing import Any, Literal
 from pydantic import Field, field_validator
 
 from interpreter.expressions import Expression, ExpressionError, parse_expression
-from interpreter.registry import NodeError, NodeType, Params, Port, Registry
+from interpreter.registry import Functor, NodeError, NodeType, Params, Port, Registry
 from interpreter.variables import check_simulable
 
 
@@ -177,6 +177,8 @@ class FunctorBranch(NodeType):
     Params = FunctorBranchParams
     ports = (Port("true"), Port("false"))
     __slots__ = ("fn",)
+    fn: Functor  # set by prepare
+
 
     def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
         return _prepare_functor(self, registry, "predicate")

@@ -1,10 +1,12 @@
-"""LANGUAGE.md §3 (built-in variables) and §4 (node types, params, ports, where allowed)."""
+"""docs/language.md §3 (built-in variables) and §4 (node types, params, ports, where allowed)."""
 
 import pytest
 
 from interpreter.compiler import compile_program
 from interpreter.registry import catalog
 from tests.conformance.helpers import find, main, ok, program, routine, run
+
+INTO_TABLE = [0.0, 0.9, 0.0, -1.57, -1.57, 0.0]  # the arm in the table: cannot be planned
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 TYPES = {t["type"]: t for t in catalog()["node_types"]}
@@ -135,7 +137,7 @@ def test_unwired_exception_port_fails_the_run_naming_node_and_exception():
 
 
 def test_unwired_plan_failure_fails_the_run():
-    p = routine("p", ["e:PlanRoutineEntry", ("m", "MoveJoint", {"target": [9.0] * 6}),
+    p = routine("p", ["e:PlanRoutineEntry", ("m", "MoveJoint", {"target": INTO_TABLE}),
                       "x:RoutineExit"], ["e.next>m", "m.next>x"], kind="plan")
     res = run(program(routine("main", ["e:RoutineEntry",
                                        ("i", "RoutineInvoke", {"routine": "p"}),

@@ -1,4 +1,4 @@
-"""LANGUAGE.md §5 (plan-routines) and §6 (pre-planning: simulate table, plan records)."""
+"""docs/language.md §5 (plan-routines) and §6 (pre-planning: simulate table, plan records)."""
 
 import copy
 import json
@@ -11,7 +11,7 @@ from tests.conformance.helpers import FIXTURES, find, main, ok, program, routine
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 AWAY = [0.3, -1.4, 1.4, -1.57, -1.57, 0.0]
-FAR = [9.0] * 6  # outside the joint limits: cannot be planned
+FAR = [0.0, 0.9, 0.0, -1.57, -1.57, 0.0]  # the arm in the table: cannot be planned
 
 
 def _invoke(callee, ports):
@@ -85,7 +85,7 @@ def test_planning_resolves_branches_and_planner_select_and_reports_failures():
     first, second = res["plans"]
     assert first["result"] == "ok" and second["result"] != "ok"
     assert "mfar" in second["result"] or "MoveJoint" in second["result"]
-    assert "limit" in second["result"]
+    assert "collision" in second["result"]
     for i, rec in enumerate(res["plans"], 1):
         assert rec["routine"] == "p" and rec["invocation"] == i
         assert isinstance(rec["planning_s"], float) and rec["planning_s"] >= 0

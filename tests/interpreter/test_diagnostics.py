@@ -1,4 +1,4 @@
-"""One test per diagnostic code of LANGUAGE.md §7: the code, routine and node are reported."""
+"""One test per diagnostic code of docs/language.md §7: the code, routine and node are reported."""
 
 import pytest
 

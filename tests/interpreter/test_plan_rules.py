@@ -1,4 +1,4 @@
-"""Static plan-routine rules (LANGUAGE.md §5, §7), with a test-only motion node type.
+"""Static plan-routine rules (docs/language.md §5, §7), with a test-only motion node type.
 
 The real motion family comes later; the compiler consults only the registry's
 ``motion`` flag, so a stand-in registered here exercises the same code paths.
