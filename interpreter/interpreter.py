@@ -13,7 +13,7 @@ The interpreter is also the ``ctx`` that node types' ``execute`` receives:
 params, timeout_s)``, ``await ctx.sleep(seconds)``, ``ctx.log(level, text,
 node)`` and ``ctx.exception`` (what an exception port was taken for).
 
-Pre-planning (LANGUAGE.md §6) will add a second program counter advanced
+Pre-planning (docs/language.md §6) will add a second program counter advanced
 with each node type's ``simulate``; :meth:`Interpreter.invoke_plan_routine`
 is the hook where plan-routine invocations go.
 """
@@ -99,7 +99,8 @@ class _Stopped(Exception):
 
 
 class _Ended(Exception):
-    def __init__(self, status: str, error: RunError | None = None):
+    def __init__(self, status: Literal["finished", "failed", "stopped"],
+                 error: RunError | None = None):
         self.status = status
         self.error = error
 
@@ -126,7 +127,7 @@ class Interpreter:
         self.robot = {"motion_s": 0.0, "trajectories": 0}
         #: Whether to plan ahead (used by planning subclasses).
         self.preplan = True
-        #: Plan-routine invocation records (filled by planning subclasses; LANGUAGE.md §6).
+        #: Plan-routine invocation records (filled by planning subclasses; docs/language.md §6).
         self.plans: list[dict[str, Any]] = []
         #: Called with every node the program enters, before it runs (the pre-planner's
         #: view of the real program counter); None: nobody watches.
@@ -179,7 +180,7 @@ class Interpreter:
     def fault(self, code: str, message: str) -> None:
         """End the run as ``failed`` with ``code`` at the current node, as promptly as :meth:`stop`.
 
-        Used for a safety stop the robot reports (LANGUAGE.md run result, ``E_ROBOT_STOP``).
+        Used for a safety stop the robot reports (docs/language.md run result, ``E_ROBOT_STOP``).
         """
         if self._fault is None:
             node = self.node
@@ -408,7 +409,8 @@ class Interpreter:
         self._task = asyncio.current_task()
         t0 = time.monotonic()
         self.bus.restart_clock()
-        status, error = "finished", None
+        status: Literal["finished", "failed", "stopped"] = "finished"
+        error: RunError | None = None
         listen = getattr(self.services, "listen", None)
         unlisten = listen(self._on_service_event) if callable(listen) else None
         try:
@@ -450,7 +452,7 @@ class Interpreter:
 
     async def _loop(self) -> None:
         routines = self.program.routines
-        node: BNode | None = self.program.main.entry
+        node: BNode = self.program.main.entry
         stack = self.stack
         bus = self.bus
         max_steps = self.max_steps if self.max_steps is not None else float("inf")

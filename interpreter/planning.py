@@ -1,6 +1,6 @@
 """Invoking a plan-routine: skeleton, planner call, and the plan the execution walks.
 
-LANGUAGE.md §5. When a ``RoutineInvoke`` reaches a plan-routine:
+docs/language.md §5. When a ``RoutineInvoke`` reaches a plan-routine:
 
 1. :func:`prepare` walks the routine's backend graph from its entry with a copy
    of the variables: exception edges are ignored (an exception node takes its
@@ -26,9 +26,12 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
+
+import numpy as np
 
 from interpreter.backend import BackendProgram, BNode
+from interpreter.expressions import ExpressionError
 from interpreter.registry import NodeError
 from interpreter.variables import (
     AVAILABLE_UPON_EXECUTION,
@@ -47,6 +50,10 @@ MAX_WALK = 100_000
 
 #: Built-ins a plan always reads (besides the perception and pallet variables).
 STATE_VARS = ("jps", "active_tool", "picked_objects", "placed_objects")
+
+#: Paths through the PlannerSelects of a failed plan that are planned one by one to say
+#: why each option fails (:func:`option_paths`); the others are listed as not tried.
+MAX_OPTION_PATHS = 12
 
 
 class SkeletonError(Exception):
@@ -99,7 +106,10 @@ class Plan:
     exit: str | None = None
     #: Variables after the routine, when everything goes as planned.
     vars_after: dict[str, Any] | None = None
-    #: ``{"node", "constraint", "message", "counts"}`` when planning failed.
+    #: ``{"node", "routine", "constraint", "message", "counts", "options"}`` when planning
+    #: failed; ``options`` (one entry per path through the PlannerSelects when none of them
+    #: can be planned, else empty): ``{"select", "option", "path", "node", "routine",
+    #: "constraint", "message"}``.
     failure: dict[str, Any] | None = None
     result: PlanResult | None = None
     preplanned: bool = False
@@ -107,7 +117,7 @@ class Plan:
     @property
     def message(self) -> str:
         """``ok`` or ``failed: <reason>``."""
-        return "ok" if self.ok else f"failed: {self.failure['message']}"
+        return "ok" if self.ok else f"failed: {cast(dict[str, Any], self.failure)['message']}"
 
     def summary(self) -> dict[str, Any]:
         """What the UI shows: chosen objects, grasp, tool, slot, options, trajectories."""
@@ -158,7 +168,7 @@ class PlanCursor:
         """The step of motion node ``impl`` (the next one of the path)."""
         return self._next(impl)
 
-    def choice(self, impl: Any) -> str:
+    def choice(self, impl: Any) -> str | None:
         """The option the planner chose at PlannerSelect ``impl``."""
         return self._next(impl).option
 
@@ -184,7 +194,7 @@ class PlanContext:
                             "plan-routine")
         return self.cursor.take(impl)
 
-    def choice(self, impl: Any) -> str:
+    def choice(self, impl: Any) -> str | None:
         """The option chosen at PlannerSelect ``impl``."""
         if self.cursor is None:
             raise NodeError("E_NO_PLAN", f"PlannerSelect {impl.node!r} runs outside a planned "
@@ -218,7 +228,7 @@ def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str]) -> PlanS
         v = _known(variables, pallet_var(p.name))
         if isinstance(v, dict) and "boxes" in v:  # else the planner starts an empty pallet
             pallets[p.name] = v
-    return PlanState(jps=list(jps), active_tool=int(_known(variables, "active_tool") or 0),
+    return PlanState(jps=np.array(list(jps), dtype=float), active_tool=int(_known(variables, "active_tool") or 0),
                      picked=list(_known(variables, "picked_objects") or []),
                      placed=list(_known(variables, "placed_objects") or []),
                      perception=perception, pallets=pallets)
@@ -257,11 +267,11 @@ def _is_select(impl: Any) -> bool:
     return impl.type == "PlannerSelect"
 
 
-def sim_port(node: BNode, variables: dict[str, Any], lenient: bool = False) -> str:
+def sim_port(node: BNode, variables: dict[str, Any], lenient: bool = False) -> str | None:
     """The port ``simulate`` chooses at a plain node, guessing "no exception".
 
     When the node reads a value only execution produces and it has exception
-    ports, the first non-exception port is taken (LANGUAGE.md §6); otherwise
+    ports, the first non-exception port is taken (docs/language.md §6); otherwise
     :class:`CannotSimulate` propagates — unless ``lenient`` (planning walks) and
     the node has a single non-exception port: then the path goes on and what the
     node writes becomes unknown (only branches must be decidable to plan).
@@ -284,6 +294,31 @@ def sim_port(node: BNode, variables: dict[str, Any], lenient: bool = False) -> s
         if normal:
             port = normal[0]
     return port
+
+
+def source_type(program: BackendProgram | None, node: BNode) -> str | None:
+    """The node type the user wrote for ``node`` (the frontend node it was lowered from)."""
+    src = getattr(program, "source", None)
+    if not isinstance(src, dict):
+        return None
+    for r in src.get("routines") or ():
+        if isinstance(r, dict) and r.get("name") == node.routine:
+            for n in r.get("nodes") or ():
+                if isinstance(n, dict) and n.get("id") == node.source:
+                    t = n.get("type")
+                    return t if isinstance(t, str) else None
+    return None
+
+
+def node_words(node: BNode, top: str | None = None,
+               program: BackendProgram | None = None) -> str:
+    """A node as the user wrote it: ``Type 'id'`` (the type of the frontend node, not of
+    the primitive it was lowered to), with its routine when it is not ``top``."""
+    t = source_type(program, node) or (node.impl.type if node.id == node.source else None)
+    words = f"{t} {node.source!r}" if t else f"node {node.source!r}"
+    if top is not None and node.routine != top:
+        words += f" (routine {node.routine!r})"
+    return words
 
 
 def _label(node: BNode, top: str, seen: set[str]) -> str:
@@ -319,9 +354,10 @@ class _Walk:
                     a = impl.to_action(variables, label)
                 except CannotSimulate as e:
                     raise self._unknown(node, e) from None
-                except A.ActionError as e:
-                    raise SkeletonError(node, f"{impl.type} {node.source!r}: {e}",
-                                        constraint="bad_input") from None
+                except (A.ActionError, NodeError, ExpressionError) as e:
+                    # an input of the plan that is not usable (a target variable unset or
+                    # of the wrong kind): no plan, the invoking node leaves by PlanFailure
+                    raise self._bad_input(node, e) from None
                 self.labels[label] = node
                 self.reads |= impl.reads() - self.written
                 self.written |= impl.system_writes()
@@ -365,8 +401,15 @@ class _Walk:
                 port = sim_port(node, variables, lenient=True)
             except CannotSimulate as e:
                 raise self._unknown(node, e) from None
+            except (NodeError, ExpressionError) as e:
+                raise self._bad_input(node, e) from None
             node = node.next.get(port)
         raise SkeletonError(node, "the path through the plan-routine does not end (a loop?)")
+
+    def _bad_input(self, node: BNode, e: Exception) -> SkeletonError:
+        why = e.message if isinstance(e, NodeError | ExpressionError) else str(e)
+        return SkeletonError(node, f"{node_words(node, self.top, self.program)}: {why}",
+                             constraint="bad_input")
 
     def _unknown(self, node: BNode, e: CannotSimulate) -> SkeletonError:
         by = self.planned_by.get(e.variable)
@@ -407,30 +450,112 @@ def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
 
 def failed(routine: str, invocation: int, inputs: dict[str, Any], node: BNode | None,
            constraint: str, message: str, planning_s: float = 0.0,
-           counts: dict | None = None) -> Plan:
+           counts: dict | None = None, options: list[dict[str, Any]] | None = None) -> Plan:
     """A failed :class:`Plan` (the invoking node leaves through PlanFailure)."""
     return Plan(routine, invocation, False, planning_s, inputs, failure={
         "node": node.source if node is not None else None,
         "routine": node.routine if node is not None else routine,
-        "constraint": constraint, "message": message, "counts": dict(counts or {})})
+        "constraint": constraint, "message": message, "counts": dict(counts or {}),
+        "options": list(options or [])})
+
+
+Choices = tuple[tuple[str, str], ...]
+"""``(PlannerSelect label, option)`` per PlannerSelect passed, in path order."""
+
+
+def option_paths(actions: list[A.Action]) -> list[tuple[Choices, list[A.Action]]]:
+    """Every path through the PlannerSelects of a skeleton, as a skeleton without them.
+
+    Each path is the choices it makes and its actions (the actions before each Select,
+    then the chosen option's). Empty when the skeleton has no PlannerSelect. Planned one
+    by one, they tell why each option fails when the whole skeleton cannot be planned.
+    """
+    out: list[tuple[Choices, list[A.Action]]] = []
+
+    def walk(acts: list[A.Action], head: list[A.Action], choices: Choices) -> None:
+        if acts and isinstance(acts[-1], A.Select):
+            sel = acts[-1]
+            before = head + list(acts[:-1])
+            for name, rest in sel.options.items():
+                walk(rest, before, (*choices, (sel.label, name)))
+        else:
+            out.append((choices, head + list(acts)))
+
+    walk(actions, [], ())
+    return out if out and out[0][0] else []
+
+
+def select_prefix(actions: list[A.Action]) -> set[str]:
+    """Labels of the actions before the first PlannerSelect (all of them when there is none)."""
+    out = set()
+    for a in actions:
+        if isinstance(a, A.Select):
+            break
+        out.add(a.label)
+    return out
+
+
+def _failure_words(prep: Prepared, f: Any, budget_s: float | None) -> tuple[BNode | None, str]:
+    """The node a planner failure names and its message in the user's node ids."""
+    node = prep.labels.get(f.label) if f is not None else None
+    msg = f.message if f is not None else "the planner found no plan"
+    if node is not None and f is not None and f.label != node.source:
+        msg = msg.replace(repr(f.label), repr(node.source))
+    if f is not None and f.constraint == "time_budget" and budget_s is not None:
+        why = ("its `plan_budget_s`" if prep.budget_s is not None
+               else "the default; set its `plan_budget_s` to allow more")
+        msg += f" (plan budget of plan-routine {prep.routine!r}: {budget_s:g} s, {why})"
+    return node, msg
+
+
+def _options_failed(program: BackendProgram, prep: Prepared, invocation: int,
+                    result: PlanResult, budget_s: float | None,
+                    options: list[tuple[Choices, PlanResult | None]]) -> Plan:
+    """The failure of a plan none of whose PlannerSelect options can be planned: names the
+    first PlannerSelect and lists every option's own reason."""
+    entries, parts = [], []
+    for choices, r in options:
+        sel = prep.labels.get(choices[-1][0])
+        path = [opt for _, opt in choices]
+        shown = " → ".join(repr(o) for o in path)
+        if r is None:
+            node, constraint = None, "not_tried"
+            msg = "not tried: the plan budget was spent on the options before it"
+        else:
+            node, msg = _failure_words(prep, r.failure, budget_s)
+            constraint = r.failure.constraint if r.failure is not None else "unknown"
+        entries.append({
+            "select": sel.source if sel is not None else None, "option": path[-1],
+            "path": path, "node": node.source if node is not None else None,
+            "routine": node.routine if node is not None else prep.routine,
+            "constraint": constraint, "message": msg})
+        parts.append(f"option {shown}: {msg}")
+    top = prep.labels.get(options[0][0][0][0])
+    where = node_words(top, prep.routine, program) if top is not None else "PlannerSelect"
+    total = len(option_paths(prep.actions))
+    more = f" ({total - len(options)} more not tried)" if total > len(options) else ""
+    msg = f"{where}: no option can be planned{more} — " + "; ".join(parts)
+    planning_s = result.planning_s + sum(r.planning_s for _, r in options if r is not None)
+    counts = result.failure.counts if result.failure is not None else None
+    return failed(prep.routine, invocation, prep.inputs, top, "no_option", msg, planning_s,
+                  counts, entries)
 
 
 def finish(program: BackendProgram, prep: Prepared, invocation: int,
-           result: PlanResult, budget_s: float | None = None) -> Plan:
+           result: PlanResult, budget_s: float | None = None,
+           options: list[tuple[Choices, PlanResult | None]] | None = None) -> Plan:
     """The :class:`Plan` of a planner result: steps by node, path, exit, variables after.
 
     ``budget_s`` is the time budget the planner was given; a plan it stopped names it.
+    ``options``: when the result is a failure, the result of planning each path through
+    the PlannerSelects alone (:func:`option_paths`; None for a path not tried) — the
+    failure then lists every option's reason.
     """
     if not result.ok:
+        if options:
+            return _options_failed(program, prep, invocation, result, budget_s, options)
         f = result.failure
-        node = prep.labels.get(f.label) if f is not None else None
-        msg = f.message if f is not None else "the planner found no plan"
-        if node is not None and f is not None and f.label != node.source:
-            msg = msg.replace(repr(f.label), repr(node.source))
-        if f is not None and f.constraint == "time_budget" and budget_s is not None:
-            why = ("its `plan_budget_s`" if prep.budget_s is not None
-                   else "the default; set its `plan_budget_s` to allow more")
-            msg += f" (plan budget of plan-routine {prep.routine!r}: {budget_s:g} s, {why})"
+        node, msg = _failure_words(prep, f, budget_s)
         return failed(prep.routine, invocation, prep.inputs, node,
                       f.constraint if f else "unknown", msg, result.planning_s,
                       f.counts if f else None)

@@ -1,4 +1,4 @@
-"""The pre-planning interpreter (LANGUAGE.md §6, paper §5.2).
+"""The pre-planning interpreter (docs/language.md §6, paper §5.2).
 
 :class:`PlanningInterpreter` plans every plan-routine invocation
 (:mod:`interpreter.planning`) and, with ``preplan`` on (the default), keeps a
@@ -43,14 +43,17 @@ from typing import Any, Literal
 
 from interpreter.backend import BNode
 from interpreter.events import (
+    LogEvent,
     PlanningFinished,
     PlanningStarted,
     PreplanPosition,
     WaitingFinished,
     WaitingStarted,
 )
+from interpreter.expressions import ExpressionError
 from interpreter.interpreter import Interpreter
 from interpreter.planning import (
+    MAX_OPTION_PATHS,
     PLAN_VAR,
     Plan,
     PlanContext,
@@ -60,7 +63,9 @@ from interpreter.planning import (
     copy_variables,
     failed,
     finish,
+    option_paths,
     prepare,
+    select_prefix,
     sim_port,
 )
 from interpreter.program import DEFAULT_PLAN_BUDGET_S
@@ -372,7 +377,40 @@ class _Shadow:
             if self.parked is not None and self.parked != "lookahead":
                 continue
             self.parked = None
-            await self.advance(self.gen)
+            gen = self.gen
+            try:
+                await self.advance(gen)
+            except asyncio.CancelledError:
+                raise
+            except Exception as e:  # noqa: BLE001 - a fault of the shadow never ends it
+                if gen == self.gen:
+                    node = self.pc
+                    routine = node.routine if node is not None else None
+                    self._cannot_plan_ahead(node, routine, None, _reason(e))
+
+    def _cannot_plan_ahead(self, node: BNode | None, routine: str | None, n: int | None,
+                           reason: str) -> None:
+        """The shadow met a fault on the path it guessed: say so, count it, and wait.
+
+        Its guess is dropped when the real program catches up with it (or leaves the
+        guessed path): the shadow then restarts from the real state and plans ahead again.
+        """
+        it = self.it
+        it.preplan_failures.append({"routine": routine, "invocation": n,
+                                    "node": node.source if node is not None else None,
+                                    "reason": reason})
+        if routine is not None and n is not None:
+            it._preplan_errors.setdefault((routine, n), []).append(reason)
+        what = (f"plan-routine {routine!r} (invocation {n})" if n is not None
+                else "the next plan-routine")
+        if it.bus.active:
+            it.bus.emit(LogEvent, level="warning",
+                        message=f"pre-planning could not plan {what} ahead: {reason}; it "
+                                "will be planned when the program gets there, and "
+                                "pre-planning goes on from there",
+                        routine=node.routine if node is not None else None,
+                        node=node.source if node is not None else None)
+        self._park(f"cannot plan ahead: {reason}", node)
 
     async def advance(self, gen: int) -> None:
         it = self.it
@@ -447,7 +485,12 @@ class _Shadow:
             if e.variable is not None:
                 self._unknown(node, e.variable)
             else:
-                self._park(f"cannot plan ahead: {e.message}", node)
+                self._cannot_plan_ahead(node, routine, n, e.message)
+            return False
+        except asyncio.CancelledError:
+            raise
+        except Exception as e:  # noqa: BLE001 - a wrong guess of any kind: wait, go on later
+            self._cannot_plan_ahead(node, routine, n, _reason(e))
             return False
         self.counts[routine] = n
         self._append(node)
@@ -473,6 +516,13 @@ class _Shadow:
         else:
             self.pc = node.next.get("PlanFailure")
         return True
+
+
+def _reason(e: Exception) -> str:
+    """Why planning could not go on, for people (no Python type names for user faults)."""
+    if isinstance(e, SkeletonError | NodeError | ExpressionError):
+        return e.message
+    return f"internal fault: {type(e).__name__}: {e}"
 
 
 # -- the interpreter -------------------------------------------------------------------------
@@ -516,6 +566,12 @@ class PlanningInterpreter(Interpreter):
         self._shadow: _Shadow | None = None
         self._tasks: set[asyncio.Task] = set()
         self.observer = None
+        #: Every time the pre-planner could not plan an invocation ahead (its guessed path
+        #: met a fault): ``{"routine", "invocation", "node", "reason"}``.
+        self.preplan_failures: list[dict[str, Any]] = []
+        #: (routine, invocation) → those reasons, until the invocation is recorded in
+        #: :attr:`plans` (its ``preplan_errors``).
+        self._preplan_errors: dict[tuple[str, int], list[str]] = {}
 
     @classmethod
     def using(cls, pool: PlannerPool, **options: Any) -> type[PlanningInterpreter]:
@@ -595,11 +651,15 @@ class PlanningInterpreter(Interpreter):
             budget = prep.budget_s if prep.budget_s is not None else self.time_budget_s
             result = await self.pool.solve(self.cell, prep.state, prep.actions, seed=self.seed,
                                            time_budget_s=budget)
-            plan = finish(self.program, prep, n, result, budget)
+            options = None
+            if not result.ok:
+                options = await self._explain_options(prep, result, budget, t0)
+            plan = finish(self.program, prep, n, result, budget, options)
         except asyncio.CancelledError:
             raise
         except (ValueError, NodeError) as e:
-            plan = failed(prep.routine, n, prep.inputs, None, "bad_input", str(e),
+            plan = failed(prep.routine, n, prep.inputs, None, "bad_input",
+                          e.message if isinstance(e, NodeError) else str(e),
                           time.perf_counter() - t0)
         except Exception as e:  # noqa: BLE001 - a planner fault fails this plan, named
             plan = failed(prep.routine, n, prep.inputs, None, "internal",
@@ -612,9 +672,43 @@ class PlanningInterpreter(Interpreter):
                      failure=plan.failure)
         return plan
 
+    async def _explain_options(self, prep: Prepared, result: Any, budget: float,
+                               t0: float) -> list | None:
+        """When no option of the plan's PlannerSelects can be planned: plan each path through
+        them alone, for its own reason (None when the failure is not about the options)."""
+        f = result.failure
+        if f is None or f.constraint in ("time_budget", "search_limit"):
+            return None
+        paths = option_paths(prep.actions)
+        if len(paths) < 2 or f.label in select_prefix(prep.actions):
+            return None
+        out: list = []
+        for choices, actions in paths[:MAX_OPTION_PATHS]:
+            left = budget - (time.perf_counter() - t0)
+            if left <= 0:
+                out.append((choices, None))
+                continue
+            try:
+                r = await self.pool.solve(self.cell, prep.state, actions, seed=self.seed,
+                                          time_budget_s=left)
+            except asyncio.CancelledError:
+                raise
+            except Exception:  # noqa: BLE001 - keep the reason of the whole search
+                return None
+            if r.ok:  # plannable alone: the search's own reason is the right one
+                return None
+            out.append((choices, r))
+        return out
+
     async def _plan_now(self, node: BNode, routine: str, n: int) -> Plan:
         try:
-            prep = prepare(self.program, routine, self.vars, self.cell)
+            try:
+                prep = prepare(self.program, routine, self.vars, self.cell)
+            except (SkeletonError, asyncio.CancelledError):
+                raise
+            except Exception as e:  # noqa: BLE001 - no plan, named: the PlanFailure exit
+                raise SkeletonError(None, f"cannot plan plan-routine {routine!r}: "
+                                    f"{_reason(e)}", constraint="internal") from None
         except SkeletonError as e:
             plan = failed(routine, n, {}, e.node, e.constraint, e.message)
             if self.bus.active:
@@ -672,6 +766,7 @@ class PlanningInterpreter(Interpreter):
             "planning_s": round(plan.planning_s, 6), "waiting_s": round(waiting, 6),
             "preplanned": preplanned, "hit": hit, "result": plan.message,
             "failure": plan.failure,
+            "preplan_errors": self._preplan_errors.pop((routine, n), []),
         })
         if not plan.ok:
             self.exception = plan.failure["message"] if plan.failure else "no plan"

@@ -33,7 +33,7 @@ class StoredProgram(BaseModel):
 
     name: str = Field(..., description="Program name.")
     revision: int = Field(..., description="Revision of this version.")
-    program: dict[str, Any] = Field(..., description="The program document (LANGUAGE.md §1).")
+    program: dict[str, Any] = Field(..., description="The program document (docs/language.md §1).")
 
 
 class SaveRequest(BaseModel):
@@ -69,7 +69,7 @@ class History(BaseModel):
 
 
 class Diagnostic(BaseModel):
-    """One problem the compiler found (LANGUAGE.md §7)."""
+    """One problem the compiler found (docs/language.md §7)."""
 
     severity: Literal["error", "warning", "info"] = Field(..., description="How bad it is.")
     code: str = Field(..., description="Stable code, e.g. `E_UNWIRED_PORT`.")
@@ -148,7 +148,7 @@ class RunRequest(BaseModel):
 
 
 class RunResultError(BaseModel):
-    """Why a run failed or was aborted (LANGUAGE.md §8 `error`)."""
+    """Why a run failed or was aborted (docs/language.md §8 `error`)."""
 
     model_config = ConfigDict(extra="allow")
 
@@ -156,6 +156,22 @@ class RunResultError(BaseModel):
     routine: str | None = Field(None, description="Routine the error happened in, if any.")
     node: str | None = Field(None, description="Node id the error happened at, if any.")
     message: str = Field("", description="What went wrong, for people.")
+
+
+class PlanOptionFailure(BaseModel):
+    """Why one option of a PlannerSelect cannot be planned (none of them could)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    select: str | None = Field(None, description="Id of the PlannerSelect node of the option.")
+    option: str = Field("", description="The option (out-port) of that PlannerSelect.")
+    path: list[str] = Field([], description=(
+        "The options chosen from the first PlannerSelect of the plan-routine to this one."))
+    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
+    routine: str | None = Field(None, description="Routine of that node.")
+    constraint: str = Field("", description=(
+        "The constraint that could not be met; `not_tried` when the plan budget ran out first."))
+    message: str = Field("", description="Why this option has no plan, for people.")
 
 
 class PlanFailureInfo(BaseModel):
@@ -168,10 +184,14 @@ class PlanFailureInfo(BaseModel):
     constraint: str = Field("", description="The constraint that could not be met.")
     message: str = Field("", description="Why there is no plan, for people.")
     counts: dict[str, Any] = Field({}, description="Counts the planner gathered while searching.")
+    options: list[PlanOptionFailure] = Field([], description=(
+        "When no option of the routine's PlannerSelects can be planned (`constraint` "
+        "`no_option`, `node` the first PlannerSelect): each option's own reason, one entry "
+        "per path through the PlannerSelects; else empty."))
 
 
 class PlanRecord(BaseModel):
-    """One invocation of a plan-routine during the run (LANGUAGE.md §8 `plans`)."""
+    """One invocation of a plan-routine during the run (docs/language.md §8 `plans`)."""
 
     model_config = ConfigDict(extra="allow")
 
@@ -188,10 +208,14 @@ class PlanRecord(BaseModel):
     result: str = Field("ok", description="`ok` or `failed: <reason>`.")
     failure: PlanFailureInfo | None = Field(
         None, description="Why there is no plan; None when there is one.")
+    preplan_errors: list[str] = Field([], description=(
+        "Each time the pre-planner could not plan this invocation ahead (the path it guessed "
+        "met a fault), why; the program then planned it when it got there. Empty when it "
+        "could, or did not try."))
 
 
 class RobotUsage(BaseModel):
-    """What the robot did during the run (LANGUAGE.md §8 `robot`)."""
+    """What the robot did during the run (docs/language.md §8 `robot`)."""
 
     model_config = ConfigDict(extra="allow")
 
@@ -200,7 +224,7 @@ class RobotUsage(BaseModel):
 
 
 class ObjectCounts(BaseModel):
-    """Objects the run handled (LANGUAGE.md §8 `objects`)."""
+    """Objects the run handled (docs/language.md §8 `objects`)."""
 
     model_config = ConfigDict(extra="allow")
 
@@ -222,7 +246,7 @@ class SafeStateAction(BaseModel):
 
 
 class RunResult(BaseModel):
-    """The result of an ended run (LANGUAGE.md §8), as ``app.runner.Run`` builds it.
+    """The result of an ended run (docs/language.md §8), as ``app.runner.Run`` builds it.
 
     Keys this model does not declare are kept (``extra="allow"``). A result read back from
     the record of an aborted run has only ``status`` and ``error``; the other fields then
@@ -259,7 +283,7 @@ class RunInfo(BaseModel):
     scene: str | None = Field(None, description="Scene simulated.")
     events: int = Field(0, description="Events emitted so far.")
     result: RunResult | None = Field(
-        None, description="The run result (LANGUAGE.md §8) once the run has ended.")
+        None, description="The run result (docs/language.md §8) once the run has ended.")
 
 
 class RunList(BaseModel):

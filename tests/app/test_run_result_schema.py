@@ -17,7 +17,7 @@ from tests.app.test_api_runs import program, wait_end
 
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 A_Q = [0.4, -1.57, 1.57, -1.57, -1.57, 0.0]
-FAR = [0.0, -1.57, 1.57, -1.57, -1.57, 40.0]  # outside the joint limits: no plan
+FAR = [0.0, 0.9, 0.0, -1.57, -1.57, 0.0]  # the arm in the table: no plan
 SUCTION = 1  # ur5_bin's suction output
 
 

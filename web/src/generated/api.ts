@@ -29,7 +29,7 @@ export interface CompileResponse {
   diagnostics: Diagnostic[];
 }
 
-/** One problem the compiler found (LANGUAGE.md §7). */
+/** One problem the compiler found (docs/language.md §7). */
 export interface Diagnostic {
   /** How bad it is. */
   severity: "error" | "warning" | "info";
@@ -143,7 +143,7 @@ export interface NodeLeft {
   port: string;
 }
 
-/** Objects the run handled (LANGUAGE.md §8 `objects`). */
+/** Objects the run handled (docs/language.md §8 `objects`). */
 export interface ObjectCounts {
   /** Objects picked. */
   picked: number;
@@ -176,9 +176,29 @@ export interface PlanFailureInfo {
   message: string;
   /** Counts the planner gathered while searching. */
   counts: Record<string, unknown>;
+  /** When no option of the routine's PlannerSelects can be planned (`constraint` `no_option`, `node` the first PlannerSelect): each option's own reason, one entry per path through the PlannerSelects; else empty. */
+  options: PlanOptionFailure[];
 }
 
-/** One invocation of a plan-routine during the run (LANGUAGE.md §8 `plans`). */
+/** Why one option of a PlannerSelect cannot be planned (none of them could). */
+export interface PlanOptionFailure {
+  /** Id of the PlannerSelect node of the option. */
+  select: string | null;
+  /** The option (out-port) of that PlannerSelect. */
+  option: string;
+  /** The options chosen from the first PlannerSelect of the plan-routine to this one. */
+  path: string[];
+  /** Node the planner could not satisfy, if known. */
+  node: string | null;
+  /** Routine of that node. */
+  routine: string | null;
+  /** The constraint that could not be met; `not_tried` when the plan budget ran out first. */
+  constraint: string;
+  /** Why this option has no plan, for people. */
+  message: string;
+}
+
+/** One invocation of a plan-routine during the run (docs/language.md §8 `plans`). */
 export interface PlanRecord {
   /** The plan-routine invoked. */
   routine: string;
@@ -198,6 +218,8 @@ export interface PlanRecord {
   result: string;
   /** Why there is no plan; None when there is one. */
   failure: PlanFailureInfo | null;
+  /** Each time the pre-planner could not plan this invocation ahead (the path it guessed met a fault), why; the program then planned it when it got there. Empty when it could, or did not try. */
+  preplan_errors: string[];
 }
 
 /** The planner finished an invocation: its choices, trajectories, or why it failed. */
@@ -314,7 +336,7 @@ export interface RobotProgress {
   positions?: number[];
 }
 
-/** What the robot did during the run (LANGUAGE.md §8 `robot`). */
+/** What the robot did during the run (docs/language.md §8 `robot`). */
 export interface RobotUsage {
   /** Robot motion time, seconds. */
   motion_s: number;
@@ -349,7 +371,7 @@ export interface RunInfo {
   scene: string | null;
   /** Events emitted so far. */
   events: number;
-  /** The run result (LANGUAGE.md §8) once the run has ended. */
+  /** The run result (docs/language.md §8) once the run has ended. */
   result: RunResult | null;
 }
 
@@ -377,7 +399,7 @@ export interface RunRequest {
   max_steps: number | null;
 }
 
-/** The result of an ended run (LANGUAGE.md §8), as ``app.runner.Run`` builds it. */
+/** The result of an ended run (docs/language.md §8), as ``app.runner.Run`` builds it. */
 export interface RunResult {
   /** How the run ended; `aborted`: the server stopped while it was going. */
   status: "finished" | "failed" | "stopped" | "aborted";
@@ -399,7 +421,7 @@ export interface RunResult {
   safe_state: SafeStateAction[];
 }
 
-/** Why a run failed or was aborted (LANGUAGE.md §8 `error`). */
+/** Why a run failed or was aborted (docs/language.md §8 `error`). */
 export interface RunResultError {
   /** Stable code, e.g. `E_UNHANDLED_EXCEPTION`, `E_ABORTED`. */
   code: string;
@@ -482,7 +504,7 @@ export interface StoredProgram {
   name: string;
   /** Revision of this version. */
   revision: number;
-  /** The program document (LANGUAGE.md §1). */
+  /** The program document (docs/language.md §1). */
   program: Record<string, unknown>;
 }
 
