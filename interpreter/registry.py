@@ -15,6 +15,7 @@ palette, parameter forms, ``docs/nodes.md`` and the JSON schemas come from it.
 
 from __future__ import annotations
 
+import builtins
 import importlib
 import inspect
 import pkgutil
@@ -76,7 +77,8 @@ class NodeType:
     #: Title shown in the palette (defaults to the type name).
     title: ClassVar[str] = ""
     #: Parameter model.
-    Params: ClassVar[type[BaseModel]] = NoParams
+    #: (`builtins.type`: the class attribute `type` above shadows the builtin here.)
+    Params: ClassVar[builtins.type[BaseModel]] = NoParams
     #: Out-ports (static); see :attr:`dynamic_ports`.
     ports: ClassVar[tuple[Port, ...]] = ()
     #: ``routine_exits`` (RoutineInvoke) or ``options`` (PlannerSelect): ports from params.
@@ -99,7 +101,8 @@ class NodeType:
     __slots__ = ("params", "node", "routine")
 
     def __init__(self, params: BaseModel | None = None, *, node: str = "", routine: str = ""):
-        self.params = params if params is not None else self.Params()
+        #: An instance of the subclass's ``Params`` model (``Any``: each subclass reads its own fields).
+        self.params: Any = params if params is not None else self.Params()
         self.node = node
         self.routine = routine
 
@@ -170,8 +173,8 @@ class Functor:
     Args: ClassVar[type[BaseModel]] = NoParams
 
     def __init__(self, args: BaseModel):
-        self.args = args
-
+        #: An instance of the subclass's ``Args`` model (``Any``: each subclass reads its own fields).
+        self.args: Any = args
     def prepare(self) -> list[tuple[str, str]]:
         """Parse expressions in the arguments; returns ``(arg, message)`` problems."""
         return []
@@ -189,6 +192,10 @@ class Functor:
 
     def writes(self) -> set[str]:
         """Variables written."""
+        return set()
+
+    def system_writes(self) -> set[str]:
+        """Built-in variables written (allowed only here: a user's `writes` may not)."""
         return set()
 
     def __call__(self, variables: dict[str, Any]) -> Any:
@@ -415,7 +422,7 @@ def node_reference() -> str:
              "**Poses and frames.** A pose parameter (`FramedPose`) is "
              "`{\"position\": [x, y, z], \"orientation\": [w, x, y, z], \"frame\": name}` in "
              "metres and a unit quaternion; `frame` may be left out. "
-             + FramedPose.model_fields["frame"].description
+             + (FramedPose.model_fields["frame"].description or "")
              + " The compiler refuses a frame the program's cell does not have (`E_BAD_PARAM`, "
              "naming the node and the field, e.g. `target.frame`); a pose in a variable "
              "(`target_var`) is resolved when it is planned. The 3D view shows such a pose in "

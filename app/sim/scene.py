@@ -133,6 +133,10 @@ class Scene(_Strict):
         "grasps name."))
     seed: int = Field(0, description="Seed of every random choice (placement, noise, shaking).")
     pose_noise: PoseNoise = Field(default_factory=PoseNoise, description="Perception pose noise.")
+    slip_probability: float = Field(0.0, ge=0.0, le=1.0, description=(
+        "Probability that a part the tool grips slips off during the first motion after the "
+        "grip (a weak vacuum seal, a part gripped off centre): it falls onto what is under it "
+        "at a random moment of that motion, and the tool's sensor input goes off."))
     occlusion: bool = Field(False, description=(
         "Hide what the camera cannot see: an object is reported only when a point of its face "
         "towards the camera has a clear line of sight past the other objects (a part under "

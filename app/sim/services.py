@@ -268,6 +268,14 @@ class RobotService(Service):
         duration = float(T[-1])
         t0 = time.monotonic()
         completed = True
+        slips = self.world.slips()  # parts that slip off at a fraction of this motion
+
+        def slip_until(t: float) -> None:
+            while slips and t >= slips[0][1] * duration:
+                self.world.joints = _interp(T, Q, slips[0][1] * duration)
+                self.world.slip(slips.pop(0)[0])
+                self.world.joints = _interp(T, Q, t)
+
         try:
             if self.time_scale > 0 and duration > 0:
                 wall = duration * self.time_scale
@@ -278,6 +286,7 @@ class RobotService(Service):
                         break
                     t = el / self.time_scale
                     self.world.joints = _interp(T, Q, t)
+                    slip_until(t)
                     self._trajectory_t = t
                     if el - last_sent >= PROGRESS_PERIOD_S:
                         last_sent = el
@@ -292,8 +301,10 @@ class RobotService(Service):
             if completed:
                 self.world.joints = Q[-1].copy()
                 self._trajectory_t = duration
+                slip_until(duration)
         finally:
             self._motion = None
+            self.world.moved()
         positions = [float(v) for v in self.world.joints]
         await progress({"t": self._trajectory_t, "fraction": self._trajectory_t / duration if duration else 1.0,
                         "positions": positions})

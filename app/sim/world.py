@@ -572,10 +572,35 @@ class World:
     def _grip(self, tool_i: int, port: int) -> list[str]:
         T_tcp = self.robot.fk_tcp(self.joints, tool_i)
         picked = self.would_hold(tool_i, port, T_tcp)
+        p = self.scene.slip_probability if self.scene is not None else 0.0
         for oid in picked:
             o = self.objects[oid]
             o.attached = Attachment(tool_i, port, inverse(T_tcp) @ o.T)
+            if p > 0 and self.rng.random() < p:  # it will slip during the next motion
+                o.meta["slip_at"] = float(self.rng.uniform(0.2, 0.8))
         return picked
+
+    def slips(self) -> list[tuple[str, float]]:
+        """Held objects that will slip off during the next motion, with the fraction of that
+        motion at which they do (:attr:`app.sim.scene.Scene.slip_probability`)."""
+        return sorted((o.id, o.meta["slip_at"]) for o in self.objects.values()
+                      if o.attached is not None and "slip_at" in o.meta)
+
+    def slip(self, oid: str) -> None:
+        """``oid`` slips off its tool where it is now and falls onto what is under it."""
+        o = self.objects[oid]
+        o.meta.pop("slip_at", None)
+        if o.attached is None:
+            return
+        T = self.object_pose(o)
+        o.attached = None
+        o.T = self._settle(o, T)
+        log.info("%s slipped off the tool", oid)
+
+    def moved(self) -> None:
+        """A motion ended: parts gripped before it no longer slip (only the first motion)."""
+        for o in self.objects.values():
+            o.meta.pop("slip_at", None)
 
     def _suction_holds(self, tool: SuctionTool, port: int, T_tcp: np.ndarray, o: SimObject) -> bool:
         zones = [(z.offset, z.size, 0.5) for z in tool.zones if z.output == port]

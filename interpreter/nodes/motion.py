@@ -1,4 +1,4 @@
-"""Motion and picking nodes (LANGUAGE.md §4): the nodes a plan-routine is planned for.
+"""Motion and picking nodes (docs/language.md §4): the nodes a plan-routine is planned for.
 
 Each node type turns its user-parameters into a :mod:`planner.actions` action
 (:meth:`MotionNode.to_action`); the planner chooses its online-parameters
@@ -127,6 +127,35 @@ def world_pose(pose: Any, variables: dict[str, Any], where: str) -> Any:
     return pose.in_world(Pose.model_validate(frame).matrix())
 
 
+# -- joint limits ------------------------------------------------------------------------
+
+#: id(cell) → (cell, its joint limits): a compile checks many nodes of one cell object.
+_LIMITS: dict[int, tuple[Any, list[tuple[str, float, float]] | None]] = {}
+
+
+def joint_limits(cell: Any) -> list[tuple[str, float, float]] | None:
+    """``(joint name, lower, upper)`` of each arm joint of ``cell``'s robot, in joint order.
+
+    Read from the robot model shared with runs (:func:`planner.robot.shared_robot`, loaded
+    once per cell content); None when the robot cannot be loaded (the cell check says why).
+    """
+    hit = _LIMITS.get(id(cell))
+    if hit is not None and hit[0] is cell:
+        return hit[1]
+    try:
+        from planner.robot import shared_robot
+
+        robot = shared_robot(cell)
+        limits = [(str(nm), float(lo), float(hi))
+                  for nm, lo, hi in zip(robot.joint_names, robot.lower, robot.upper, strict=True)]
+    except Exception:  # noqa: BLE001 - an unloadable robot is reported by the cell check
+        limits = None
+    while len(_LIMITS) >= 16:
+        _LIMITS.pop(next(iter(_LIMITS)))
+    _LIMITS[id(cell)] = (cell, limits)
+    return limits
+
+
 # -- movements ---------------------------------------------------------------------------
 
 
@@ -159,7 +188,16 @@ class MoveJoint(MotionNode):
         if n != dof:
             return [("E_BAD_PARAM", "target", f"{n} joint values; the robot of cell "
                      f"{cell.name!r} has {dof} joints")]
-        return []
+        limits = joint_limits(cell)
+        if limits is None or len(limits) != n:
+            return []
+        out = []
+        for i, (v, (name, lo, hi)) in enumerate(zip(self.params.target, limits, strict=True)):
+            if not lo - 1e-9 <= v <= hi + 1e-9:
+                out.append(("E_BAD_PARAM", f"target[{i}]", f"{v:g} rad for joint {name!r} is "
+                            f"outside its limits [{lo:.4g}, {hi:.4g}] rad (robot of cell "
+                            f"{cell.name!r})"))
+        return out
 
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
         return A.MoveJoint(label, target=list(self.params.target), cfg=_cfg(self.params))
@@ -226,6 +264,24 @@ class MoveToObjectPoseParams(Params):
         return self
 
 
+def _not_a_pose(var: str, value: Any) -> str:
+    """Why the value of target variable ``var`` is not a target, in the user's words."""
+    what = "a pose (or a map from object type to pose)"
+    if value is None:
+        return f"variable {var!r} is not set; it must hold {what}"
+    if isinstance(value, bool):
+        held = f"{str(value).lower()}"
+    elif isinstance(value, int | float):
+        held = f"the number {value:g}"
+    elif isinstance(value, str):
+        held = f"the text {value[:40]!r}" + ("…" if len(value) > 40 else "")
+    elif isinstance(value, list | tuple):
+        held = f"a list of {len(value)} value{'s' if len(value) != 1 else ''}"
+    else:
+        held = "a value of another kind"
+    return f"variable {var!r} holds {held}, not {what}"
+
+
 class MoveToObjectPose(MotionNode):
     """Moves the picked object (not the TCP) to a pose; the planner uses its symmetry."""
 
@@ -250,8 +306,7 @@ class MoveToObjectPose(MotionNode):
             target = variables.get(self.params.target_var)
             where = self.params.target_var
             if not isinstance(target, dict):
-                raise NodeError("E_BAD_PARAM", f"variable {self.params.target_var!r} does not "
-                                f"hold a pose (it holds {type(target).__name__})")
+                raise NodeError("E_BAD_PARAM", _not_a_pose(self.params.target_var, target))
         if isinstance(target, dict) and "position" not in target:  # object type → pose
             target = {k: world_pose(v, variables, f"{where}.{k}") for k, v in target.items()}
         else:
@@ -281,6 +336,11 @@ class MoveToPickParams(Params):
         "Perception service whose last result (`{srv_id}_perception`) holds the objects."))
     filters: PickFilters = Field(default_factory=PickFilters, description=(
         "Restrictions on the objects, their number and the tool."))
+    approach: float = Field(0.0, ge=0.0, le=0.5, description=(
+        "Last stretch of the motion, metres: the motion of `trajectory_config` ends this far "
+        "back from the grasp along the tool's z axis (the grasp's approach direction) and a "
+        "straight line at the same speed finishes it, so the tool comes straight onto the "
+        "part (e.g. 0.05). 0 (default): the whole motion is `trajectory_config`'s."))
     trajectory_config: TrajectoryConfig = _config_field()
 
 
@@ -318,7 +378,7 @@ class MoveToPick(MotionNode):
         return A.MoveToPick(label, srv_id=self.params.srv_id, cfg=_cfg(self.params),
                             types=list(f.types) if f.types else None,
                             min_objects=f.min_objects, max_objects=f.max_objects, tool=f.tool,
-                            max_tilt=f.max_tilt)
+                            max_tilt=f.max_tilt, approach=self.params.approach)
 
 
 class PlaceObject(MotionNode):
@@ -336,6 +396,10 @@ class PlaceObject(MotionNode):
 
 class PalletizationMoveParams(Params):
     pallet: str = Field(..., min_length=1, description="Name of the pallet of the cell.")
+    offset: Pose | None = Field(None, description=(
+        "Stop the box this far from its slot (world frame, e.g. 10 cm above it), for a "
+        "straight approach by a following RelativeMove; the slot is taken either way. "
+        "Empty: into the slot."))
     trajectory_config: TrajectoryConfig = _config_field("planned")
 
 
@@ -363,7 +427,8 @@ class PalletizationMove(MotionNode):
         return set(MOTION_WRITES) | {f"{self.params.pallet}_state"}
 
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
-        return A.PalletizationMove(label, pallet=self.params.pallet, cfg=_cfg(self.params))
+        return A.PalletizationMove(label, pallet=self.params.pallet, cfg=_cfg(self.params),
+                                   offset=self.params.offset)
 
 
 class MoveTrajectoryByVariableParams(Params):

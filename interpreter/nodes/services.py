@@ -6,7 +6,7 @@ from typing import Any
 
 from pydantic import Field
 
-from interpreter.registry import NodeError, NodeType, Params, Port
+from interpreter.registry import Functor, NodeError, NodeType, Params, Port
 from interpreter.rpc import ServiceError, ServiceTimeout
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, check_simulable, perception_var
 
@@ -29,7 +29,7 @@ class CallServiceParams(Params):
 class CallService(NodeType):
     """Calls a method of a service; `ok` with the response saved, *error* or *timeout* else.
 
-    The services of a cell are `camera`, `robot` and its devices (LANGUAGE.md §9).
+    The services of a cell are `camera`, `robot` and its devices (docs/language.md §9).
     """
 
     type = "CallService"
@@ -269,7 +269,11 @@ class DetectObjectFallingParams(Params):
 
 
 class DetectObjectFalling(NodeType):
-    """Checks that the tool still holds the object: `ok`, or *dropped* when the input is off."""
+    """Checks that the tool still holds the object: `ok`, or *dropped* when the input is off.
+
+    Dropped, the active tool's objects leave `picked_objects` (the program no longer holds
+    them), so a retry perceives and plans for the part again where it fell.
+    """
 
     type = "DetectObjectFalling"
     family = "services"
@@ -287,13 +291,38 @@ class DetectObjectFalling(NodeType):
                                    "request": {"port": self.params.port},
                                    "response_save_var": var, "timeout_s": self.params.timeout_s})
         check = b.add("FunctorBranch", {"functor": "input_holds", "args": {"var": var}}, "check")
+        release = b.add("FunctorVariableMutation", {"functor": "release_held", "args": {}},
+                        "release")
         b.link(call, "ok", check)
         b.link(check, "true", "ok")
-        b.link(check, "false", "dropped")
+        b.link(check, "false", release)
+        b.link(release, "next", "dropped")
+
+    def system_writes(self) -> set[str]:
+        return {"picked_objects"}
+
+
+class ReleaseHeld(Functor):
+    """The active tool holds nothing any more: its objects leave `picked_objects`."""
+
+    name = "release_held"
+    kind = "mutation"
+
+    def reads(self) -> set[str]:
+        return {"picked_objects", "active_tool"}
+
+    def system_writes(self) -> set[str]:
+        return {"picked_objects"}
+
+    def __call__(self, variables: dict[str, Any]) -> dict[str, Any]:
+        tool = variables.get("active_tool") or 0
+        held = variables.get("picked_objects") or []
+        return {"picked_objects": [o for o in held
+                                   if not (isinstance(o, dict) and o.get("tool", 0) == tool)]}
 
 
 NODE_TYPES: tuple[type[NodeType], ...] = (
     CallService, Capture, SetDigitalOutput, CheckDigitalInput, DetectObjectFalling,
 )
-FUNCTORS: tuple = ()
+FUNCTORS: tuple = (ReleaseHeld,)
 

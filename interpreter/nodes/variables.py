@@ -104,6 +104,7 @@ class Append(Functor):
     Args = _AppendArgs
     prepare = Assign.prepare
     reads = Assign.reads
+    expr: Expression  # set by prepare (Assign's)
 
     def writes(self) -> set[str]:
         return {self.args.var}
@@ -132,7 +133,7 @@ class CounterBelow(Functor):
     Args = _CounterArgs
 
     def prepare(self) -> list[tuple[str, str]]:
-        self.limit: Expression | int = self.args.limit  # type: ignore[assignment]
+        self.limit: Expression | int = self.args.limit
         if isinstance(self.args.limit, str):
             try:
                 self.limit = parse_expression(self.args.limit)
@@ -141,7 +142,8 @@ class CounterBelow(Functor):
         return []
 
     def reads(self) -> set[str]:
-        extra = self.limit.names if isinstance(getattr(self, "limit", None), Expression) else ()
+        lim = getattr(self, "limit", None)
+        extra = lim.names if isinstance(lim, Expression) else ()
         return {self.args.var, *extra}
 
     def __call__(self, variables: dict[str, Any]) -> bool:
@@ -227,6 +229,7 @@ class FunctorVariableMutation(NodeType):
     Params = FunctorVariableMutationParams
     ports = (Port("next"),)
     __slots__ = ("fn",)
+    fn: Functor  # set by prepare (or by the sugar lowered to it)
 
     def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
         return _prepare_functor(self, registry, "mutation")
@@ -236,6 +239,9 @@ class FunctorVariableMutation(NodeType):
 
     def writes(self) -> set[str]:
         return self.fn.writes() if hasattr(self, "fn") else set()
+
+    def system_writes(self) -> set[str]:
+        return self.fn.system_writes() if hasattr(self, "fn") else set()
 
     def execute(self, ctx: Any) -> str:
         for k, v in self.fn(ctx.vars).items():
@@ -252,12 +258,14 @@ class _Sugar(NodeType):
     ports = (Port("next"),)
     sugar = True
     functor = ""
+    fn: Functor  # set by prepare
 
     def _args(self) -> dict[str, Any]:
         raise NotImplementedError
 
     def _fn(self, registry: Registry) -> Functor:
         cls = registry.functor(self.functor)
+        assert cls is not None, f"built-in functor {self.functor!r} is not registered"
         return cls(cls.Args.model_validate(self._args()))
 
     def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:

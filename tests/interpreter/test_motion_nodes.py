@@ -211,3 +211,21 @@ def test_frames_are_checked_against_the_cell():
         "part_a": {**POSE, "frame": "nowhere"}}}).check_cell(cell)
     assert param == "target.part_a.frame"
     assert set(initial_variables(cell, {})["static_env"]["frames"]) == set(cell.frames())
+
+
+def test_move_to_pick_approach_and_pallet_offset_reach_the_planner():
+    """The planner's straight approach of a pick and the pallet's stand-off are parameters."""
+    cell = load_cell("ur5_bin")
+    v = initial_variables(cell, {}, jps=list(cell.robot.home))
+    v["camera_perception"] = {"objects": []}
+    default = make("MoveToPick").to_action(v, "grasp")
+    assert default.approach == 0.0  # the whole motion is the trajectory config's
+    straight = make("MoveToPick", {"approach": 0.05}).to_action(v, "grasp")
+    assert isinstance(straight, A.MoveToPick) and straight.approach == 0.05
+    with pytest.raises(ValueError):
+        make("MoveToPick", {"approach": -0.01})
+    off = {"position": [0, 0, 0.1], "orientation": [1, 0, 0, 0]}
+    a = make("PalletizationMove", {"pallet": "pallet", "offset": off}).to_action(v, "stack")
+    assert isinstance(a, A.PalletizationMove)
+    assert list(a.offset.position) == [0, 0, 0.1]
+    assert make("PalletizationMove", {"pallet": "pallet"}).to_action(v, "stack").offset is None

@@ -3,7 +3,7 @@
 
 import pytest
 
-from interpreter.compiler import compile_file
+from interpreter.compiler import compile_file, compile_program
 from interpreter.planning import SkeletonError, prepare
 from interpreter.preplan import PlannerPool
 from interpreter.variables import initial_variables
@@ -14,7 +14,7 @@ from tests.interpreter.progs import P, R, compiled, run_planned
 HOME = [0.0, -1.57, 1.57, -1.57, -1.57, 0.0]
 A_Q = [0.4, -1.57, 1.57, -1.57, -1.57, 0.0]
 B_Q = [-0.4, -1.57, 1.57, -1.57, -1.57, 0.0]
-FAR = [0.0, -1.57, 1.57, -1.57, -1.57, 40.0]  # outside the joint limits
+FAR = [0.0, 0.9, 0.0, -1.57, -1.57, 0.0]  # the arm in the table: no plan
 
 
 @pytest.fixture(scope="module")
@@ -121,12 +121,19 @@ def test_exception_at_execution_takes_its_edge_and_drops_the_plan(pool):
     assert res["robot"]["trajectories"] == 1
 
 
-def test_branch_on_planned_values_is_a_plan_failure(pool):
+def test_branch_on_planned_values_is_refused_and_still_a_plan_failure_at_run_time(
+        pool, monkeypatch):
     plan = R("plan", ["e:PlanRoutineEntry", joint("a", A_Q),
                       ("b", "Branch", {"condition": "jps[0] > 0"}), joint("b2", B_Q),
                       "x:RoutineExit"],
              ["e.next>a", "a.next>b", "b.true>b2", "b.false>x", "b2.next>x"], kind="plan")
-    prog = compiled(P(invoke_main([("done", "ok")]), plan, variables={"out": ""}))
+    doc = P(invoke_main([("done", "ok")]), plan, variables={"out": ""})
+    refused = compile_program(doc)
+    assert [(d.code, d.node) for d in refused.diagnostics if d.severity == "error"] == [
+        ("E_UNDECIDABLE_BRANCH", "b")]
+    # the planner's own check stays as the second line of defence
+    monkeypatch.setattr("interpreter.compiler._Compiler.check_plan_branches", lambda self: None)
+    prog = compiled(doc)
     v = initial_variables(prog.cell, prog.variables, jps=HOME)
     with pytest.raises(SkeletonError, match="PlannerSelect"):
         prepare(prog, "plan", v, prog.cell)
@@ -248,3 +255,16 @@ def test_a_target_in_the_tray_frame_is_reached_in_the_world(pool):
     got = load_robot(cell).fk_tcp(np.asarray(r.interpreter.vars["jps"]), 0)
     assert np.allclose(got[:3, 3], want[:3, 3], atol=1e-3)
     assert np.allclose(got[:3, :3], want[:3, :3], atol=1e-3)
+
+
+def test_bin_picking_with_a_straight_approach_picks_and_places(pool):
+    import json
+
+    doc = json.loads((samples_dir() / "programs" / "bin_picking.json").read_text())
+    pp = next(r for r in doc["routines"] if r["name"] == "pick_place")
+    grasp = next(n for n in pp["nodes"] if n["id"] == "grasp")
+    grasp["params"]["approach"] = 0.05
+    res, _, r = run(compile_program(doc).program, pool, max_steps=120)
+    assert res["error"]["code"] == "E_STEP_LIMIT"
+    assert res["objects"]["placed"] >= 3
+    assert all(p["result"] == "ok" for p in res["plans"][:3])
