@@ -66,8 +66,27 @@ def select_node(page, node_id: str, field: str):
             page.wait_for_selector(f"[data-testid={field}]", timeout=10_000)
             return
         except PlaywrightTimeout:
+            print(f"select_node: {node_id!r} not selected; side panel: "
+                  f"{page.inner_text('.side')[:300]!r}" if page.query_selector(".side")
+                  else f"select_node: {node_id!r} not selected")
             continue
     raise AssertionError(f"node {node_id!r} never showed its form field {field!r}")
+
+
+def click_in_form(page, node_id: str, field: str):
+    """Click ``field`` of node ``node_id``'s form. On a freshly opened page the form has been
+    seen to go away just after it appeared (the selection lost once, in a full suite run);
+    then the node is selected again and the state is printed, to find the cause."""
+    for _ in range(3):
+        try:
+            page.click(f"[data-testid={field}]", timeout=10_000)
+            return
+        except PlaywrightTimeout:
+            selected = page.eval_on_selector_all(
+                ".react-flow__node.selected", "els => els.map(e => e.dataset.id)")
+            print(f"click_in_form: {field!r} gone; selected nodes: {selected}")
+            select_node(page, node_id, field)
+    raise AssertionError(f"{field!r} of node {node_id!r} could not be clicked")
 
 
 def drag_handle(page, src: str, dst: str):
@@ -337,9 +356,10 @@ def test_pose_per_object_type_is_edited_in_the_form(page, server):
          "params": {"target": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]}}})
     server.api("PUT", "api/programs/per_type", {"program": prog, "revision": 0})
     open_ide(page, server, "per_type")
+    wait_compiled(page)  # the page has settled: catalog, program, scenes, first diagnostics
     select_node(page, "place", "param-target-per-type")
     # One pose becomes a map object type → pose, the first type from the cell's scenes.
-    page.click("[data-testid=param-target-per-type]")
+    click_in_form(page, "place", "param-target-per-type")
     page.wait_for_selector("[data-testid=param-target-map]")
     assert page.input_value("[data-testid=param-target-type-0]") == "part_a"
     assert page.input_value("[data-testid=param-target-0-x]") == "100"
