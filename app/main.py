@@ -170,7 +170,7 @@ def _local_docs(app: FastAPI) -> None:
     app.mount(DOCS_ASSETS, StaticFiles(directory=static), name="docs-assets")
 
     def page(html: HTMLResponse) -> HTMLResponse:
-        text = html.body.decode("utf-8")
+        text = bytes(html.body).decode("utf-8")
         hashes = [
             "'sha256-" + base64.b64encode(hashlib.sha256(m.encode()).digest()).decode() + "'"
             for m in re.findall(r"<script>(.*?)</script>", text, flags=re.S)]

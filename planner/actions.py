@@ -202,22 +202,22 @@ def validate_skeleton(
     """
     if not isinstance(actions, list):
         raise ActionError(f"{where}: expected a list of actions")
-    seen = set(seen)
+    labels = set(seen)
     for i, a in enumerate(actions):
         if not isinstance(a, Action):
             raise ActionError(f"{where}[{i}]: not an action: {a!r}")
         if not a.label:
             raise ActionError(f"{where}[{i}]: {a.kind} has no label")
-        if a.label in seen:
+        if a.label in labels:
             raise ActionError(f"{where}: label {a.label!r} used twice")
-        seen.add(a.label)
+        labels.add(a.label)
         if isinstance(a, Select):
             if i != len(actions) - 1:
                 raise ActionError(f"{a.label}: Select must be the last action of its list")
             if not a.options:
                 raise ActionError(f"{a.label}: Select has no options")
             for name, rest in a.options.items():
-                validate_skeleton(rest, f"{a.label}.options[{name!r}]", frozenset(seen))
+                validate_skeleton(rest, f"{a.label}.options[{name!r}]", frozenset(labels))
         if isinstance(a, MoveToPick):
             if a.min_objects < 1 or a.max_objects < a.min_objects:
                 raise ActionError(

@@ -354,7 +354,9 @@ class Cell(_Strict):
         belt). A pose in a program may be given in one of them (its ``frame``).
         """
         out = {WORLD_FRAME: Pose()}
-        for o in (*self.obstacles, *self.bins, *self.pallets, *self.conveyors):
+        named: list[Obstacle | Bin | Pallet | Conveyor] = [
+            *self.obstacles, *self.bins, *self.pallets, *self.conveyors]
+        for o in named:
             out[o.name] = o.pose
         return out
 

@@ -94,8 +94,10 @@ def _motion(args) -> int:
     print(f"solved {doc['solved']}/{len(results)}; median planning "
           f"{doc['median_planning_s'] * 1e3:.3f} ms", end="")
     if solved:
-        print(f"; median path length {statistics.median(r.path_length for r in solved):.3f} rad"
-              f", median waypoints {statistics.median(r.waypoints for r in solved):g}")
+        lengths = [r.path_length for r in solved if r.path_length is not None]
+        waypoints = [r.waypoints for r in solved if r.waypoints is not None]
+        print(f"; median path length {statistics.median(lengths):.3f} rad"
+              f", median waypoints {statistics.median(waypoints):g}")
     else:
         print()
     return 0

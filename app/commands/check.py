@@ -67,8 +67,8 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     else:
-        for d in result.diagnostics:
-            print(f"{args.program}: {d}")
+        for diag in result.diagnostics:
+            print(f"{args.program}: {diag}")
         n_err = len(result.errors)
         n_warn = len(result.diagnostics) - n_err
         print(f"{args.program}: {'ok' if result.ok else 'errors'} "

@@ -75,7 +75,8 @@ def run(args) -> int:
         if args.json:
             err = compiled.errors[0]
             src = compiled.source if isinstance(compiled.source, dict) else {}
-            user = src.get("variables") if isinstance(src.get("variables"), dict) else {}
+            given = src.get("variables")
+            user: dict = given if isinstance(given, dict) else {}
             print(json.dumps(_not_started(
                 "E_COMPILE", err.routine, err.node,
                 f"{len(compiled.errors)} compile error(s); first: {err}", user), indent=2))
@@ -84,8 +85,11 @@ def run(args) -> int:
         return 1
     from app.runner import Run
 
+    assert compiled.program is not None  # compiled.ok
+    program = compiled.program
+
     async def go() -> dict:
-        r = Run(compiled.program, scene=args.scene, seed=args.seed, time_scale=args.time_scale,
+        r = Run(program, scene=args.scene, seed=args.seed, time_scale=args.time_scale,
                 preplan=not args.no_preplan, max_steps=args.max_steps)
         await r.start()
         return await r.wait()

@@ -13,6 +13,7 @@ where it is — within 0.5 s of the silence starting, as when the connection clo
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import os
 from dataclasses import dataclass, field
@@ -71,6 +72,11 @@ def _heartbeat_timeout() -> float:
 HEARTBEAT_TIMEOUT_S = _heartbeat_timeout()
 """The timeout in force (see :data:`DEFAULT_HEARTBEAT_TIMEOUT_S`)."""
 
+
+
+def _forget(tasks: dict[str, asyncio.Task], rid: str, _task: asyncio.Task) -> None:
+    """Done callback of a call's task: it leaves the connection's calls in flight."""
+    tasks.pop(rid, None)
 
 
 def _params_message(err: ValidationError) -> str:
@@ -132,7 +138,7 @@ class ServiceHost:
                     continue
                 task = asyncio.create_task(self._call(req, send), name=f"{req.service}.{req.method}")
                 tasks[req.id] = task
-                task.add_done_callback(lambda _t, rid=req.id: tasks.pop(rid, None))
+                task.add_done_callback(functools.partial(_forget, tasks, req.id))
         except ConnectionClosed:
             pass
         finally:
