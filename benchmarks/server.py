@@ -17,9 +17,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import socket
 import statistics
-import subprocess
 import sys
 import tempfile
 import time
@@ -27,6 +25,7 @@ import urllib.request
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT), str(ROOT / "tests" / "reliability")]
 
 
 def counter(loops: int) -> dict:
@@ -87,25 +86,11 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="fewer repetitions, shorter run")
     args = ap.parse_args()
     reps, loops = (10, 500) if args.quick else (40, 3000)
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    ws = tempfile.mkdtemp(prefix="kilobot-bench-")
-    proc = subprocess.Popen([sys.executable, "-m", "app.cli", "serve", "--port", str(port),
-                             "--workspace", ws, "--no-3d"], cwd=ROOT,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    base = f"http://127.0.0.1:{port}/"
-    try:
-        deadline = time.monotonic() + 60
-        while True:
-            try:
-                call(base + "api/health")
-                break
-            except OSError:
-                if time.monotonic() > deadline or proc.poll() is not None:
-                    print("server did not start", file=sys.stderr)
-                    return 1
-                time.sleep(0.2)
+    from rel_helpers import served  # the suite's way of starting a real server
+
+    with tempfile.TemporaryDirectory(prefix="kilobot-bench-") as ws, \
+            served(Path(ws), "--no-3d") as (_, url):
+        base = url + "/"
         sample = json.loads((ROOT / "samples" / "programs" / "bin_picking.json").read_text())
         call(base + "api/compile", "POST", sample)  # warm the caches
         rev = [0]
@@ -123,12 +108,6 @@ def main() -> int:
         print(f"run stream: {r['events']} events for {r['steps']} steps in "
               f"{r['received_s']:.2f} s = {rate:,.0f} events/s over the WebSocket "
               f"(the run itself: {r['run_wall_s']:.2f} s)")
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
     return 0
 
 

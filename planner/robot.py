@@ -12,7 +12,7 @@ import threading
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from functools import cached_property, lru_cache
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -353,14 +353,14 @@ def check_cell(cell: Cell) -> list[str]:
 
     Loads the robot as a run does (:func:`load_robot`: URDF, meshes, flange, home, limits,
     SRDF or computed self-collision pairs, tool meshes) and, like it, warns
-    (:class:`planner.acm.ComputedPairsWarning`) when the pairs were computed. Cached per
-    cell content and the modification times of the files it names, so checking again
-    while editing is cheap.
+    (:class:`planner.acm.ComputedPairsWarning`) when the pairs were computed. The robot
+    loaded is the one :func:`shared_robot` gives runs, so checking again while editing,
+    and running after checking, load nothing again.
     """
-    problems, notes = _checked(cell.model_dump_json(), _file_stamps(cell))
-    for n in notes:
+    entry = _shared_entry(cell)
+    for n in entry.notes:
         warnings.warn(n, ComputedPairsWarning, stacklevel=2)
-    return list(problems)
+    return list(entry.problems)
 
 
 def _file_stamps(cell: Cell) -> tuple[tuple[str, int], ...]:
@@ -381,25 +381,18 @@ def _file_stamps(cell: Cell) -> tuple[tuple[str, int], ...]:
 
 def shared_robot(cell: Cell) -> Robot:
     """The robot of ``cell`` (:func:`load_robot`), built once per cell content and
-    modification times of the files it names, then shared.
+    modification times of the files it names, then shared; :class:`CellError` when it
+    cannot be loaded.
 
     A :class:`Robot` is immutable (every kinematics call makes its own ``pin.Data``), so
     every simulated world of a cell can use one: a run then does not load the URDF and its
     meshes again (about 0.4 s of C++ work that holds the interpreter lock, so that nothing
     else of the process runs meanwhile).
     """
-    key = (cell.model_dump_json(), _file_stamps(cell))
-    with _SHARED_LOCK:
-        entry = _SHARED.pop(key, None) or _SharedEntry()
-        _SHARED[key] = entry  # most recently used last
-        while len(_SHARED) > SHARED_ROBOTS:
-            _SHARED.pop(next(iter(_SHARED)))
-    with entry.lock:  # runs of one cell starting together load it once
-        if entry.robot is None:
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore", ComputedPairsWarning)  # check_cell says it
-                entry.robot = load_robot(cell)
-        return entry.robot
+    entry = _shared_entry(cell)
+    if entry.robot is None:
+        raise CellError("\n".join(entry.problems))
+    return entry.robot
 
 
 SHARED_ROBOTS = 8
@@ -408,23 +401,36 @@ SHARED_ROBOTS = 8
 
 @dataclass(eq=False)
 class _SharedEntry:
+    """One cell's loaded robot, or the problems that keep it from loading, and the
+    warnings the load gave."""
+
     lock: threading.Lock = field(default_factory=threading.Lock)
+    loaded: bool = False
     robot: Robot | None = None
+    problems: tuple[str, ...] = ()
+    notes: tuple[str, ...] = ()
+
+
+def _shared_entry(cell: Cell) -> _SharedEntry:
+    key = (cell.model_dump_json(), _file_stamps(cell))
+    with _SHARED_LOCK:
+        entry = _SHARED.pop(key, None) or _SharedEntry()
+        _SHARED[key] = entry  # most recently used last
+        while len(_SHARED) > SHARED_ROBOTS:
+            _SHARED.pop(next(iter(_SHARED)))
+    with entry.lock:  # runs and checks of one cell at once load it once
+        if not entry.loaded:
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always", ComputedPairsWarning)
+                try:
+                    entry.robot = load_robot(cell)
+                except CellError as e:
+                    entry.problems = tuple(str(e).splitlines())
+            entry.notes = tuple(str(w.message) for w in caught
+                                if issubclass(w.category, ComputedPairsWarning))
+            entry.loaded = True
+    return entry
 
 
 _SHARED: dict[tuple, _SharedEntry] = {}
 _SHARED_LOCK = threading.Lock()
-
-
-@lru_cache(maxsize=32)
-def _checked(cell_json: str, stamps: tuple[tuple[str, int], ...]
-             ) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", ComputedPairsWarning)
-        try:
-            load_robot(Cell.model_validate_json(cell_json))
-            problems: tuple[str, ...] = ()
-        except CellError as e:
-            problems = tuple(str(e).splitlines())
-    notes = tuple(str(w.message) for w in caught if issubclass(w.category, ComputedPairsWarning))
-    return problems, notes
