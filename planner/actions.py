@@ -47,6 +47,21 @@ def as_matrix(p: Any, where: str) -> np.ndarray:
     return T
 
 
+def unit_direction(d: Any, where: str) -> np.ndarray:
+    """A direction given as 3 numbers → unit vector; ActionError naming ``where`` when it is
+    not 3 finite numbers or is (close to) zero."""
+    try:
+        v = np.asarray(d, dtype=float)
+    except (TypeError, ValueError):
+        v = np.zeros(0)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ActionError(f"{where}: expected a direction of 3 finite numbers, got {d!r}")
+    n = float(np.linalg.norm(v))
+    if n < 1e-9:
+        raise ActionError(f"{where}: the direction must not be zero")
+    return v / n
+
+
 @dataclass
 class Action:
     """Base of every skeleton action."""
@@ -120,9 +135,18 @@ class MoveToPick(Action):
     the filters ``types`` (object types allowed), ``min_objects``/``max_objects``
     (more than one needs a zoned suction tool) and ``tool`` (tool name);
     ``max_tilt`` (radians) bounds the angle between the approach (TCP z) and
-    straight down. With ``approach`` > 0 (metres) the motion of ``cfg`` ends
-    that far back along the TCP z from the grasp and a straight line (same
-    speed) finishes it; both are one trajectory, stopping in between.
+    straight down.
+
+    With ``approach`` > 0 (metres) the motion of ``cfg`` ends that far back from
+    the grasp and a straight line (same speed) finishes it, the TCP travelling
+    along ``approach_direction`` (in the grasp frame, i.e. the TCP frame at the
+    grasp; default ``(0, 0, 1)``: along the tool's z axis, onto the part). With
+    ``retreat`` > 0 (metres) a straight line leaves the grasp, the part held,
+    along ``retreat_direction`` in ``retreat_frame`` (default: straight up in the
+    world; ``"grasp"``: in the grasp frame, e.g. ``(0, 0, -1)`` backs out the way
+    the tool came in); the tool's outputs holding the part switch on at the grasp
+    (:attr:`planner.solve.StepPlan.grasp_point`). All of it is one trajectory,
+    stopping in between. Directions need not be unit vectors, only non-zero.
     """
 
     srv_id: str = "camera"
@@ -133,6 +157,10 @@ class MoveToPick(Action):
     tool: str | None = None
     max_tilt: float | None = None
     approach: float = 0.0
+    approach_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    retreat: float = 0.0
+    retreat_direction: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    retreat_frame: Literal["world", "grasp"] = "world"
 
 
 @dataclass
@@ -154,11 +182,15 @@ class PalletizationMove(Action):
     ``offset`` (world frame, e.g. ``Pose(position=(0, 0, 0.1))``) stops the box
     that far from its slot, for an approach from above by a following
     RelativeMove; the slot is taken in the palletisation state either way.
+    ``pattern``: the answer of a ``pallet_pattern`` service's ``next_slots``; its
+    slots become the pallet's pattern (:func:`planner.pallet.with_service_pattern`),
+    in the state after the move too.
     """
 
     pallet: str = "pallet"
     cfg: TrajectoryConfig | None = None
     offset: Any = None
+    pattern: dict | None = None
 
 
 @dataclass
@@ -224,7 +256,14 @@ def validate_skeleton(
                     f"{a.label}: need 1 <= min_objects <= max_objects, got "
                     f"{a.min_objects}..{a.max_objects}"
                 )
-        if isinstance(a, MoveToPick) and not (a.approach >= 0 and math.isfinite(a.approach)):
-            raise ActionError(f"{a.label}.approach: must be a distance >= 0, got {a.approach}")
+        if isinstance(a, MoveToPick):
+            for name in ("approach", "retreat"):
+                d = getattr(a, name)
+                if not (isinstance(d, int | float) and math.isfinite(d) and d >= 0):
+                    raise ActionError(f"{a.label}.{name}: must be a distance >= 0, got {d!r}")
+                unit_direction(getattr(a, f"{name}_direction"), f"{a.label}.{name}_direction")
+            if a.retreat_frame not in ("world", "grasp"):
+                raise ActionError(f"{a.label}.retreat_frame: expected 'world' or 'grasp', got "
+                                  f"{a.retreat_frame!r}")
         if isinstance(a, RelativeMove) and a.frame not in ("tool", "world"):
             raise ActionError(f"{a.label}.frame: expected 'tool' or 'world', got {a.frame!r}")

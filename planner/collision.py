@@ -44,6 +44,7 @@ from numba import njit
 
 from planner.cell import BoxShape, CylinderShape, MeshShape, Obstacle, SphereShape
 from planner.geometry import Pose
+from planner.grasps import half_extents
 from planner.spheres import BodySpheres, fit_shape, resolve_mesh, shape_from_dict
 
 BOX, CYLINDER, SPHERE = 0, 1, 2
@@ -418,6 +419,35 @@ class Certificate:
 
 
 @dataclass(frozen=True)
+class Blocking:
+    """One colliding pair, as data: ``body`` hits ``other``.
+
+    ``body`` is a robot link, the mounted tool (by its name) or a held object (by
+    id); ``other`` is what it hits: a static obstacle, a perceived or placed object
+    (by id), or another robot body (self collision). Messages are made from it
+    (:meth:`text`), never the reverse.
+    """
+
+    body: str
+    other: str
+
+    def text(self) -> str:
+        """``"wrist_3_link ↔ bin_wall_xp"``."""
+        return f"{self.body} ↔ {self.other}"
+
+
+@dataclass(frozen=True)
+class AttachedObject:
+    """An object held by a tool: its dict, the tool index, its pose in the TCP frame and
+    the names it is not checked against."""
+
+    obj: dict
+    tool: int
+    T_tcp_obj: np.ndarray
+    ignore: frozenset[str]
+
+
+@dataclass(frozen=True)
 class _Obstacle:
     name: str
     kind: int
@@ -702,6 +732,7 @@ class CollisionWorld:
                       o.pose.matrix())
             for o in obstacles
         ]
+        self._static_names = frozenset(o.name for o in self._static)
         self._objects: dict[str, tuple[dict, _Obstacle]] = {}
         self._attached: dict[str, _Attached] = {}
         self._sphere_cache: dict[tuple, BodySpheres] = {}
@@ -756,6 +787,52 @@ class CollisionWorld:
     def attached_ids(self) -> list[str]:
         """Ids of the objects held by a tool."""
         return list(self._attached)
+
+    def attached(self, obj_id: str) -> AttachedObject:
+        """The held object ``obj_id`` (KeyError naming it when no tool holds it)."""
+        if obj_id not in self._attached:
+            raise KeyError(f"attached: no attached object {obj_id!r}")
+        a = self._attached[obj_id]
+        return AttachedObject(a.obj, a.tool, a.T_tcp_obj, a.ignore)
+
+    def is_robot_body(self, name: str) -> bool:
+        """Whether a name of a colliding pair is a robot body (a link or the mounted tool),
+        not an obstacle, object or held object."""
+        return name not in self._static_names and name not in self._objects \
+            and name not in self._attached
+
+    def with_ignore(self, ignore: dict[str, set[str]]) -> CollisionWorld:
+        """A copy in which each held object ``ignore`` names is, in addition, not checked
+        against the names given for it (e.g. what it is put down on)."""
+        w = self.copy()
+        for oid, names in ignore.items():
+            a = w.attached(oid)
+            w.detach(oid)
+            w.attach(a.obj, a.tool, a.T_tcp_obj, ignore=set(names) | set(a.ignore))
+        return w
+
+    @property
+    def sphere_fits(self) -> dict[tuple, BodySpheres]:
+        """The sphere fits of object shapes this world has made, by shape (read only)."""
+        return self._sphere_cache
+
+    def add_sphere_fits(self, fits: dict[tuple, BodySpheres]) -> None:
+        """Keep sphere fits made by another world of the same robot (copies of this world
+        made later then do not fit those shapes again)."""
+        if fits is not self._sphere_cache:
+            self._sphere_cache = {**self._sphere_cache, **fits}
+
+    def held_reach(self) -> float:
+        """How far the sphere model of the held objects reaches past the objects, metres
+        (margin included; 0 when nothing is held)."""
+        out = 0.0
+        for a in self._attached.values():
+            he = half_extents(a.obj)
+            base = self._sphere_cache.get(_sphere_key(_object_shape(a.obj, "attached")))
+            if base is not None and len(base.radii):
+                reach = np.abs(base.centres) + base.radii[:, None] - he
+                out = max(out, float(reach.max()) + self.margin)
+        return out
 
     def set_objects(self, objects: list[dict]) -> None:
         """Replace the perceived objects (perception-contract dicts: ``id``, ``shape``, ``pose``)."""
@@ -1052,6 +1129,32 @@ class CollisionWorld:
         d = [x for x in self._pair_distances(q) if x[0] < self.margin]
         return [(a, b) for _, a, b in sorted(d)]
 
+    def blocking(self, q) -> list[Blocking]:
+        """What collides at ``q`` (sphere model, closer than the margin), closest first, as
+        :class:`Blocking` pairs (``body`` a robot body or held object)."""
+        return [Blocking(a, b) for a, b in self.collisions(q)]
+
+    def obstacle_of(self, b: Blocking) -> str:
+        """The obstacle side of a colliding pair, as failures name it: the obstacle or
+        object, else the held object involved, else ``"self"`` (the robot against itself)."""
+        held = self._attached
+        for name in (b.other, b.body):
+            if not self.is_robot_body(name) and name not in held:
+                return name
+        if b.body in held:
+            return b.body
+        return b.other if b.other in held else "self"
+
+    def first_blocking(self, path, resolution: float) -> tuple[float, Blocking | None]:
+        """Where along a joint path the first collision is (fraction of the path length in
+        joint space) and which pair; ``(1.0, None)`` when none is found at ``resolution``."""
+        Q, s = densify(np.asarray(path, dtype=float), resolution)
+        bad = np.nonzero(~self.configs_free(Q))[0]
+        if not len(bad):
+            return 1.0, None
+        pairs = self.blocking(Q[int(bad[0])])
+        return float(s[int(bad[0])]), pairs[0] if pairs else None
+
     def clearance(self, q) -> float:
         """Smallest sphere-model distance at ``q`` between checked pairs, metres (< 0: overlap).
 
@@ -1093,7 +1196,7 @@ class CollisionWorld:
             raise ValueError(f"resolution: must be > 0 rad, got {resolution}")
         if model not in ("mesh", "spheres"):
             raise ValueError(f"model: expected 'mesh' or 'spheres', got {model!r}")
-        Q, s = _densify(P, resolution)
+        Q, s = densify(P, resolution)
         first = None
         if model == "spheres":
             D = _min_distances(np.ascontiguousarray(Q), *self._packed())
@@ -1127,8 +1230,9 @@ class CollisionWorld:
         return self._mesh
 
 
-def _densify(P: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Configurations along a path at most ``resolution`` apart, and their path fraction."""
+def densify(P: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """Configurations along a joint path at most ``resolution`` apart per joint (ends
+    included), and their fraction of the path length."""
     if len(P) == 1:
         return P.copy(), np.zeros(1)
     seg = np.abs(np.diff(P, axis=0)).max(axis=1)
@@ -1142,6 +1246,9 @@ def _densify(P: np.ndarray, resolution: float) -> tuple[np.ndarray, np.ndarray]:
             Q.append(P[i] + t * (P[i + 1] - P[i]))
             S.append((cum[i] + t * (cum[i + 1] - cum[i])) / total)
     return np.array(Q), np.array(S)
+
+
+_densify = densify  # the name older callers import
 
 
 # --------------------------------------------------------------------------- mesh model

@@ -62,7 +62,7 @@ class FramedPose(Pose):
     """A pose in a named frame of the cell: ``world`` (the default) or a cell object."""
 
     frame: str = Field(
-        WORLD_FRAME, min_length=1, max_length=64,
+        WORLD_FRAME, min_length=1, max_length=64, json_schema_extra={"x-choices": "frames"},
         description="Frame the pose is given in: `world` (the default), or the name of an "
         "obstacle, bin, pallet or conveyor of the cell (its frame: an obstacle's shape centre, "
         "a bin's inner floor centre, a pallet's top centre, a conveyor's belt centre). It is "

@@ -14,9 +14,10 @@
   check that asks the meshes (coal, with the world's margin) wherever the spheres
   touch (certificate model ``"spheres+mesh"``).
 
-OMPL's random seed is process-global and can be set once: ``seed`` seeds it on the first
-planned search of the process (see :class:`_OMPL`), so repeated searches are not
-reproducible one by one; shortcutting is seeded per call.
+Every planned search is seeded by its ``seed`` alone (see :class:`_OMPL`): the same problem
+and seed give the same search, whatever the process planned before. Shortcutting is seeded
+per call too. What is left to the clock is the budget: a search cut short by
+``max_planning_s`` on a slower (or busier) machine may end differently.
 
 Every result is time-parameterised against the robot's limits scaled by
 ``speed`` / ``acceleration`` (:mod:`planner.timing`). Failures are data: a
@@ -26,13 +27,17 @@ Every result is time-parameterised against the robot's limits scaled by
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 import pinocchio as pin
 from pydantic import BaseModel, ConfigDict, Field
+
+if TYPE_CHECKING:
+    from planner.collision import Blocking
 
 from planner.ik import TWO_PI, ik_numeric, ur_ik_dh_batch, ur_params
 from planner.timing import (
@@ -145,6 +150,9 @@ class MotionResult:
     """Details: ``method`` (``direct``/``rrtconnect``), ``model`` (``spheres`` or
     ``spheres+mesh``), path length before and after shortcutting, shortcut rounds and
     time, OMPL time, time parameterisation time…"""
+    blocking: Blocking | None = None
+    """The colliding pair that refused it (:class:`planner.collision.Blocking`), when a
+    collision did; ``reason`` is made from it."""
 
 
 def path_length(path: np.ndarray) -> float:
@@ -158,8 +166,10 @@ def path_length(path: np.ndarray) -> float:
 # --------------------------------------------------------------------------- helpers
 
 
-def _fail(reason: str, t0: float, kind: str, **stats) -> MotionResult:
-    return MotionResult(False, None, None, reason, time.perf_counter() - t0, None, kind, stats)
+def _fail(reason: str, t0: float, kind: str, blocking: Blocking | None = None,
+          **stats) -> MotionResult:
+    return MotionResult(False, None, None, reason, time.perf_counter() - t0, None, kind, stats,
+                        blocking)
 
 
 def _limits_problem(robot, q, what: str) -> str | None:
@@ -197,15 +207,18 @@ def _densify(P: np.ndarray, resolution: float) -> np.ndarray:
     return np.concatenate(out)
 
 
-def _first_collision(world, P: np.ndarray, resolution: float) -> tuple[float, str]:
-    """Where along a polyline the first collision is (path fraction) and which pair."""
+def _first_collision(world, P: np.ndarray, resolution: float):
+    """Where along a polyline the first collision is (fraction of the configurations
+    checked), its text and the pair (:class:`planner.collision.Blocking` or None)."""
     Q = _densify(P, resolution)
     free = world.configs_free(Q)
     bad = np.nonzero(~free)[0]
     if not len(bad):
-        return 1.0, "(none at this resolution)"
+        return 1.0, "(none at this resolution)", None
     i = int(bad[0])
-    return i / max(1, len(Q) - 1), _pair_text(world, Q[i])
+    pairs = world.blocking(Q[i])
+    text = pairs[0].text() if pairs else "(below the margin)"
+    return i / max(1, len(Q) - 1), text, pairs[0] if pairs else None
 
 
 def _certificate(world, path: np.ndarray, resolution: float):
@@ -277,11 +290,18 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                 check = _MeshFallback(world)
             if check.config_free(q):
                 continue
+            from planner.collision import Blocking
+
             pairs = world.mesh_model().colliding_pairs(q)
-            pair = " ↔ ".join(pairs[0]) if pairs else \
-                f"closer than the margin (spheres: {_pair_text(world, q)})"
+            if pairs:
+                hit: Blocking | None = Blocking(*pairs[0])
+                pair = Blocking(*pairs[0]).text()
+            else:
+                spheres = world.blocking(q)
+                hit = spheres[0] if spheres else None
+                pair = f"closer than the margin (spheres: {_pair_text(world, q)})"
             return _fail(f"{what} in collision (meshes, margin {check.margin:g} m): {pair}",
-                         t0, kind)
+                         t0, kind, blocking=hit)
     direct = np.stack([q0, target])
     if world is None or check.path_free(direct, resolution):
         return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
@@ -294,8 +314,9 @@ def plan_motion(world, robot, q0, target: np.ndarray, cfg: TrajectoryConfig | No
                 return _finish(check, robot, direct, cfg, t0, kind, resolution, method="direct",
                                length_before=path_length(direct),
                                length_after=path_length(direct), model=_model_of(check))
-        frac, pair = _first_collision(world, direct, resolution)
-        return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind)
+        frac, pair, hit = _first_collision(world, direct, resolution)
+        return _fail(f"joint line collides: {pair} at {frac:.0%} of the line", t0, kind,
+                     blocking=hit)
     # planned: first in a box around start and goal (short detours, a smaller space for
     # the ±2π joints), then within the full joint limits; on the sphere model, then (when it
     # finds nothing: it closes gaps the meshes leave open) with the meshes where spheres touch
@@ -434,16 +455,21 @@ class _MeshFallback:
 
 
 class _OMPL:
-    """OMPL is process-global about its random seed; set it once, before the first use.
+    """OMPL's random numbers, seeded per search.
 
     The 2.x bindings offer no per-planner random source (RRTConnect draws from a state
-    sampler the state space allocates, and a Python sampler cannot be installed there),
-    so ``plan_motion``'s ``seed`` seeds OMPL on the first planned search of the process
-    only; later searches continue that random sequence. Shortcutting is seeded per call.
+    sampler the state space allocates, and a Python sampler cannot be installed there).
+    But every OMPL random generator takes its seed, when it is created, from one
+    process-global seed generator, and ``RNG.setSeed`` re-seeds that generator even after
+    the first use (OMPL then logs an error that sampling will not be deterministic,
+    which holds only for generators already made). So each search seeds it with its own
+    ``seed`` and then creates every OMPL object it uses (space, sampler, planner): the
+    same seed gives the same generators, whatever the process ran before. ``lock`` makes
+    the seeding and the search one step when several threads of a process plan.
     """
 
-    seeded = False
     validator = None
+    lock = threading.Lock()
 
 
 def _motion_validator_class():
@@ -468,17 +494,24 @@ def _motion_validator_class():
 
 
 def _rrtconnect(check, robot, q0, q1, budget_s: float, resolution: float, seed: int, lo, hi):
-    from ompl import base as ob
-    from ompl import geometric as og
     from ompl import util as ou
 
-    if not _OMPL.seeded:
-        ou.setLogLevel(ou.LOG_WARN)
-        ou.RNG.setSeed(int(seed) + 1)  # OMPL refuses seed 0
-        _OMPL.seeded = True
     t0 = time.perf_counter()
     if budget_s <= 0:
         return None, 0.0
+    with _OMPL.lock:
+        ou.setLogLevel(ou.LOG_NONE)  # the "already started" error of a re-seed: see _OMPL
+        ou.RNG.setSeed((int(seed) & 0x7FFFFFFF) + 1)  # OMPL refuses seed 0
+        ou.setLogLevel(ou.LOG_WARN)
+        return _rrtconnect_seeded(check, robot, q0, q1, budget_s, resolution, lo, hi, t0)
+
+
+def _rrtconnect_seeded(check, robot, q0, q1, budget_s: float, resolution: float, lo, hi,
+                       t0: float):
+    """The search of :func:`_rrtconnect`, once OMPL is seeded (every OMPL object made here)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+
     dof = robot.dof
     space = ob.RealVectorStateSpace(dof)
     bounds = ob.RealVectorBounds(dof)
@@ -700,8 +733,9 @@ def plan_linear(world, robot, q0, T_target_tcp: np.ndarray, cfg: TrajectoryConfi
     if world is not None and not world.path_free(Q, resolution):
         check = _MeshFallback(world)  # the sphere model is conservative: ask the meshes
         if not check.path_free(Q, resolution):
-            frac, pair = _first_collision(world, Q, resolution)
-            return _fail(f"linear: line collides: {pair} at {frac:.0%} of the line", t0, kind)
+            frac, pair, hit = _first_collision(world, Q, resolution)
+            return _fail(f"linear: line collides: {pair} at {frac:.0%} of the line", t0, kind,
+                         blocking=hit)
     return _finish(check, robot, Q, cfg, t0, kind, resolution, smooth=True, method="linear",
                    samples=len(Q), length_before=path_length(Q), length_after=path_length(Q),
                    model=_model_of(check) if check is not None else None)

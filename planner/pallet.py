@@ -23,8 +23,9 @@ footprint and below ``max_height``, overlaps no box, and rests on the pallet or
 on boxes supporting at least ``min_support`` (70 %) of its footprint. Slots are
 ordered lowest layer first, then bottom-left-back (small z, then y, then x),
 which keeps layers dense and volume use high. A box may be rotated by 90° about
-z. A fixed pattern (e.g. from a ``pallet_pattern`` service) lists explicit slots
-instead; its slots are used in order, the ones whose footprint fits the box.
+z. A fixed pattern lists explicit slots instead; its slots are used in order, the
+ones whose footprint fits the box. :func:`with_service_pattern` makes the answer of
+a ``pallet_pattern`` service's ``next_slots`` the fixed pattern of a state.
 """
 
 from __future__ import annotations
@@ -285,8 +286,7 @@ def place_box(state: dict, slot: Slot, box_id: str, box_type: str = "") -> dict:
         for sl in pattern["slots"]:
             c = np.asarray(sl["center"], dtype=float)
             if not sl.get("used") and np.allclose(c, slot.center, atol=1e-4):
-                sl["used"] = True
-                break
+                sl["used"] = True  # every slot there: a pattern may offer it turned too
     new["free_slots"] = _extreme_points(new)
     return new
 
@@ -313,3 +313,49 @@ def utilisation(state: dict) -> float:
     top = max(b1[2] for _, b1 in boxes)
     vol = sum(float(np.prod(b1 - b0)) for b0, b1 in boxes)
     return vol / (state["size"][0] * state["size"][1] * top)
+
+
+def with_service_pattern(state: dict, answer: dict, where: str = "pattern") -> dict:
+    """A copy of ``state`` whose pattern is the slots a ``pallet_pattern`` service answered.
+
+    ``answer`` is the result of its ``next_slots`` method: ``{"pallet", "box_size",
+    "slots": [{"pose", ...}]}``, box-centre poses in the world, lowest first. Each slot
+    becomes a fixed slot in the pallet frame for a box of ``box_size`` (along the
+    pallet's x, y, z), offered for the box as held and turned by 90° about z (a box
+    held the other way round fits the footprint turned). Slots where a box of the state already is are marked used.
+    Raises :class:`PalletError` naming ``where`` when the answer is not such a result
+    or is for another pallet.
+    """
+    check_state(state)
+    if not isinstance(answer, dict) or not isinstance(answer.get("slots"), list):
+        raise PalletError(f"{where}: expected the answer of a pallet_pattern service's "
+                          f"next_slots (with 'slots'), got {type(answer).__name__}")
+    name = answer.get("pallet")
+    if name is not None and state.get("pallet") is not None and name != state["pallet"]:
+        raise PalletError(f"{where}.pallet: the slots are for pallet {name!r}, not "
+                          f"{state['pallet']!r}")
+    size = answer.get("box_size")
+    try:
+        dims = [float(v) for v in size] if isinstance(size, list | tuple) else []
+    except (TypeError, ValueError):
+        dims = []
+    if len(dims) != 3 or not all(math.isfinite(v) and v > 0 for v in dims):
+        raise PalletError(f"{where}.box_size: expected 3 sizes > 0, got {size!r}")
+    T_pw = np.linalg.inv(T_world_pallet(state))
+    boxes = _boxes(state)
+    slots = []
+    for i, sl in enumerate(answer["slots"]):
+        try:
+            T = T_pw @ Pose.model_validate(sl["pose"]).matrix()
+        except (KeyError, TypeError, ValueError):
+            raise PalletError(f"{where}.slots.{i}.pose: expected a pose") from None
+        c = T[:3, 3]
+        used = any(np.all(c > lo - TOL) and np.all(c < hi + TOL) for lo, hi in boxes)
+        yaw = math.atan2(T[1, 0], T[0, 0])
+        for turn in (0.0, math.pi / 2):
+            # the slot's footprint stays the pattern's; the box is turned in it
+            slots.append({"center": [float(v) for v in c], "yaw": yaw + turn,
+                          "dimensions": list(dims), "used": used})
+    new = copy.deepcopy(state)
+    new["pattern"] = {"type": "fixed", "slots": slots}
+    return new

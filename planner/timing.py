@@ -8,10 +8,15 @@ Two shapes of path:
   with finite acceleration by stopping at the corners; this is time-optimal for it.)
 * a **smooth dense** path (IK samples along a Cartesian line): one trapezoidal
   profile of the path parameter, bounded by the path's first and second derivatives.
+  Between the samples the positions follow a cubic through them (C1: no kinks), so
+  the finite differences of the output points agree with the velocities and
+  accelerations given; the cubic stays within ``SMOOTH_DEVIATION`` of the sampled
+  polyline (the one collision-checked), else the polyline itself is followed.
 
 Output is sampled uniformly at ``dt`` ≤ 10 ms by default and checked with
 :func:`check_limits` — the given velocities and accelerations *and* the finite
-differences between consecutive points stay within the limits; if a check fails the
+differences between consecutive points (of the velocities given, and of the positions
+twice: what a robot controller checks) stay within the limits; if a check fails the
 profile is slowed down and rebuilt.
 """
 
@@ -26,6 +31,10 @@ DEFAULT_DT = 0.008
 """Default sample period of a trajectory, seconds."""
 
 _SAFETY = 1.0 - 1e-6  # stay just inside the limits so round-off never crosses them
+
+SMOOTH_DEVIATION = 1e-3
+"""Largest joint deviation (rad) of a smooth path's cubic from its sampled polyline; a
+twentieth of the collision checks' joint resolution (0.02 rad)."""
 
 
 @dataclass(eq=False)
@@ -119,7 +128,9 @@ def check_limits(traj: Trajectory, vmax, amax, *, tol: float = 1e-9) -> list[str
     """Violations of ``vmax`` / ``amax`` by ``traj`` (empty list: all fine).
 
     Checks the given velocities and accelerations, the finite differences of positions
-    (velocity) and of velocities (acceleration) between consecutive points, increasing
+    (velocity) and of velocities (acceleration) between consecutive points, the second
+    finite differences of positions (the change of the mean velocity over the mean
+    interval, as a robot controller computes it from the positions alone), increasing
     times from 0, and rest at both ends.
     """
     vmax = np.asarray(vmax, dtype=float) * (1.0 + tol)
@@ -144,6 +155,10 @@ def check_limits(traj: Trajectory, vmax, amax, *, tol: float = 1e-9) -> list[str
     if len(t) > 1:
         first(np.abs(np.diff(q, axis=0)) > vmax * dt[:, None], "finite-difference velocity")
         first(np.abs(np.diff(qd, axis=0)) > amax * dt[:, None], "finite-difference acceleration")
+    if len(t) > 2:
+        vfd = np.diff(q, axis=0) / dt[:, None]
+        afd = np.diff(vfd, axis=0) / (0.5 * (dt[1:] + dt[:-1]))[:, None]
+        first(np.abs(afd) > amax, "position finite-difference acceleration")
     if np.abs(qd[0]).max() > 1e-12 or np.abs(qd[-1]).max() > 1e-12:
         out.append("does not start and end at rest")
     return out
@@ -258,9 +273,15 @@ def time_parameterize_smooth(samples, vmax, amax, *, dt: float = DEFAULT_DT,
                              joint_names: list[str] | None = None) -> Trajectory:
     """Time-parameterise a dense sampling ``samples`` (N, dof) of a smooth path, without stops.
 
-    The path parameter follows one trapezoidal profile bounded by the samples' first and
-    second differences; positions between samples are interpolated linearly. The
-    result is checked with :func:`check_limits` and slowed down until it passes.
+    The path parameter follows one trapezoidal profile bounded by the path's first and
+    second derivatives. Positions between samples follow the cubic Hermite curve through
+    them with central-difference tangents, so the positions, velocities and
+    accelerations of the output agree (a polyline's kinks at the samples would make the
+    positions' finite differences jump far above the accelerations given where the
+    samples' spacing changes fast, e.g. near a singularity); where that cubic would leave
+    the sampled polyline by more than ``SMOOTH_DEVIATION``, the polyline is followed
+    instead. The result is checked with :func:`check_limits` and slowed down until it
+    passes.
     """
     samples = np.asarray(samples, dtype=float)
     if samples.ndim != 2 or len(samples) < 2:
@@ -269,19 +290,35 @@ def time_parameterize_smooth(samples, vmax, amax, *, dt: float = DEFAULT_DT,
     amax0 = np.asarray(amax, dtype=float) * _SAFETY
     dof = samples.shape[1]
     names = joint_names or [f"joint_{i}" for i in range(dof)]
-    d1 = np.diff(samples, axis=0)  # q' per unit of s (s = sample index)
-    d2 = np.zeros_like(samples)
-    d2[1:-1] = np.diff(samples, n=2, axis=0)  # q'' per unit of s²
-    m1 = np.abs(d1).max(axis=0)
-    m2 = np.abs(d2).max(axis=0)
+    d1 = np.diff(samples, axis=0)  # chord per unit of s (s = sample index)
+    m = np.gradient(samples, axis=0)  # tangents at the samples, per unit of s
+    p0, p1, m0, m1 = samples[:-1], samples[1:], m[:-1], m[1:]
+    # second derivative of each segment's cubic at its two ends (it is linear in between)
+    c0 = 6 * d1 - 4 * m0 - 2 * m1
+    c1 = -6 * d1 + 2 * m0 + 4 * m1
+    F = np.array([0.25, 0.5, 0.75])[:, None, None]
+    mid_d = _hermite(F, p0, p1, m0, m1, 1)  # first derivative inside the segments
+    mid_q = _hermite(F, p0, p1, m0, m1, 0)
+    deviation = float(np.abs(mid_q - (p0 + F * d1)).max()) if len(d1) else 0.0
+    cubic = deviation <= SMOOTH_DEVIATION
+    if cubic:
+        m1b = np.maximum(np.abs(m).max(axis=0), np.abs(mid_d).max(axis=(0, 1)))
+        m2b = np.maximum(np.abs(c0).max(axis=0), np.abs(c1).max(axis=0))
+    else:  # the polyline: kinks at the samples, bounded by the second differences
+        d2 = np.zeros_like(samples)
+        d2[1:-1] = np.diff(samples, n=2, axis=0)
+        m1b = np.abs(d1).max(axis=0)
+        m2b = np.abs(d2).max(axis=0)
     length = float(len(samples) - 1)
     scale = 1.0
     for _ in range(40):
         vm, am = vmax0 * scale, amax0 * scale * scale
         with np.errstate(divide="ignore"):
-            sd_max = np.min(np.where(m1 > 0, vm / m1, np.inf))
-            sd_max = min(sd_max, np.min(np.where(m2 > 0, np.sqrt(0.5 * am / m2), np.inf)))
-            sdd_max = np.min(np.where(m1 > 0, (am - m2 * sd_max**2) / m1, np.inf))
+            sd_max = np.min(np.where(m1b > 0, vm / m1b, np.inf))
+            sd_max = min(sd_max, np.min(np.where(m2b > 0, np.sqrt(0.5 * am / m2b), np.inf)))
+            if not cubic:  # a kink within one sample period changes the velocity at once
+                sd_max = min(sd_max, np.min(np.where(m2b > 0, am * dt / m2b, np.inf)))
+            sdd_max = np.min(np.where(m1b > 0, (am - m2b * sd_max**2) / m1b, np.inf))
         if not np.isfinite(sd_max):
             return time_parameterize(samples[:1], vmax, amax, dt=dt, joint_names=names)
         ta, tc, vp = _trapezoid(length, sd_max, sdd_max)
@@ -291,12 +328,16 @@ def time_parameterize_smooth(samples, vmax, amax, *, dt: float = DEFAULT_DT,
         s, sd, sdd = _eval_trapezoid(t, ta, tc, vp, sdd_max)
         k = np.clip(np.floor(s).astype(int), 0, len(samples) - 2)
         f = (s - k)[:, None]
-        q = samples[k] + f * d1[k]
-        # derivative estimates (central differences at the samples, interpolated)
-        qs = np.gradient(samples, axis=0)
-        qss = d2
-        qp = qs[k] + f * (qs[k + 1] - qs[k])
-        qpp = qss[k] + f * (qss[k + 1] - qss[k])
+        if cubic:
+            seg = (samples[k], samples[k + 1], m[k], m[k + 1])
+            q = _hermite(f, *seg, 0)
+            qp = _hermite(f, *seg, 1)
+            qpp = _hermite(f, *seg, 2)
+        else:
+            q = samples[k] + f * d1[k]
+            qs = np.gradient(samples, axis=0)
+            qp = qs[k] + f * (qs[k + 1] - qs[k])
+            qpp = d2[k] + f * (d2[k + 1] - d2[k])
         qd = qp * sd[:, None]
         qdd = qp * sdd[:, None] + qpp * (sd * sd)[:, None]
         q[0], q[-1] = samples[0], samples[-1]
@@ -306,3 +347,18 @@ def time_parameterize_smooth(samples, vmax, amax, *, dt: float = DEFAULT_DT,
             return traj
         scale *= 0.9
     raise RuntimeError("time_parameterize_smooth: could not meet the limits")
+
+
+def _hermite(f, p0, p1, m0, m1, order: int):
+    """The cubic Hermite curve from ``p0`` to ``p1`` with tangents ``m0``/``m1`` (per unit of
+    ``f`` in [0, 1]) at ``f``: its value (``order`` 0) or first or second derivative."""
+    if order == 0:
+        f2 = f * f
+        f3 = f2 * f
+        return ((2 * f3 - 3 * f2 + 1) * p0 + (f3 - 2 * f2 + f) * m0
+                + (-2 * f3 + 3 * f2) * p1 + (f3 - f2) * m1)
+    if order == 1:
+        f2 = f * f
+        return ((6 * f2 - 6 * f) * (p0 - p1) + (3 * f2 - 4 * f + 1) * m0
+                + (3 * f2 - 2 * f) * m1)
+    return (12 * f - 6) * (p0 - p1) + (6 * f - 4) * m0 + (6 * f - 2) * m1

@@ -4,10 +4,14 @@ import json
 
 import pytest
 
-from planner.cell import Cell, CellError, list_cells, load_cell
+from planner.cell import Cell, CellError, list_cells, load_cell, samples_dir
+
+# the shipped cells, read at collection (before the suite's own empty workspace is set: the
+# workspace cells of whoever runs the tests are not the shipped ones)
+SHIPPED = sorted((samples_dir() / "cells").glob("*.yaml"))
 
 
-@pytest.mark.parametrize("path", list_cells(), ids=lambda p: p.stem)
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: p.stem)
 def test_shipped_cell_loads(path):
     cell = load_cell(path)
     assert cell.name == path.stem

@@ -16,14 +16,7 @@ SHIPPED = ["ur5_bin", "ur5_dual_tool", "ur5_stations", "ur10_palletizing",
            "ur10_depalletizing", "panda_table"]
 
 
-@pytest.fixture(scope="module")
-def ur5():
-    return load_robot(load_cell("ur5_bin"))
-
-
-@pytest.fixture(scope="module")
-def panda():
-    return load_robot(load_cell("panda_table"))
+# ``ur5``, ``panda``, ``shipped_robot``: the session's robots (tests/conftest.py)
 
 
 @pytest.fixture(scope="module")
@@ -47,8 +40,8 @@ def into_table(robot):
 
 
 @pytest.mark.parametrize("cell", SHIPPED)
-def test_home_is_free_in_every_shipped_cell(cell):
-    robot = load_robot(load_cell(cell))
+def test_home_is_free_in_every_shipped_cell(cell, shipped_robot):
+    robot = shipped_robot(cell)
     w = CollisionWorld(robot)
     for tool in range(len(robot.cell.tools)):
         w.set_active_tool(tool)
@@ -140,9 +133,8 @@ def test_perceived_objects_collide_and_copies_are_independent(world, ur5):
         w.remove_object("part_a_1")
 
 
-def test_bad_objects_are_named():
-    robot = load_robot(load_cell("ur5_bin"))
-    w = CollisionWorld(robot)
+def test_bad_objects_are_named(ur5):
+    w = CollisionWorld(ur5)
     with pytest.raises(ValueError, match=r"objects\[1\] \(b\): shape"):
         w.set_objects([box("a", (0.1, 0.1, 0.1), (1, 1, 1)),
                        {"id": "b", "shape": {"type": "cone"}, "pose": {"position": [0, 0, 0]}}])
@@ -420,8 +412,8 @@ def test_relative_mesh_paths_resolve_from_the_cell_file(tmp_path):
 
 
 @pytest.mark.parametrize("cell,tool", [("ur10_palletizing", 0), ("ur5_dual_tool", 1)])
-def test_spheres_never_free_where_meshes_collide_other_cells(cell, tool):
-    robot = load_robot(load_cell(cell))
+def test_spheres_never_free_where_meshes_collide_other_cells(cell, tool, shipped_robot):
+    robot = shipped_robot(cell)
     w = CollisionWorld(robot)
     w.set_active_tool(tool)
     mesh = w.mesh_model()

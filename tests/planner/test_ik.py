@@ -7,7 +7,6 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from planner.cell import load_cell
 from planner.ik import (
     ik,
     ik_batch,
@@ -17,11 +16,12 @@ from planner.ik import (
     ur_ik_flange,
     ur_params,
 )
-from planner.robot import load_robot
+from tests.robot_helpers import shipped_robot
 
-UR5 = load_robot(load_cell("ur5_bin"))
-UR10 = load_robot(load_cell("ur10_palletizing"))
-PANDA = load_robot(load_cell("panda_table"))
+# the session's robots (the ``ur5``, ``ur10``, ``panda`` fixtures), needed here at collection
+UR5 = shipped_robot("ur5_bin")
+UR10 = shipped_robot("ur10_palletizing")
+PANDA = shipped_robot("panda_table")
 
 
 def _same_angles(a, b, tol=1e-6):

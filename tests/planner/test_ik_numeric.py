@@ -9,7 +9,6 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from planner.cell import load_cell
 from planner.collision import _fk
 from planner.ik import (
     NUMERIC_DISTINCT,
@@ -19,11 +18,11 @@ from planner.ik import (
     numeric_chain,
     ur_params,
 )
-from planner.robot import load_robot
 from tests.planner.test_ik_urdf import E_SERIES, ROBOTS, load, scrambled_ur_urdf, write_cell
+from tests.robot_helpers import shipped_robot
 
-PANDA = load_robot(load_cell("panda_table"))
-UR5 = load_robot(load_cell("ur5_bin"))
+PANDA = shipped_robot("panda_table")  # the session's robots (tests/conftest.py)
+UR5 = shipped_robot("ur5_bin")
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ import pinocchio as pin
 import pytest
 from pydantic import ValidationError
 
-from planner.cell import BoxShape, Obstacle, load_cell
+from planner.cell import BoxShape, Obstacle
 from planner.collision import CollisionWorld
 from planner.geometry import Pose
 from planner.motion import (
@@ -17,9 +17,9 @@ from planner.motion import (
     plan_motion,
     shortcut,
 )
-from planner.robot import load_robot
+from tests.robot_helpers import shipped_robot
 
-ROBOT = load_robot(load_cell("ur5_bin"))
+ROBOT = shipped_robot("ur5_bin")  # the session's ``ur5`` (tests/conftest.py)
 Q_MID = np.array([-1.2, -1.3, 1.4, -1.67, -1.57, 0.0])
 Q0 = Q_MID + [-0.9, 0, 0, 0, 0, 0]
 Q1 = Q_MID + [0.9, 0, 0, 0, 0, 0]
@@ -162,8 +162,8 @@ def test_linear_refuses_collisions(screen_world):
     assert not res.ok and "collides" in res.reason and "screen" in res.reason
 
 
-def test_panda_joint_and_linear():
-    robot = load_robot(load_cell("panda_table"))
+def test_panda_joint_and_linear(panda):
+    robot = panda
     w = CollisionWorld(robot)
     q1 = robot.home + np.array([0.3, 0.1, 0.0, 0.1, 0.0, 0.1, 0.0])
     res = plan_motion(w, robot, robot.home, q1, TrajectoryConfig(kind="joint"))

@@ -10,14 +10,17 @@ import yaml
 
 import planner.robot as robot_module
 from planner.acm import ComputedPairsWarning
-from planner.cell import CellError, list_cells, load_cell, robot_data_dir, samples_dir
+from planner.cell import CellError, load_cell, robot_data_dir, samples_dir
 from planner.collision import CollisionWorld
 from planner.geometry import Pose
 from planner.motion import TrajectoryConfig, plan_motion
 from planner.robot import check_cell, load_robot
 
 
-@pytest.mark.parametrize("path", list_cells(), ids=lambda p: p.stem)
+# the shipped cells (at collection the suite's own empty workspace is not set yet: the
+# workspace cells of whoever runs the tests are not the shipped ones)
+@pytest.mark.parametrize("path", sorted((samples_dir() / "cells").glob("*.yaml")),
+                         ids=lambda p: p.stem)
 def test_robot_of_each_cell(path):
     r = load_robot(load_cell(path))
     assert r.dof == len(r.joint_names) == len(r.home)
@@ -29,16 +32,16 @@ def test_robot_of_each_cell(path):
         assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-9)
 
 
-def test_panda_fingers_are_locked():
-    r = load_robot(load_cell("panda_table"))
+def test_panda_fingers_are_locked(panda):
+    r = panda
     assert r.dof == 7 and all("finger" not in n for n in r.joint_names)
 
 
-def test_base_pose_moves_the_robot(tmp_path):
+def test_base_pose_moves_the_robot(tmp_path, ur5):
     cell = load_cell("ur5_bin")
     moved = cell.model_copy(update={"robot": cell.robot.model_copy(
         update={"base_pose": Pose(position=(1.0, 2.0, 0.5), orientation=(1, 0, 0, 0))})})
-    a, b = load_robot(cell), load_robot(moved)
+    a, b = ur5, load_robot(moved)
     d = b.fk_flange(b.home)[:3, 3] - a.fk_flange(a.home)[:3, 3]
     np.testing.assert_allclose(d, [1.0, 2.0, 0.5], atol=1e-9)
 

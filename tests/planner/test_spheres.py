@@ -3,8 +3,7 @@
 import numpy as np
 import pytest
 
-from planner.cell import BoxShape, CylinderShape, load_cell
-from planner.robot import load_robot
+from planner.cell import BoxShape, CylinderShape
 from planner.spheres import (
     fit_shape,
     fit_surfaces,
@@ -16,8 +15,8 @@ from planner.spheres import (
 
 
 @pytest.fixture(scope="module", params=["ur5_bin", "panda_table"])
-def robot(request):
-    return load_robot(load_cell(request.param))
+def robot(request, shipped_robot):
+    return shipped_robot(request.param)
 
 
 def surface_points(V, F, n, rng):
