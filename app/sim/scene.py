@@ -38,6 +38,28 @@ class PoseNoise(_Strict):
     angle: float = Field(0.0, ge=0, description="Standard deviation of the rotation error angle, radians.")
 
 
+class ServiceFault(_Strict):
+    """A simulated device fault: calls of a service (or one of its methods) fail at random."""
+
+    service: str = Field(..., min_length=1, description=(
+        "Service id of the cell (`camera`, `robot`, a device id)."))
+    method: str | None = Field(None, description=(
+        "Only this method of the service (e.g. `capture`, `set_digital_output`); empty: "
+        "every method."))
+    error_probability: float = Field(0.0, ge=0.0, le=1.0, description=(
+        "Probability that a call is answered with an error (code `refused`, the message "
+        "saying it is a simulated fault) instead of being carried out."))
+    timeout_probability: float = Field(0.0, ge=0.0, le=1.0, description=(
+        "Probability that a call is never answered: the caller's timeout decides (a node's "
+        "`timeout_s` of wall time, also at time scale 0; a trajectory's overrun budget)."))
+
+    @model_validator(mode="after")
+    def _at_most_one(self) -> ServiceFault:
+        if self.error_probability + self.timeout_probability > 1.0 + 1e-12:
+            raise ValueError("error_probability + timeout_probability is more than 1")
+        return self
+
+
 class ObjectType(_Strict):
     """A kind of object: its shape, mass, look and the ways a tool can hold it."""
 
@@ -137,6 +159,18 @@ class Scene(_Strict):
         "Probability that a part the tool grips slips off during the first motion after the "
         "grip (a weak vacuum seal, a part gripped off centre): it falls onto what is under it "
         "at a random moment of that motion, and the tool's sensor input goes off."))
+    miss_probability: float = Field(0.0, ge=0.0, le=1.0, description=(
+        "Probability that the camera leaves out an object it sees (a missed detection), "
+        "drawn per object and image."))
+    false_detection_rate: float = Field(0.0, ge=0.0, le=20.0, description=(
+        "Mean number of objects that are not there the camera reports per image (false "
+        "detections, Poisson): ids `ghost_<n>`, a random type of the scene lying flat at a "
+        "random spot of a bin the scene spawns into (needs a `bin` spawn)."))
+    faults: list[ServiceFault] = Field(default_factory=list, description=(
+        "Simulated device faults: service calls that fail or are never answered, at random."))
+    robot_speed: float = Field(1.0, gt=0.0, le=1.0, description=(
+        "Speed override of the robot controller, in (0, 1]: a trajectory of duration d takes "
+        "d / robot_speed of simulated time (its answer's `elapsed`), as a site's speed slider."))
     occlusion: bool = Field(False, description=(
         "Hide what the camera cannot see: an object is reported only when a point of its face "
         "towards the camera has a clear line of sight past the other objects (a part under "
@@ -164,6 +198,9 @@ class Scene(_Strict):
                 problems.append(f"spawns.{i}: leaning is more than the number of objects")
             if isinstance(s, PalletSpawn) and not isinstance(self.object_type(s.type).shape, BoxShape):
                 problems.append(f"spawns.{i}: pallet layers need a box type")
+        if self.false_detection_rate > 0 and not any(isinstance(s, BinSpawn) for s in self.spawns):
+            problems.append("false_detection_rate: false detections lie in a bin; the scene "
+                            "has no `bin` spawn")
         if problems:
             raise ValueError("; ".join(problems))
         return self
@@ -203,6 +240,11 @@ class Scene(_Strict):
                 if g.tool not in tools:
                     problems.append(f"object type {t.name!r}: grasp {g.id!r} names tool "
                                     f"{g.tool!r}, which cell {cell.name!r} does not have")
+        services = {cell.camera.id, "robot"} | {d.id for d in cell.devices}
+        for i, f in enumerate(self.faults):
+            if f.service not in services:
+                problems.append(f"faults.{i}.service: cell {cell.name!r} has no service "
+                                f"{f.service!r} (services: {', '.join(sorted(services))})")
         for i, s in enumerate(self.spawns):
             if isinstance(s, BinSpawn) and s.bin not in {b.name for b in cell.bins}:
                 problems.append(f"spawns.{i}: cell {cell.name!r} has no bin {s.bin!r}")
@@ -268,5 +310,5 @@ def _docs() -> str:
         "cell (one whose `cell` names that cell first). Scene files are found like cell files: "
         "in the shipped `samples/scenes/`, the workspace's `scenes/` and the `scenes/` of "
         "every `KILOBOT_SAMPLES` folder; a name used twice is refused.",
-        [Scene, PoseNoise, ObjectType, Grasp, Symmetry, Count, BinSpawn, PalletSpawn,
+        [Scene, PoseNoise, ServiceFault, ObjectType, Grasp, Symmetry, Count, BinSpawn, PalletSpawn,
          ConveyorSpawn, SurfaceSpawn])

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import math
 import time
+import zlib
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -19,7 +20,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from app.sim.world import SpawnError, World
-from interpreter.protocol import Event, Trajectory
+from interpreter.protocol import Event, PerceivedObject, PerceptionResult, Trajectory
 from planner.cell import Device
 
 Progress = Callable[[dict[str, Any]], Awaitable[None]]
@@ -77,7 +78,8 @@ class Service:
         self.announce: Callable[[Event], Awaitable[None]] | None = None
 
     def methods(self) -> dict[str, MethodSpec]:
-        """The protocol methods of this service by name."""
+        """The protocol methods of this service by name (with the scene's simulated faults
+        of this service, :attr:`app.sim.scene.Scene.faults`, wrapped around them)."""
         cached = self.__dict__.get("_methods")
         if cached is not None:
             return cached
@@ -87,6 +89,15 @@ class Service:
             params = getattr(fn, "_rpc_params", None)
             if params is not None:
                 out[name] = MethodSpec(name, params, (fn.__doc__ or "").strip(), getattr(self, name))
+        scene = self.world.scene
+        faults = [f for f in (scene.faults if scene is not None else []) if f.service == self.id]
+        if faults:
+            # one generator per service, drawn once per call of a faulted method, in call order
+            rng = np.random.default_rng([self.world.seed, 11, zlib.crc32(self.id.encode())])
+            for spec in out.values():
+                mine = [f for f in faults if f.method in (None, spec.name)]
+                if mine:
+                    spec.handler = _faulty(self.id, spec.name, spec.handler, mine, rng)
         self._methods = out
         return out
 
@@ -97,6 +108,22 @@ class Service:
 
     async def shutdown(self) -> None:
         """Bring the device to its safe state (called when the simulation stops)."""
+
+
+def _faulty(srv_id: str, name: str, handler: Callable, faults: list, rng: np.random.Generator):
+    """``handler`` failing as ``faults`` say: an error (:class:`Refused`) or no answer."""
+    p_error = min(1.0, sum(f.error_probability for f in faults))
+    p_timeout = min(1.0 - p_error, sum(f.timeout_probability for f in faults))
+
+    async def call(params: Any, progress: Progress) -> dict:
+        u = float(rng.random())
+        if u < p_error:
+            raise Refused(f"simulated fault: the call failed (error_probability {p_error:g})")
+        if u < p_error + p_timeout:
+            await asyncio.Event().wait()  # never answered: the caller's timeout decides
+        return await handler(params, progress)
+
+    return call
 
 
 # --------------------------------------------------------------------------- camera
@@ -110,7 +137,42 @@ class CameraService(Service):
     @method(NoParams)
     async def capture(self, params: NoParams, progress: Progress) -> dict:
         """Take an image; the result is the perception result (objects in view, sorted by id)."""
-        return self.world.capture().model_dump(mode="json")
+        seen = self.world.capture()
+        scene = self.world.scene
+        if scene is not None and (scene.miss_probability > 0 or scene.false_detection_rate > 0):
+            seen = self._imperfect(seen, scene)
+        return seen.model_dump(mode="json")
+
+    def _imperfect(self, seen: PerceptionResult, scene: Any) -> PerceptionResult:
+        """``seen`` with the scene's missed and false detections (seeded per image)."""
+        from app.sim.scene import BinSpawn
+        from app.sim.world import CLEARANCE, half_extents_world
+        from planner.geometry import Pose, rot_z, translation
+
+        w = self.world
+        rng = np.random.default_rng([w.seed, w.captures, 7])
+        kept = [o for o in seen.objects if not rng.random() < scene.miss_probability]
+        bins = [s for s in scene.spawns if isinstance(s, BinSpawn)]
+        ghosts: list[PerceivedObject] = []
+        for _ in range(int(rng.poisson(scene.false_detection_rate)) if bins else 0):
+            spawn = bins[int(rng.integers(len(bins)))]
+            c = spawn.objects[int(rng.integers(len(spawn.objects)))]
+            t = scene.object_type(c.type)
+            b = next(b for b in w.cell.bins if b.name == spawn.bin)
+            lx, ly, _ = b.inner_size
+            yaw = float(rng.uniform(-math.pi, math.pi))
+            e = half_extents_world(t.shape, rot_z(yaw)[:3, :3])
+            x = float(rng.uniform(-max(0.0, lx / 2 - e[0]), max(0.0, lx / 2 - e[0])))
+            y = float(rng.uniform(-max(0.0, ly / 2 - e[1]), max(0.0, ly / 2 - e[1])))
+            T = b.pose.matrix() @ translation(x, y, 0.0) @ rot_z(yaw)
+            z = w._support_height(t.shape, T, below=math.inf, skip=set(), flat_only=True)
+            T[2, 3] = z + half_extents_world(t.shape, T[:3, :3])[2] + CLEARANCE
+            ghosts.append(PerceivedObject(
+                id=f"ghost_{w.captures}_{len(ghosts)}", type=t.name, dimensions=t.dimensions(),
+                shape=t.shape, pose=Pose.from_matrix(T), symmetry=t.symmetry, mass=t.mass,
+                grasps=list(t.grasps), meta={"color": list(t.color)}))
+        return PerceptionResult(timestamp=seen.timestamp,
+                                objects=sorted(kept + ghosts, key=lambda o: o.id))
 
 
 # --------------------------------------------------------------------------- robot
@@ -266,6 +328,7 @@ class RobotService(Service):
         T = np.array([p.t for p in params.points])
         Q = np.array([p.positions for p in params.points])
         duration = float(T[-1])
+        speed = self.world.scene.robot_speed if self.world.scene is not None else 1.0
         t0 = time.monotonic()
         completed = True
         slips = self.world.slips()  # parts that slip off at a fraction of this motion
@@ -278,13 +341,13 @@ class RobotService(Service):
 
         try:
             if self.time_scale > 0 and duration > 0:
-                wall = duration * self.time_scale
+                wall = duration / speed * self.time_scale
                 last_sent = -math.inf
                 while True:
                     el = time.monotonic() - t0
                     if el >= wall:
                         break
-                    t = el / self.time_scale
+                    t = el / self.time_scale * speed
                     self.world.joints = _interp(T, Q, t)
                     slip_until(t)
                     self._trajectory_t = t
@@ -310,7 +373,7 @@ class RobotService(Service):
                         "positions": positions})
         out = {"completed": completed, "joint_names": list(self.world.robot.joint_names),
                "positions": positions, "duration": duration, "t": self._trajectory_t,
-               "wall_s": time.monotonic() - t0}
+               "elapsed": self._trajectory_t / speed, "wall_s": time.monotonic() - t0}
         if not completed:
             out["reason"] = self._stop_reason or "stopped"
         return out
@@ -559,6 +622,13 @@ def build_services(world: World, time_scale: float) -> dict[str, Service]:
     }
     for d in cell.devices:
         out[d.id] = _device(d, world, time_scale)
+    for i, f in enumerate(world.scene.faults if world.scene is not None else []):
+        svc = out.get(f.service)
+        if svc is None:
+            raise ValueError(f"faults.{i}.service: no service {f.service!r} in cell {cell.name!r}")
+        if f.method is not None and f.method not in svc.methods():
+            raise ValueError(f"faults.{i}.method: service {f.service!r} has no method "
+                             f"{f.method!r} (methods: {', '.join(sorted(svc.methods()))})")
     return out
 
 
