@@ -9,12 +9,16 @@ import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from fastapi import FastAPI, Request
+from fastapi import APIRouter, FastAPI, Request
+from fastapi.dependencies.utils import get_flat_params
 from fastapi.exceptions import RequestValidationError
 from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
+from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.routers import catalog, cells, compile, programs, runs, scene
+from app.routers import campaigns, catalog, cells, compile, programs, runs, scene
+from app.routers.schemas import ErrorResponse, error_detail
 from app.security import BodyTooLarge, SecurityConfig, SecurityMiddleware
 from app.store import ProgramStore
 from planner.cell import default_workspace
@@ -95,30 +99,40 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
     app.state.runs = runs.RunManager(None, workspace=app.state.store.root)
     app.state.config = cfg
 
+    # Every error answer has one shape, ErrorResponse: {"detail": {"code", "message",
+    # "where", ...}} (docs/api.md); these handlers, and the security middleware's refusals,
+    # make it with error_detail.
+    @app.exception_handler(StarletteHTTPException)
+    async def _http_error(_request: Request, exc: StarletteHTTPException):
+        return JSONResponse({"detail": error_detail(exc.status_code, exc.detail)},
+                            status_code=exc.status_code, headers=exc.headers)
+
     @app.exception_handler(BodyTooLarge)
     async def _too_large(_request: Request, _exc: BodyTooLarge):
-        return JSONResponse({"detail": f"request body too large (limit "
-                                       f"{cfg.security.max_body} bytes)"}, status_code=413)
+        return JSONResponse({"detail": error_detail(413, f"request body too large (limit "
+                                                         f"{cfg.security.max_body} bytes)",
+                                                    where="body")}, status_code=413)
 
     @app.exception_handler(RequestValidationError)
     async def _invalid(_request: Request, exc: RequestValidationError):
-        problems = []
-        for e in exc.errors():
-            loc = ".".join(str(p) for p in e.get("loc", ()))
-            problems.append(f"{loc}: {e.get('msg')}")
-        return JSONResponse({"detail": "; ".join(problems) or "invalid request",
-                             "errors": [{"loc": list(e.get("loc", ())), "msg": e.get("msg")}
-                                        for e in exc.errors()]}, status_code=422)
+        errors = [{"loc": list(e.get("loc", ())), "msg": e.get("msg"), "type": e.get("type")}
+                  for e in exc.errors()]
+        wheres = [".".join(str(p) for p in e["loc"]) for e in errors]
+        message = "; ".join(f"{w}: {e['msg']}" for w, e in zip(wheres, errors, strict=True))
+        return JSONResponse({"detail": error_detail(422, {
+            "message": message or "invalid request", "where": wheres[0] if wheres else None,
+            "errors": errors})}, status_code=422)
 
     @app.exception_handler(Exception)
     async def _internal(_request: Request, exc: Exception):
         # Answered as JSON like every other error (Starlette would send plain text);
         # the traceback still goes to the log.
-        return JSONResponse({"detail": f"internal error: {type(exc).__name__}: "
-                                       f"{str(exc)[:200]}"}, status_code=500)
+        return JSONResponse({"detail": error_detail(500, f"internal error: {type(exc).__name__}: "
+                                                         f"{str(exc)[:200]}")}, status_code=500)
 
     for r in (programs.router, catalog.router, cells.router, compile.router, runs.router,
-              scene.router):
+              scene.router, campaigns.router):
+        _document_invalid_requests(r)
         app.include_router(r)
 
     @app.get("/api/health", tags=["meta"], summary="Health")
@@ -138,6 +152,18 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
 
     app.add_middleware(SecurityMiddleware, config=cfg.security)
     return app
+
+
+def _document_invalid_requests(router: APIRouter) -> None:
+    """Describe the 422 of every operation of ``router`` that takes input as the app
+    answers it (:class:`ErrorResponse`), not as FastAPI's default list of validation errors."""
+    for route in router.routes:
+        if not isinstance(route, APIRoute):
+            continue
+        # FastAPI's own test for adding its default 422 (fastapi.openapi.utils)
+        if (get_flat_params(route.dependant) or route.body_field) and 422 not in route.responses:
+            route.responses[422] = {"model": ErrorResponse,
+                                    "description": "the request is not valid"}
 
 
 DOCS_ASSETS = "/docs-assets"

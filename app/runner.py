@@ -18,8 +18,9 @@ import time
 from typing import Any
 
 from interpreter.backend import BackendProgram
-from interpreter.events import EventBus, EventQueue, RunEnded
-from interpreter.interpreter import Interpreter, Outcome, RunError
+from interpreter.events import EventBus, EventQueue, RunEnded, RunError
+from interpreter.faults import Faults, FaultSpec
+from interpreter.interpreter import Interpreter, Outcome
 
 
 class RunStateError(RuntimeError):
@@ -33,8 +34,9 @@ class Run:
                  time_scale: float = 1.0, preplan: bool = True, max_steps: int | None = None,
                  run_id: str | None = None, services: Any = None,
                  interpreter_cls: type[Interpreter] | None = None, planner_pool: Any = None,
-                 workspace: Any = None):
-        """``scene``: a name, path or :class:`app.sim.Scene` (None: the first scene that
+                 workspace: Any = None, faults: list[Any] | None = None,
+                 breakpoints: list[str] | None = None):
+        r"""``scene``: a name, path or :class:`app.sim.Scene` (None: the first scene that
         serves the program's cell, :func:`app.sim.default_scene`).
 
         ``services``: a connected registry to use instead of starting the simulation.
@@ -45,7 +47,10 @@ class Run:
         ``planner_pool``: an :class:`interpreter.preplan.PlannerPool` shared between runs
         (the server keeps one, so a run does not build its planner first); None: the
         run makes its own. ``workspace``: the workspace whose ``scenes/`` a scene name is
-        also looked up in (None: :func:`planner.cell.default_workspace`).
+        also looked up in (None: :func:`planner.cell.default_workspace`). ``faults``:
+        :class:`interpreter.faults.FaultSpec`\ s (or their JSON) to inject; a fault naming
+        no node of the program raises :class:`interpreter.faults.FaultError`.
+        ``breakpoints``: node ids (or ``routine/node``) the run pauses before.
         """
         if time_scale < 0:
             raise ValueError("time_scale must be >= 0")
@@ -58,6 +63,10 @@ class Run:
         self.time_scale = time_scale
         self.preplan = preplan
         self.max_steps = max_steps
+        specs = [f if isinstance(f, FaultSpec) else FaultSpec.model_validate(f)
+                 for f in faults or []]
+        self.faults = Faults(specs, program) if specs else None
+        self.breakpoints = list(breakpoints or [])
         self.id = run_id or secrets.token_hex(6)
         self.bus = EventBus(self.id)
         self._given_services = services
@@ -196,13 +205,20 @@ class Run:
             except asyncio.CancelledError:
                 raise
             except Exception as e:  # noqa: BLE001 - reported in the result
-                err = RunError("E_SERVICE", None, None, f"cannot start the services: {e}")
+                err = RunError(code="E_SERVICE", message=f"cannot start the services: {e}")
                 self._finish(Outcome("failed", err, 0, 0.0, {}), emit=True)
                 return
             self.interpreter = self._interpreter_cls(
                 self.program, services, run_id=self.id, bus=self.bus, max_steps=self.max_steps,
-                time_scale=self.time_scale)
+                time_scale=self.time_scale, faults=self.faults, breakpoints=self.breakpoints)
             self.interpreter.preplan = self.preplan
+            if self._sim is not None:
+                self.interpreter.on_drop = self._sim.world.lose_held
+            problem = self._fault_problem()
+            if problem is not None:
+                err = RunError(code="E_FAULT", message=problem)
+                self._finish(Outcome("failed", err, 0, 0.0, {}), emit=True)
+                return
             if self._pause_requested:
                 self.interpreter.pause()
             if self._stop_requested:
@@ -213,7 +229,7 @@ class Run:
             self._finish(Outcome("stopped", None, 0, 0.0, {}), emit=True)
         except Exception as e:  # noqa: BLE001 - a fault of the runner still ends the run
             steps = self.interpreter.steps if self.interpreter is not None else 0
-            err = RunError("E_INTERNAL", None, None, f"runner fault: {type(e).__name__}: {e}")
+            err = RunError(code="E_INTERNAL", message=f"runner fault: {type(e).__name__}: {e}")
             self._finish(Outcome("failed", err, steps, 0.0, {}), emit=True)
         finally:
             if self._sim is not None:
@@ -226,9 +242,28 @@ class Run:
                 self._world = self._sim.world
                 self._sim = self._registry = None
 
+    def _fault_problem(self) -> str | None:
+        """Why the faults asked for cannot be injected into this run (None: they can)."""
+        if self.faults is None:
+            return None
+        ids = set(self._sim.service_ids()) if self._sim is not None else None
+        for i, spec in enumerate(self.faults.specs):
+            if spec.kind == "drop" and self._sim is None:
+                return f"faults[{i}]: a `drop` fault needs the simulated cell"
+            if ids is not None and spec.service is not None and spec.service not in ids:
+                return (f"faults[{i}]: the cell has no service {spec.service!r} (it has "
+                        f"{', '.join(sorted(ids))})")
+        return None
+
+    def set_breakpoints(self, nodes: list[str]) -> None:
+        """Pause before any of ``nodes`` from now on (an empty list clears them)."""
+        self.breakpoints = list(nodes)
+        if self.interpreter is not None:
+            self.interpreter.set_breakpoints(nodes)
+
     def _finish(self, o: Outcome, emit: bool = False) -> None:
         if emit:
-            self.bus.emit(RunEnded, status=o.status, error=o.error.to_json() if o.error else None)
+            self.bus.emit(RunEnded, status=o.status, error=o.error.model_dump() if o.error else None)
         objects = {"picked": 0, "placed": 0}
         if self.interpreter is not None:
             objects["placed"] = getattr(self.interpreter, "placed_count",
@@ -236,7 +271,7 @@ class Run:
             objects["picked"] = getattr(self.interpreter, "picked_count", objects["placed"])
         self._result = {
             "status": o.status,
-            "error": o.error.to_json() if o.error else None,
+            "error": o.error.model_dump() if o.error else None,
             "steps": o.steps,
             "wall_s": round(time.monotonic() - self._t0, 6),
             "plans": list(getattr(self.interpreter, "plans", None) or []),
@@ -246,7 +281,22 @@ class Run:
             "variables": o.variables,
             # what a stop or failure drove to the cell's safe state (planner/cell.py)
             "safe_state": list(o.safe_state),
+            "faults": self.faults.summary() if self.faults is not None else [],
+            "exception_paths": self._exception_paths(),
         }
+
+    def _exception_paths(self) -> dict[str, list[dict[str, Any]]]:
+        """Every exception port of the program, split by whether this run took it."""
+        taken = self.interpreter.exceptions_taken if self.interpreter is not None else {}
+        out: dict[str, list[dict[str, Any]]] = {"taken": [], "untaken": []}
+        for routine, node, port in self.program.exception_ports():
+            times = taken.get((routine, node, port), 0)
+            entry = {"routine": routine, "node": node, "port": port}
+            if times:
+                out["taken"].append({**entry, "times": times})
+            else:
+                out["untaken"].append(entry)
+        return out
 
 
 def _detach(sim: Any) -> None:

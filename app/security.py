@@ -263,6 +263,8 @@ class SecurityMiddleware:
         return replayed
 
     async def _refuse(self, scope, receive, send, status: int, message: str):
+        from app.routers.schemas import error_detail  # the shape of every error answer
+
         if scope["type"] == "websocket":
             # Refuse the handshake before accepting: the client sees an HTTP error.
             await receive()  # websocket.connect
@@ -272,9 +274,9 @@ class SecurityMiddleware:
             await send({"type": "websocket.http.response.start", "status": status,
                         "headers": [(b"content-type", b"application/json")]})
             await send({"type": "websocket.http.response.body",
-                        "body": json.dumps({"detail": message}).encode()})
+                        "body": json.dumps({"detail": error_detail(status, message)}).encode()})
             return
-        body = json.dumps({"detail": message}).encode()
+        body = json.dumps({"detail": error_detail(status, message)}).encode()
         await send({"type": "http.response.start", "status": status,
                     "headers": [(b"content-type", b"application/json"),
                                 (b"content-length", str(len(body)).encode()),

@@ -12,13 +12,13 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-from interpreter.registry import NodeType
+from interpreter.nodekit import NodeType, Role
 
 
 class BNode:
     """One primitive node of a backend routine."""
 
-    __slots__ = ("id", "source", "routine", "impl", "next", "exception_ports", "report", "op",
+    __slots__ = ("id", "source", "routine", "impl", "next", "exception_ports", "report", "role", "runs", "fast",
                  "is_async", "motion", "first", "last_ports", "index")
 
     def __init__(self, id: str, source: str, routine: str, impl: NodeType):
@@ -34,7 +34,13 @@ class BNode:
         self.exception_ports: frozenset[str] = frozenset()
         #: Out-port → port name of the frontend node, for ports that leave the frontend node.
         self.report: dict[str, str] = {}
-        self.op = impl.op
+        #: The node type's :class:`~interpreter.nodekit.Role` (read by the graph cursor only).
+        self.role = impl.role
+        #: The node runs (role STEP): a walk may act on it without settling the cursor.
+        self.runs = impl.role is Role.STEP
+        #: Normal ports whose next node runs (filled by :meth:`BackendProgram.link`): the
+        #: interpreter's hot path follows these without the cursor's bookkeeping.
+        self.fast: dict[str, BNode] = {}
         self.is_async = impl.is_async
         self.motion = impl.motion
         #: True for the node a frontend node is entered at.
@@ -91,6 +97,21 @@ class BackendProgram:
     def main(self) -> BRoutine:
         """The routine runs start in."""
         return self.routines["main"]
+
+    def __post_init__(self) -> None:
+        for r in self.routines.values():
+            for n in r.nodes:
+                n.fast = {p: t for p, t in n.next.items()
+                          if t is not None and t.runs and p not in n.exception_ports}
+
+    def exception_ports(self) -> list[tuple[str, str, str]]:
+        """``(routine, node, port)`` of every exception port of the user's nodes, in order."""
+        out: dict[tuple[str, str, str], None] = {}
+        for r in self.routines.values():
+            for n in r.nodes:
+                for port in n.exception_ports & n.last_ports:
+                    out[(n.routine, n.source, n.report[port])] = None
+        return sorted(out)
 
     def node_count(self) -> int:
         """Number of backend nodes."""

@@ -24,9 +24,12 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 
 from interpreter.backend import BackendProgram, BNode, BRoutine
+from interpreter.cursor import simulated_port
+from interpreter.nodekit import Lowering, LoweringError, NodeType, Prim, Role
 from interpreter.program import FORMAT, Edge, Node, Program, ProgramError, read_program_json
-from interpreter.registry import NodeType, Registry, default_registry
-from interpreter.variables import HIDDEN_PREFIX, builtin_names
+from interpreter.registry import Registry, default_registry
+from interpreter.variables import AVAILABLE_UPON_EXECUTION as AUE
+from interpreter.variables import HIDDEN_PREFIX, CannotSimulate, builtin_names
 
 
 class Diagnostic(BaseModel):
@@ -81,74 +84,6 @@ class CompileResult:
 # --------------------------------------------------------------------------- lowering
 
 
-class LoweringError(RuntimeError):
-    """A sugar node produced an invalid primitive (a bug in its ``lower``)."""
-
-
-class Prim:
-    """A primitive produced while lowering one frontend node."""
-
-    __slots__ = ("impl", "suffix", "links")
-
-    def __init__(self, impl: NodeType, suffix: str):
-        self.impl = impl
-        self.suffix = suffix
-        #: primitive port → Prim (inside the same frontend node) or str (frontend out-port).
-        self.links: dict[str, Prim | str] = {}
-
-
-class Lowering:
-    """What a sugar node's ``lower(b)`` builds: primitives linked to each other and to its ports."""
-
-    def __init__(self, registry: Registry, routine: str, node: str):
-        self.registry = registry
-        self.routine = routine
-        self.node = node
-        self.prims: list[Prim] = []
-        #: The primitive edges into the frontend node enter (default: the first added).
-        self.entry: Prim | None = None
-        #: For loop sugar: the primitive that edges returning from the loop body enter.
-        self.back_entry: Prim | None = None
-
-    def add(self, node_type: type[NodeType] | str, params: dict[str, Any], suffix: str = ""
-            ) -> Prim:
-        """Add a primitive of ``node_type`` with ``params``; returns it for :meth:`link`."""
-        cls = self.registry.get(node_type) if isinstance(node_type, str) else node_type
-        if cls is None:
-            raise LoweringError(f"{self.node}: unknown primitive {node_type!r}")
-        if cls.sugar:
-            raise LoweringError(f"{self.node}: lowered to sugar {cls.type}")
-        impl = cls(cls.Params.model_validate(params), node=self.node, routine=self.routine)
-        problems = impl.prepare(self.registry)
-        if problems:
-            raise LoweringError(f"{self.node}: primitive {cls.type}: {problems}")
-        if any(p.suffix == suffix for p in self.prims):
-            suffix = suffix + str(len(self.prims))
-        prim = Prim(impl, suffix)
-        self.prims.append(prim)
-        if self.entry is None:
-            self.entry = prim
-        return prim
-
-    def add_prepared(self, impl: NodeType, suffix: str = "") -> Prim:
-        """Add a primitive instance that is already prepared (saves parsing twice)."""
-        prim = Prim(impl, suffix)
-        self.prims.append(prim)
-        if self.entry is None:
-            self.entry = prim
-        return prim
-
-    def link(self, prim: Prim, port: str, target: Prim | str) -> None:
-        """Connect ``prim``'s out-``port`` to another primitive or to a frontend out-port."""
-        if port not in prim.impl.port_names():
-            raise LoweringError(f"{self.node}: {prim.impl.type} has no port {port!r}")
-        prim.links[port] = target
-
-    def hidden(self, what: str) -> str:
-        """Name of a hidden variable private to this node (not visible to user code)."""
-        return f"{HIDDEN_PREFIX}{what}.{self.routine}.{self.node}"
-
-
 # --------------------------------------------------------------------------- frontend model
 
 
@@ -183,7 +118,7 @@ class _FRoutine:
     def exits(self) -> list[str]:
         names: list[str] = []
         for n in self.nodes.values():
-            if n.impl is not None and n.impl.op == 2 and n.impl.params.name not in names:
+            if n.impl is not None and n.impl.role is Role.EXIT and n.impl.params.name not in names:
                 names.append(n.impl.params.name)
         return names
 
@@ -605,7 +540,7 @@ class _Compiler:
             if p.kind != "plan":
                 continue
             for nid, n in p.nodes.items():
-                if n.impl is not None and n.impl.op == 2 and n.impl.params.name == "PlanFailure":
+                if n.impl is not None and n.impl.role is Role.EXIT and n.impl.params.name == "PlanFailure":
                     self.err("E_BAD_PARAM", "RoutineExit parameter name: `PlanFailure` is the "
                              "port an invocation of a plan-routine leaves through when no plan "
                              "is found; give this exit another name", p.name, nid)
@@ -698,13 +633,11 @@ class _Compiler:
         """What a planning walk does at plain node ``n`` when the variables of ``state`` are
         known only upon execution (variable → the node that makes it so).
 
-        Mirrors :func:`interpreter.planning.sim_port` on the node's primitives. Returns
-        the state after the node, and when the walk cannot decide which port the node
-        leaves by: the variable it needed (None if it is internal to the node) and why.
+        Takes the port :func:`interpreter.cursor.simulated_port` takes, on the node's
+        primitives. Returns the state after the node, and when the walk cannot decide
+        which port the node leaves by: the variable it needed (None if it is internal
+        to the node) and why.
         """
-        from interpreter.variables import AVAILABLE_UPON_EXECUTION as AUE
-        from interpreter.variables import CannotSimulate
-
         impl = n.impl
         writes = impl.writes() | impl.system_writes()
         killed = {k: v for k, v in state.items() if k not in writes}
@@ -736,32 +669,22 @@ class _Compiler:
                     edge = outs.get(target)
                     if edge is None or edge[1] or target in n.exc:
                         exc.add(port)
-            normal = [p for p in ports if p not in exc]
             try:
-                port = prim.impl.simulate(variables)
+                port, unknown = simulated_port(prim.impl, ports, exc, variables, lenient=True)
             except CannotSimulate as e:
-                if exc and normal:
-                    port = normal[0]
-                elif len(normal) == 1:
-                    src = origin.get(e.variable, self._what(n))
-                    for v in prim.impl.writes() | prim.impl.system_writes():
-                        variables[v] = AUE
-                        origin[v] = src
-                    port = normal[0]
-                else:
-                    v = e.variable
-                    if v in state and not v.startswith(HIDDEN_PREFIX):
-                        return killed, v, state[v]
-                    return killed, None, None
+                v = e.variable
+                if v in state and not v.startswith(HIDDEN_PREFIX):
+                    return killed, v, state[v]
+                return killed, None, None
             except Exception:  # noqa: BLE001 - values the compiler does not know: no verdict
                 return killed, "", None
+            if unknown is not None:
+                src = origin.get(unknown.variable, self._what(n))
+                for v in prim.impl.writes() | prim.impl.system_writes():
+                    origin[v] = src
             for k, v in variables.items():
                 if v is AUE:
                     origin.setdefault(k, self._what(n))
-            if port is None and len(ports) == 1:
-                port = ports[0]
-            if port in exc and normal:
-                port = normal[0]
             target = prim.links.get(port)
             prim = target if isinstance(target, Prim) else None
         after = {k: origin.get(k, self._what(n)) for k, v in variables.items() if v is AUE}
@@ -801,15 +724,15 @@ class _Compiler:
                 for q in normal:
                     meet(outs[q][0], after)
                 continue
-            if n.impl.op == 2:
+            if n.impl.role is Role.EXIT:
                 name = n.impl.params.name
                 old = exits.get(name)
                 exits[name] = dict(st) if old is None else {
                     k: v for k, v in old.items() if k in st}
                 continue
-            if n.impl.op == 3:
+            if n.impl.role is Role.STOP:
                 continue
-            if n.impl.op == 1:
+            if n.impl.role is Role.INVOKE:
                 callee = self.routines.get(n.impl.params.routine)
                 res = None
                 if callee is not None and callee.kind == "routine":
@@ -817,7 +740,7 @@ class _Compiler:
                 for q in normal:
                     meet(outs[q][0], res.get(q, {}) if res is not None else {})
                 continue
-            if n.cls.dynamic_ports == "options":  # PlannerSelect: the planner's own choice
+            if n.cls.plan_choice:  # the planner's own choice
                 for q in normal:
                     meet(outs[q][0], st)
                 continue
@@ -875,7 +798,7 @@ class _Compiler:
             if r.kind != "routine" or r.name not in invoked or r.name in inlined:
                 continue
             work = [n for n in r.nodes.values() if n.cls is not None
-                    and n.cls.entry_for is None and n.cls.op not in (2, 3)]
+                    and n.cls.entry_for is None and n.cls.role not in (Role.EXIT, Role.STOP)]
             motion = [n for n in work if n.cls.motion]
             if len(motion) < 2 or 2 * len(motion) < len(work):
                 continue
@@ -899,7 +822,7 @@ class _Compiler:
         while stack:
             nid = stack.pop()
             n = r.nodes[nid]
-            if n.cls is not None and n.cls.op == 3:
+            if n.cls is not None and n.cls.role is Role.STOP:
                 return f"{n.type} {nid!r}"
             for s in r.succ(nid):
                 if s not in seen:
@@ -1043,8 +966,7 @@ class _Compiler:
         return seen
 
     def lower_routine(self, r: _FRoutine, routines: dict[str, BRoutine]) -> BRoutine:
-        from interpreter.nodes.control import RoutineInvoke
-
+        invoke_type = self.reg.by_role(Role.INVOKE)
         lowered: dict[str, Lowering] = {}
         for n in r.nodes.values():
             b = Lowering(self.reg, r.name, n.id)
@@ -1056,7 +978,7 @@ class _Compiler:
                 sub = f"{r.name}/{n.id}"
                 ports = [p for p in n.ports if p not in n.exc]
                 routines[sub] = self._implicit(r.name, n, sub, ports)
-                inv = b.add(RoutineInvoke, {"routine": sub})
+                inv = b.add(invoke_type, {"routine": sub})
                 for p in ports:
                     inv.links[p] = p
                 inv.links["PlanFailure"] = "PlanFailure"
@@ -1132,9 +1054,8 @@ class _Compiler:
         return impl.port_names()
 
     def _implicit(self, routine: str, n: _FNode, name: str, ports: list[str]) -> BRoutine:
-        from interpreter.nodes.control import PlanRoutineEntry, RoutineExit
-
-        entry = BNode(f"{n.id}/entry", n.id, routine, PlanRoutineEntry(node=n.id, routine=routine))
+        entry_type, exit_type = self.reg.entry("plan"), self.reg.by_role(Role.EXIT)
+        entry = BNode(f"{n.id}/entry", n.id, routine, entry_type(node=n.id, routine=routine))
         entry.first = False
         motion = BNode(n.id, n.id, routine, n.impl)
         motion.first = False
@@ -1142,8 +1063,8 @@ class _Compiler:
         nodes = [entry, motion]
         for p in n.impl.port_names():
             if p in ports:
-                ex = BNode(f"{n.id}/exit.{p}", n.id, routine, RoutineExit(
-                    RoutineExit.Params(name=p), node=n.id, routine=routine))
+                ex = BNode(f"{n.id}/exit.{p}", n.id, routine, exit_type(
+                    exit_type.Params(name=p), node=n.id, routine=routine))
                 ex.first = False
                 motion.next[p] = ex
                 nodes.append(ex)

@@ -22,13 +22,61 @@ import os
 import time
 from collections import deque
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import BaseModel, Field, TypeAdapter
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+
+class RunError(BaseModel):
+    """Why a run failed or was aborted (docs/language.md §8 `error`)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    code: str = Field(..., description="Stable code, e.g. `E_UNHANDLED_EXCEPTION`, `E_ABORTED`.")
+    routine: str | None = Field(None, description="Routine the error happened in, if any.")
+    node: str | None = Field(None, description="Node id the error happened at, if any.")
+    message: str = Field("", description="What went wrong, for people.")
+
+
+class PlanOptionFailure(BaseModel):
+    """Why one option of a PlannerSelect cannot be planned (none of them could)."""
+
+    model_config = ConfigDict(extra="allow")
+
+    select: str | None = Field(None, description="Id of the PlannerSelect node of the option.")
+    option: str = Field("", description="The option (out-port) of that PlannerSelect.")
+    path: list[str] = Field([], description=(
+        "The options chosen from the first PlannerSelect of the plan-routine to this one."))
+    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
+    routine: str | None = Field(None, description="Routine of that node.")
+    constraint: str = Field("", description=(
+        "The constraint that could not be met; `not_tried` when the plan budget ran out first."))
+    message: str = Field("", description="Why this option has no plan, for people.")
+
+
+class PlanFailure(BaseModel):
+    """Why the planner found no plan for an invocation of a plan-routine."""
+
+    model_config = ConfigDict(extra="allow")
+
+    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
+    routine: str | None = Field(None, description="Routine of that node.")
+    constraint: str = Field("", description="The constraint that could not be met.")
+    message: str = Field("", description="Why there is no plan, for people.")
+    counts: dict[str, Any] = Field({}, description="Counts the planner gathered while searching.")
+    options: list[PlanOptionFailure] = Field([], description=(
+        "When no option of the routine's PlannerSelects can be planned (`constraint` "
+        "`no_option`, `node` the first PlannerSelect): each option's own reason, one entry "
+        "per path through the PlannerSelects; else empty."))
 
 
 class EventBase(BaseModel):
     """Fields of every event."""
+
+    #: Built with validation, so that fields typed as models (:class:`RunError`,
+    #: :class:`PlanFailure`) hold those models when the emitter passes dicts. Only for
+    #: events emitted a few times per run; the frequent ones skip validation.
+    validated: ClassVar[bool] = False
 
     run_id: str = Field(..., description="The run this event belongs to.")
     seq: int = Field(..., description="Sequence number within the run, from 1, no repeats.")
@@ -71,13 +119,30 @@ class LogEvent(EventBase):
     node: str | None = Field(None, description="Node that logged, if any.")
 
 
+class RunPaused(EventBase):
+    """The run paused before a node (asked to, after a step, or at a breakpoint)."""
+
+    type: Literal["run_paused"] = "run_paused"
+    routine: str | None = Field(None, description="Routine of the node it paused before.")
+    node: str | None = Field(None, description="The node it paused before.")
+    reason: Literal["pause", "step", "breakpoint"] = Field(..., description=(
+        "`pause` (asked), `step` (one node was run), `breakpoint` (the node has one)."))
+
+
+class RunResumed(EventBase):
+    """A paused run goes on."""
+
+    type: Literal["run_resumed"] = "run_resumed"
+
+
 class RunEnded(EventBase):
     """The run ended; the last event of a run."""
 
     type: Literal["run_ended"] = "run_ended"
+    validated: ClassVar[bool] = True
+
     status: Literal["finished", "failed", "stopped"] = Field(..., description="How it ended.")
-    error: dict[str, Any] | None = Field(
-        None, description="`{code, routine, node, message}` when it failed.")
+    error: RunError | None = Field(None, description="Why it failed; None when it did not.")
 
 
 class PlanningStarted(EventBase):
@@ -94,6 +159,8 @@ class PlanningStarted(EventBase):
 class PlanningFinished(EventBase):
     """The planner finished an invocation: its choices, trajectories, or why it failed."""
 
+    validated: ClassVar[bool] = True
+
     type: Literal["planning_finished"] = "planning_finished"
     routine: str = Field(..., description="The plan-routine.")
     node: str | None = Field(None, description="The RoutineInvoke node invoking it.")
@@ -106,8 +173,8 @@ class PlanningFinished(EventBase):
         "`slot`, `option`, `ik_branch`, trajectory `duration`."))
     trajectories: list[dict[str, Any]] = Field(default_factory=list, description=(
         "`{node, trajectory}` per movement, the trajectory in the wire format."))
-    failure: dict[str, Any] | None = Field(None, description=(
-        "`{node, routine, constraint, message, counts}` when no plan was found."))
+    failure: PlanFailure | None = Field(
+        None, description="Why no plan was found; None when one was.")
 
 
 class WaitingStarted(EventBase):
@@ -153,14 +220,14 @@ class PreplanPosition(EventBase):
     reason: str = Field("", description="Why it waits or was reset.")
 
 
-Event = Annotated[NodeEntered | NodeLeft | VariableChanged | LogEvent | RunEnded
-                  | PlanningStarted | PlanningFinished | WaitingStarted | WaitingFinished
+Event = Annotated[NodeEntered | NodeLeft | VariableChanged | LogEvent | RunPaused
+                  | RunResumed | RunEnded | PlanningStarted | PlanningFinished | WaitingStarted | WaitingFinished
                   | RobotProgress | PreplanPosition,
                   Field(discriminator="type")]
 #: Validates/parses any event (e.g. ``EVENT_ADAPTER.validate_python(d)``).
 EVENT_ADAPTER: TypeAdapter = TypeAdapter(Event)
 EVENT_TYPES: tuple[type[EventBase], ...] = (NodeEntered, NodeLeft, VariableChanged, LogEvent,
-                                            RunEnded, PlanningStarted, PlanningFinished,
+                                            RunPaused, RunResumed, RunEnded, PlanningStarted, PlanningFinished,
                                             WaitingStarted, WaitingFinished, RobotProgress,
                                             PreplanPosition)
 
@@ -228,8 +295,8 @@ class EventBus:
         if not self._subs:
             return None
         self._seq += 1
-        ev = cls.model_construct(run_id=self.run_id, seq=self._seq,
-                                 t=self._clock() - self._t0, **fields)
+        data = {"run_id": self.run_id, "seq": self._seq, "t": self._clock() - self._t0, **fields}
+        ev = cls.model_validate(data) if cls.validated else cls.model_construct(**data)
         for q in self._subs:
             q.offer(ev)
         return ev

@@ -27,9 +27,21 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from interpreter.backend import BackendProgram, BNode
-from interpreter.events import EventBus, LogEvent, NodeEntered, NodeLeft, RunEnded, VariableChanged
+from interpreter.cursor import STOPPED, At, Cursor, Unwired
+from interpreter.events import (
+    EventBus,
+    LogEvent,
+    NodeEntered,
+    NodeLeft,
+    RunEnded,
+    RunError,
+    RunPaused,
+    RunResumed,
+    VariableChanged,
+)
 from interpreter.expressions import ExpressionError
-from interpreter.registry import NodeError
+from interpreter.faults import Faults
+from interpreter.nodekit import NodeError
 from interpreter.variables import HIDDEN_PREFIX, initial_variables, user_view
 
 YIELD_EVERY = 1024
@@ -46,37 +58,31 @@ OVERRUN_FACTOR = 1.2
 OVERRUN_SLACK_S = float(os.environ.get("KILOBOT_OVERRUN_SLACK_S", "0.5"))
 """…plus this many seconds, else it is stopped and reported as timed out (MoveIt's rule).
 
-``KILOBOT_OVERRUN_SLACK_S`` changes it, e.g. for a robot controller that confirms late or a
-simulation sharing an overloaded machine with other work."""
+The rule is counted from the robot's last progress notification, on what remains of the
+trajectory: a robot that reports where it is along it (as the simulated one does) is
+behind only when it stops reporting, not when a busy machine slows it down.
+``KILOBOT_OVERRUN_SLACK_S`` changes the slack, e.g. for a controller that confirms late."""
 
 
-def execution_budget(params: Any, time_scale: float) -> float | None:
-    """Wall seconds an ``execute_trajectory`` call may take: duration × time_scale × 1.2 + 0.5.
-
-    None when ``params`` is not a trajectory with a readable duration.
-    """
+def _duration(params: Any) -> float | None:
     try:
         duration = float(params["points"][-1]["t"])
     except (KeyError, IndexError, TypeError, ValueError):
         return None
-    if not duration >= 0 or duration == float("inf"):
+    return duration if duration >= 0 and duration != float("inf") else None
+
+
+def execution_budget(params: Any, time_scale: float, done_s: float = 0.0) -> float | None:
+    """Wall seconds an ``execute_trajectory`` call may take: duration × time_scale × 1.2 + 0.5
+    (of what remains after ``done_s`` seconds of the trajectory; at least the slack).
+
+    None when ``params`` is not a trajectory with a readable duration.
+    """
+    duration = _duration(params)
+    if duration is None:
         return None
-    return duration * max(time_scale, 0.0) * OVERRUN_FACTOR + OVERRUN_SLACK_S
-
-
-@dataclass
-class RunError:
-    """Why a run failed: code, where, what."""
-
-    code: str
-    routine: str | None
-    node: str | None
-    message: str
-
-    def to_json(self) -> dict[str, Any]:
-        """``{"code", "routine", "node", "message"}``."""
-        return {"code": self.code, "routine": self.routine, "node": self.node,
-                "message": self.message}
+    rest = max(0.0, duration - done_s)
+    return rest * max(time_scale, 0.0) * OVERRUN_FACTOR + OVERRUN_SLACK_S
 
 
 @dataclass
@@ -110,8 +116,15 @@ class Interpreter:
 
     def __init__(self, program: BackendProgram, services: Any = None, *, run_id: str = "run",
                  bus: EventBus | None = None, max_steps: int | None = None,
-                 time_scale: float = 1.0, cell: Any = None):
+                 time_scale: float = 1.0, cell: Any = None, faults: Faults | None = None,
+                 breakpoints: Any = ()):
         self.program = program
+        #: Faults injected on purpose (interpreter.faults); None: none.
+        self.faults = faults if faults else None
+        #: Called when a ``drop`` fault fires (the simulated gripper loses what it holds).
+        self.on_drop: Any = None
+        #: (routine, node) → how often the run left that node by that exception port.
+        self.exceptions_taken: dict[tuple[str, str, str], int] = {}
         #: Anything with ``await call(srv_id, method, params, timeout_s) -> dict``.
         self.services = services
         self.bus = bus or EventBus(run_id)
@@ -123,8 +136,17 @@ class Interpreter:
         #: What the last exception port was taken for (set by nodes).
         self.exception = ""
         self.node: BNode | None = None
-        self.stack: list[BNode] = []
+        #: Where the program is: the node and the invocations it is inside.
+        self.cursor = Cursor(program, program.main.entry)
+        self.stack: list[BNode] = self.cursor.stack
         self.robot = {"motion_s": 0.0, "trajectories": 0}
+        #: The plan motion nodes follow (:class:`interpreter.planning.PlanContext`; None: this
+        #: interpreter does not plan).
+        self.planning: Any = None
+        #: Objects picked so far (MoveToPick).
+        self.picked_count = 0
+        #: Objects placed so far (PlaceObject), including those taken away since.
+        self.placed_count = 0
         #: Whether to plan ahead (used by planning subclasses).
         self.preplan = True
         #: Plan-routine invocation records (filled by planning subclasses; docs/language.md §6).
@@ -134,6 +156,9 @@ class Interpreter:
         self.observer: Any = None
         self._ctl = False
         self._paused = False
+        self._pause_reason = "pause"
+        self._breakpoints: frozenset[str] = frozenset()
+        self.set_breakpoints(breakpoints)
         self._stop = False
         self._grant = 0
         self._wake = asyncio.Event()
@@ -153,18 +178,38 @@ class Interpreter:
     def pause(self) -> None:
         """Pause before the next node (a node already running finishes first)."""
         self._paused = True
+        self._pause_reason = "pause"
         self._ctl = True
 
     def resume(self) -> None:
-        """Continue after :meth:`pause` or :meth:`step`."""
+        """Continue after :meth:`pause`, :meth:`step` or a breakpoint."""
         self._paused = False
-        self._ctl = self._stop
+        self._ctl = self._stop or bool(self._breakpoints)
         self._wake.set()
+
+    def set_breakpoints(self, nodes: Any) -> None:
+        """Pause before entering any of ``nodes`` (node ids, or ``routine/node``)."""
+        self._breakpoints = frozenset(str(n) for n in nodes or ())
+        if self._breakpoints:
+            self._ctl = True
+
+    @property
+    def breakpoints(self) -> list[str]:
+        """The nodes the run pauses before."""
+        return sorted(self._breakpoints)
+
+    def _at_breakpoint(self) -> bool:
+        cur = self.cursor
+        node = cur.node
+        return cur.left and node.first and (
+            node.source in self._breakpoints or f"{node.routine}/{node.source}" in self._breakpoints)
 
     def step(self) -> None:
         """Run exactly one more node, then stay paused (pauses a running program first)."""
         if self._paused:
             self._grant += 1
+        else:
+            self._pause_reason = "pause"
         self._paused = True
         self._ctl = True
         self._wake.set()
@@ -184,8 +229,8 @@ class Interpreter:
         """
         if self._fault is None:
             node = self.node
-            self._fault = RunError(code, getattr(node, "routine", None),
-                                   getattr(node, "source", None), message)
+            self._fault = RunError(code=code, routine=getattr(node, "routine", None),
+                                   node=getattr(node, "source", None), message=message)
         self.stop()
 
     def _on_service_event(self, event: Any) -> None:
@@ -203,15 +248,28 @@ class Interpreter:
         return self._paused
 
     async def _control(self) -> None:
+        if not self._paused and self._breakpoints and self._at_breakpoint():
+            self._paused, self._pause_reason = True, "breakpoint"
+        reason = self._pause_reason
+        announced = False
         while True:
             if self._stop:
                 raise _Stopped
             if not self._paused:
-                self._ctl = False
+                self._ctl = bool(self._breakpoints)
+                if announced and self.bus.active:
+                    self.bus.emit(RunResumed)
                 return
             if self._grant > 0:
                 self._grant -= 1
+                self._pause_reason = "step"
                 return
+            if not announced:
+                announced = True
+                node = self.cursor.node
+                if self.bus.active:
+                    self.bus.emit(RunPaused, routine=node.routine, node=node.source,
+                                  reason=reason)
             self._wake.clear()
             await self._wake.wait()
 
@@ -222,6 +280,12 @@ class Interpreter:
         self.vars[name] = value
         if self.bus.active and not name.startswith(HIDDEN_PREFIX):
             self.bus.emit(VariableChanged, name=name, value=value)
+
+    def plan_choice(self, impl: Any) -> str:
+        """The option a PlannerSelect takes: the plan's choice (without a planner, the first)."""
+        if self.planning is None:
+            return impl.params.options[0]
+        return self.planning.choice(impl)
 
     def log(self, level: str, message: str, node: Any = None) -> None:
         """Publish a ``log`` event."""
@@ -244,6 +308,8 @@ class Interpreter:
             from interpreter.rpc import ServiceError
 
             raise ServiceError("unknown_service", "no services are connected", srv_id, method)
+        if self.faults is not None:
+            self._inject(srv_id, method)
         self._used.setdefault(srv_id, set()).add(method)
         if method == "set_digital_output" and isinstance(params, dict):
             port, value = params.get("port"), params.get("value")
@@ -253,6 +319,29 @@ class Interpreter:
             return await self._execute(params, timeout_s, on_progress)
         return await self.services.call(srv_id, method, params, timeout_s)
 
+    def _inject(self, srv_id: str, method: str) -> None:
+        """Raise the ``error`` / ``timeout`` a fault at this node or service asks for."""
+        from interpreter.rpc import ServiceError, ServiceTimeout
+
+        assert self.faults is not None
+        node = self.node
+        routine, source = (node.routine, node.source) if node is not None else (None, None)
+        spec = self.faults.fire(("error", "timeout"), routine, source, srv_id)
+        if spec is None:
+            return
+        where = f"node {spec.node!r}" if spec.node else f"service {spec.service!r}"
+        if spec.kind == "timeout":
+            raise ServiceTimeout("timeout", f"injected fault at {where}: no answer", srv_id,
+                                 method)
+        raise ServiceError("injected", f"injected fault at {where}: the call failed", srv_id,
+                           method)
+
+    def _inject_drop(self, node: BNode) -> None:
+        if self.faults is not None and self.faults.fire(("drop",), node.routine, node.source):
+            if self.on_drop is None:
+                raise NodeError("E_FAULT", "a `drop` fault needs the simulated cell")
+            self.on_drop()
+
     async def _execute(self, params: dict[str, Any], timeout_s: float,
                        on_progress: Any = None) -> dict[str, Any]:
         """Execute a trajectory; one not confirmed within its budget is stopped (timeout)."""
@@ -261,19 +350,53 @@ class Interpreter:
         budget = execution_budget(params, self.time_scale)
         limit = timeout_s if budget is None else min(timeout_s, budget)
         self._robot_stopped = None
+        loop = asyncio.get_running_loop()
+        t0 = loop.time()
+        seen = {"wall": t0, "t": 0.0, "reports": 0}
+
+        def progress(p: Any) -> None:
+            if isinstance(p, dict) and isinstance(p.get("t"), (int, float)):
+                seen["wall"], seen["t"] = loop.time(), float(p["t"])
+                seen["reports"] += 1
+            if on_progress is not None:
+                on_progress(p)
+
+        call = asyncio.ensure_future(self.services.call(
+            "robot", "execute_trajectory", params, timeout_s, on_progress=progress))
+        def deadline() -> float:
+            at = t0 + limit
+            if budget is not None and seen["reports"]:
+                # the rule again, on what remains from where the robot last said it was
+                rest = execution_budget(params, self.time_scale, seen["t"])
+                assert rest is not None
+                at = min(max(at, seen["wall"] + rest), t0 + timeout_s)
+            return at
+
         try:
-            extra = {"on_progress": on_progress} if on_progress is not None else {}
-            result = await self.services.call("robot", "execute_trajectory", params, limit,
-                                              **extra)
+            while not call.done():
+                wait = deadline() - loop.time()
+                if wait <= 0:
+                    raise ServiceTimeout("timeout", "", "robot", "execute_trajectory")
+                await asyncio.wait({call}, timeout=wait)
+            result = call.result()
         except ServiceTimeout:
+            call.cancel()
             await self.stop_robot()
-            why = (f"not confirmed within {limit:.3g} s (duration × time scale × "
-                   f"{OVERRUN_FACTOR:g} + {OVERRUN_SLACK_S:g} s)" if budget is not None
-                   and budget <= timeout_s else f"not confirmed within {limit:g} s")
-            raise ServiceTimeout("timeout", f"trajectory {why}: overrun, the robot was stopped",
-                                 "robot", "execute_trajectory") from None
+            if budget is not None and budget <= timeout_s:
+                since = (f"last reported progress {loop.time() - seen['wall']:.2g} s ago"
+                         if seen["reports"] else "reported no progress")
+                why = (f"the robot did not finish the trajectory in time (it {since}): "
+                       "overrun, the robot was stopped; a controller that confirms late "
+                       "needs a larger KILOBOT_OVERRUN_SLACK_S")
+            else:
+                why = f"the trajectory was not confirmed within {limit:g} s; the robot was stopped"
+            raise ServiceTimeout("timeout", why, "robot", "execute_trajectory") from None
         except asyncio.CancelledError:
+            call.cancel()
             await asyncio.shield(self.stop_robot())
+            raise
+        except BaseException:
+            call.cancel()
             raise
         self.robot["trajectories"] += 1
         if isinstance(result, dict) and isinstance(result.get("t"), (int, float)):
@@ -420,8 +543,8 @@ class Interpreter:
             except asyncio.CancelledError:
                 raise
             except Exception as e:  # noqa: BLE001 - a service fault ends the run, named
-                raise _Ended("failed", RunError("E_SERVICE", None, None,
-                                                f"cannot read the robot's joints: {e}")) from None
+                raise _Ended("failed", RunError(
+                    code="E_SERVICE", message=f"cannot read the robot's joints: {e}")) from None
             finally:
                 self._in_await = False
             await self._loop()
@@ -442,41 +565,75 @@ class Interpreter:
             status, error = "failed", self._fault
         safe_state = await self.drive_safe_state() if status != "finished" else []
         wall = time.monotonic() - t0
-        self.bus.emit(RunEnded, status=status, error=error.to_json() if error else None)
+        self.bus.emit(RunEnded, status=status, error=error.model_dump() if error else None)
         return Outcome(status, error, self.steps, wall,
                        user_view(self.vars, self.program.builtins), dict(self.robot),
                        safe_state)
 
     def _fail(self, node: BNode, code: str, message: str) -> _Ended:
-        return _Ended("failed", RunError(code, node.routine, node.source, message))
+        return _Ended("failed", RunError(code=code, routine=node.routine, node=node.source, message=message))
+
+    # -- the graph cursor's visitor (interpreter.cursor) -----------------------------------
+
+    def passing(self, node: BNode) -> None:
+        """The program passes a control-flow node: counted, observed and announced like
+        every node (the loop does the same, inline, for the nodes it runs)."""
+        steps = self.steps + 1
+        if self.max_steps is not None and steps > self.max_steps:
+            raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} reached "
+                             f"(at {node.impl.type} {node.source!r})")
+        self.steps = steps
+        self.node = node
+        if self.observer is not None:
+            self.observer(node)
+        if self.cursor.left and node.first and self.bus.active:
+            self.bus.emit(NodeEntered, routine=node.routine, node=node.source, step=steps)
+
+    def returned(self, invoker: BNode, port: str) -> None:
+        """An exit returned to ``invoker``, which the cursor left by ``port``."""
+        if self.cursor.left and self.bus.active:
+            self.bus.emit(NodeLeft, routine=invoker.routine, node=invoker.source,
+                          port=invoker.report[port])
 
     async def _loop(self) -> None:
-        routines = self.program.routines
-        node: BNode = self.program.main.entry
-        stack = self.stack
+        cur = self.cursor
         bus = self.bus
         max_steps = self.max_steps if self.max_steps is not None else float("inf")
+        NODE, PLAN, PASSED = At.NODE, At.PLAN, At.PASSED  # noqa: N806 - hot loop locals
+        faults = self.faults
         steps = self.steps
-        left = True  # the previous transition left a frontend node (or called/returned)
+        next_yield = steps + YIELD_EVERY
+        settle = True  # the cursor may be at a control-flow node: let it settle first
+        at = NODE
+        left = True  # cur.left, kept in a local on the hot path
         while True:
-            steps += 1
-            self.steps = steps
-            if steps > max_steps:
-                self.steps = steps - 1
-                raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} reached "
-                                 f"(at {node.impl.type} {node.source!r})")
             if self._ctl:
                 await self._control()
-            elif not steps % YIELD_EVERY:
+            elif steps >= next_yield:
+                next_yield = steps + YIELD_EVERY
                 await asyncio.sleep(0)
+            if settle:
+                try:
+                    at = cur.settle(self, single=self._ctl)
+                except Unwired as e:
+                    raise self._unwired(e) from None
+                steps = self.steps  # the nodes it passed count
+                left = cur.left
+                if at is PASSED:
+                    continue
+            node = cur.node
+            steps += 1
+            if steps > max_steps:
+                raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} "
+                                 f"reached (at {node.impl.type} {node.source!r})")
+            self.steps = steps
             self.node = node
             if self.observer is not None:
                 self.observer(node)
             if left and node.first and bus.active:
                 bus.emit(NodeEntered, routine=node.routine, node=node.source, step=steps)
-            op = node.op
             try:
-                if op == 0:
+                if at is NODE:
                     if node.is_async:
                         self.exception = ""
                         self._in_await = True
@@ -486,29 +643,22 @@ class Interpreter:
                             self._in_await = False
                     else:
                         port = node.impl.execute(self)
-                elif op == 1:
-                    callee = routines[node.impl.params.routine]
-                    port = None
-                    if callee.kind == "plan":
-                        self._in_await = True
-                        try:
-                            port = await self.invoke_plan_routine(node)
-                        finally:
-                            self._in_await = False
+                elif at is PLAN:
+                    self._in_await = True
+                    try:
+                        port = await self.invoke_plan_routine(node)
+                    finally:
+                        self._in_await = False
                     if port is None:
-                        stack.append(node)
-                        left = True
-                        node = callee.entry
+                        cur.enter()
+                        settle = True
                         continue
-                elif op == 2:
-                    port = node.impl.params.name
-                    if not stack:
-                        if bus.active:
-                            bus.emit(NodeLeft, routine=node.routine, node=node.source, port=port)
-                        raise _Ended("finished")
-                    node = stack.pop()
-                else:
+                elif cur.end == STOPPED:
                     node.impl.execute(self)  # Stop: raises for status failed
+                    raise _Ended("finished")
+                else:
+                    if bus.active:
+                        bus.emit(NodeLeft, routine=node.routine, node=node.source, port=cur.end)
                     raise _Ended("finished")
             except ExpressionError as e:
                 raise self._fail(node, "E_EXPRESSION", f"{node.impl.type} {node.source!r}: "
@@ -521,21 +671,41 @@ class Interpreter:
             except Exception as e:  # noqa: BLE001 - a fault in a node ends the run, named
                 raise self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r}: "
                                  f"{type(e).__name__}: {e}") from None
-            nxt = node.next.get(port, _MISSING)
-            left = port in node.last_ports
+            if faults is not None:
+                self._inject_drop(node)
+            nxt = node.fast.get(port)
+            if nxt is not None:
+                # Cursor.take, inlined for the hot path: a normal port to a node that runs
+                cur.node = nxt
+                cur.left = left = port in node.last_ports
+                settle = False
+            else:
+                try:
+                    settle = cur.take(port)
+                except Unwired as e:
+                    raise self._unwired(e) from None
+                left = cur.left
+                if left and port in node.exception_ports:
+                    key = (node.routine, node.source, node.report[port])
+                    self.exceptions_taken[key] = self.exceptions_taken.get(key, 0) + 1
+            at = NODE
             if left and bus.active:
                 bus.emit(NodeLeft, routine=node.routine, node=node.source,
                          port=node.report[port])
-            if nxt is None or nxt is _MISSING:
-                shown = node.report.get(port, port)
-                why = f": {self.exception}" if self.exception else ""
-                if nxt is _MISSING:
-                    raise self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r} "
-                                     f"returned unknown port {port!r}")
-                raise self._fail(node, "E_UNHANDLED_EXCEPTION",
-                                 f"{node.source!r} left through exception port {shown!r}, "
-                                 f"which is not wired{why}")
-            node = nxt
+
+    def _unwired(self, e: Unwired) -> _Ended:
+        node, port = e.node, e.port
+        if not e.known:
+            return self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r} "
+                              f"returned unknown port {port!r}")
+        if port in node.last_ports and self.bus.active:
+            self.bus.emit(NodeLeft, routine=node.routine, node=node.source,
+                          port=node.report[port])
+        shown = node.report.get(port, port)
+        why = f": {self.exception}" if self.exception else ""
+        return self._fail(node, "E_UNHANDLED_EXCEPTION",
+                          f"{node.source!r} left through exception port {shown!r}, "
+                          f"which is not wired{why}")
 
 
-_MISSING: Any = object()
+

@@ -31,8 +31,9 @@ from typing import Any, cast
 import numpy as np
 
 from interpreter.backend import BackendProgram, BNode
+from interpreter.cursor import At, Cursor, Unwired, simulated_port
 from interpreter.expressions import ExpressionError
-from interpreter.registry import NodeError
+from interpreter.nodekit import NodeContext, NodeError, NodeType
 from interpreter.variables import (
     AVAILABLE_UPON_EXECUTION,
     CannotSimulate,
@@ -218,20 +219,30 @@ def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str]) -> PlanS
     if not isinstance(jps, list | tuple) or not jps:
         raise SkeletonError(None, "the robot's joint positions (`jps`) are not known",
                             constraint="bad_input")
-    perception = {}
+    picked = list(_known(variables, "picked_objects") or [])
+    placed = list(_known(variables, "placed_objects") or [])
+    # One object, one place: a camera that sees a held object again does not make it a
+    # second object (the tool holds it); one that sees a placed object again sees where it is
+    # now (a belt may have moved it), so that view replaces the place it was put.
+    held = {o.get("id") for o in picked if isinstance(o, dict)}
+    perception, seen = {}, set()
     for srv in sorted(srv_ids):
         v = _known(variables, perception_var(srv))
+        if isinstance(v, dict) and isinstance(v.get("objects"), list):
+            if held:
+                v = {**v, "objects": [o for o in v["objects"]
+                                      if not (isinstance(o, dict) and o.get("id") in held)]}
+            seen |= {o.get("id") for o in v["objects"] if isinstance(o, dict)}
         if v is not None:
             perception[srv] = v
+    placed = [o for o in placed if not (isinstance(o, dict) and o.get("id") in seen)]
     pallets = {}
     for p in getattr(cell, "pallets", []) or []:
         v = _known(variables, pallet_var(p.name))
         if isinstance(v, dict) and "boxes" in v:  # else the planner starts an empty pallet
             pallets[p.name] = v
     return PlanState(jps=np.array(list(jps), dtype=float), active_tool=int(_known(variables, "active_tool") or 0),
-                     picked=list(_known(variables, "picked_objects") or []),
-                     placed=list(_known(variables, "placed_objects") or []),
-                     perception=perception, pallets=pallets)
+                     picked=picked, placed=placed, perception=perception, pallets=pallets)
 
 
 def state_updates(state: PlanState) -> dict[str, Any]:
@@ -263,37 +274,10 @@ def copy_variables(variables: dict[str, Any]) -> dict[str, Any]:
 # -- walking the routine ---------------------------------------------------------------------
 
 
-def _is_select(impl: Any) -> bool:
-    return impl.type == "PlannerSelect"
-
-
 def sim_port(node: BNode, variables: dict[str, Any], lenient: bool = False) -> str | None:
-    """The port ``simulate`` chooses at a plain node, guessing "no exception".
-
-    When the node reads a value only execution produces and it has exception
-    ports, the first non-exception port is taken (docs/language.md §6); otherwise
-    :class:`CannotSimulate` propagates — unless ``lenient`` (planning walks) and
-    the node has a single non-exception port: then the path goes on and what the
-    node writes becomes unknown (only branches must be decidable to plan).
-    """
-    try:
-        port = node.impl.simulate(variables)
-    except CannotSimulate:
-        normal = [p for p in node.next if p not in node.exception_ports]
-        if node.exception_ports and normal:
-            return normal[0]
-        if lenient and len(normal) == 1:
-            for v in node.impl.writes() | node.impl.system_writes():
-                variables[v] = AVAILABLE_UPON_EXECUTION
-            return normal[0]
-        raise
-    if port is None and len(node.next) == 1:
-        port = next(iter(node.next))
-    if port in node.exception_ports:
-        normal = [p for p in node.next if p not in node.exception_ports]
-        if normal:
-            port = normal[0]
-    return port
+    """The port a walk that does not execute takes at ``node`` (:func:`simulated_port`)."""
+    return simulated_port(node.impl, list(node.next), node.exception_ports, variables,
+                          lenient)[0]
 
 
 def source_type(program: BackendProgram | None, node: BNode) -> str | None:
@@ -341,12 +325,20 @@ class _Walk:
         self.srv_ids: set[str] = set()
         self.planned_by: dict[str, BNode] = {}  # variable → motion node that changes it
 
-    def build(self, node: BNode | None, variables: dict, stack: list[BNode],
-              seen: set[str]) -> list[A.Action]:
+    def build(self, cur: Cursor, variables: dict, seen: set[str]) -> list[A.Action]:
+        """The actions along the path from where ``cur`` is to the end of the routine."""
         actions: list[A.Action] = []
         for _ in range(MAX_WALK):
-            if node is None:
-                raise SkeletonError(None, "the path ends at an unwired port")
+            try:
+                at = cur.settle()
+            except Unwired:
+                raise SkeletonError(None, "the path ends at an unwired port") from None
+            node = cur.node
+            if at is At.END:
+                return actions
+            if at is At.PLAN:
+                raise SkeletonError(node, f"plan-routine {self.top!r} invokes plan-routine "
+                                    f"{cur.callee().name!r}")
             impl = node.impl
             if impl.motion:
                 label = _label(node, self.top, seen)
@@ -368,43 +360,34 @@ class _Walk:
                     if variables.get(v) is not AVAILABLE_UPON_EXECUTION:
                         variables[v] = AVAILABLE_UPON_EXECUTION
                         self.planned_by[v] = node
-                node = node.next.get("next")
-                continue
-            if _is_select(impl):
+                port = "next"
+            elif impl.plan_choice:
                 label = _label(node, self.top, seen)
                 self.labels[label] = node
                 options = {}
                 for opt in impl.params.options:
-                    options[opt] = self.build(node.next.get(opt), copy_variables(variables),
-                                              list(stack), set(seen))
+                    branch = cur.fork()
+                    try:
+                        branch.take(opt)
+                    except Unwired:
+                        raise SkeletonError(None, "the path ends at an unwired port") from None
+                    options[opt] = self.build(branch, copy_variables(variables), set(seen))
                 actions.append(A.Select(label, options=options))
                 return actions
-            if node.op == 1:
-                callee = self.program.routines[impl.params.routine]
-                if callee.kind == "plan":
-                    raise SkeletonError(node, f"plan-routine {self.top!r} invokes plan-routine "
-                                        f"{callee.name!r}")
-                stack.append(node)
-                node = callee.entry
-                continue
-            if node.op == 2:
-                if not stack:
-                    return actions
-                inv = stack.pop()
-                node = inv.next.get(impl.params.name)
-                continue
-            if node.op == 3:
-                return actions
-            self.reads |= impl.reads() - self.written
-            self.written |= impl.writes() | impl.system_writes()
+            else:
+                self.reads |= impl.reads() - self.written
+                self.written |= impl.writes() | impl.system_writes()
+                try:
+                    port = sim_port(node, variables, lenient=True)
+                except CannotSimulate as e:
+                    raise self._unknown(node, e) from None
+                except (NodeError, ExpressionError) as e:
+                    raise self._bad_input(node, e) from None
             try:
-                port = sim_port(node, variables, lenient=True)
-            except CannotSimulate as e:
-                raise self._unknown(node, e) from None
-            except (NodeError, ExpressionError) as e:
-                raise self._bad_input(node, e) from None
-            node = node.next.get(port)
-        raise SkeletonError(node, "the path through the plan-routine does not end (a loop?)")
+                cur.take(port)
+            except Unwired:
+                raise SkeletonError(None, "the path ends at an unwired port") from None
+        raise SkeletonError(cur.node, "the path through the plan-routine does not end (a loop?)")
 
     def _bad_input(self, node: BNode, e: Exception) -> SkeletonError:
         why = e.message if isinstance(e, NodeError | ExpressionError) else str(e)
@@ -433,7 +416,9 @@ def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
     w = _Walk(program, routine)
     walk_vars = copy_variables(variables)
     walk_vars.pop(PLAN_VAR, None)
-    actions = w.build(r.entry.next.get("next"), walk_vars, [], set())
+    start = Cursor(program, r.entry)
+    start.take("next")
+    actions = w.build(start, walk_vars, set())
     try:
         state = plan_state(variables, cell, w.srv_ids)
     except CannotSimulate as e:
@@ -571,47 +556,58 @@ def finish(program: BackendProgram, prep: Prepared, invocation: int,
     cursor = PlanCursor(plan)
     variables = prep.variables
     variables[PLAN_VAR] = cursor
-    path, exit_name = follow(program, program.routines[prep.routine].entry, variables, [])
+    path, exit_name = follow(Cursor(program, program.routines[prep.routine].entry), variables)
     variables.pop(PLAN_VAR, None)
     plan.path, plan.exit, plan.vars_after = path, exit_name, variables
     return plan
 
 
-def follow(program: BackendProgram, node: BNode, variables: dict[str, Any],
-           stack: list[BNode]) -> tuple[list[BNode], str]:
-    """Walk a planned routine from ``node`` with ``simulate`` and the plan in ``PLAN_VAR``.
+class _Path:
+    """Visitor of a plan follower: every node passed, in order."""
+
+    __slots__ = ("nodes",)
+
+    def __init__(self) -> None:
+        self.nodes: list[BNode] = []
+
+    def passing(self, node: BNode) -> None:
+        self.nodes.append(node)
+
+    def returned(self, invoker: BNode, port: str) -> None:
+        pass
+
+
+def follow(cur: Cursor, variables: dict[str, Any]) -> tuple[list[BNode], str]:
+    """Walk a planned routine from where ``cur`` is, with ``simulate`` and the plan in
+    ``PLAN_VAR``; ordinary routines it invokes are walked inline.
 
     Returns the nodes passed (up to and including the routine's exit) and the
-    exit name. ``stack`` holds ordinary-routine invocations inlined so far.
+    exit name (:data:`~interpreter.cursor.STOPPED` at a Stop node).
     """
-    cursor: PlanCursor = variables[PLAN_VAR]
-    path: list[BNode] = []
-    for _ in range(MAX_WALK):
-        path.append(node)
-        impl = node.impl
-        if node.op == 1:
-            stack.append(node)
-            node = program.routines[impl.params.routine].entry
-            continue
-        if node.op == 2:
-            if not stack:
-                return path, impl.params.name
-            node = stack.pop().next.get(impl.params.name)
-        elif node.op == 3:
-            return path, "__stop"
-        elif _is_select(impl):
-            node = node.next.get(cursor.choice(impl))
-        else:
-            node = node.next.get(sim_port(node, variables, lenient=True))
-        if node is None:
-            raise NodeError("E_INTERNAL", "the planned path ends at an unwired port")
+    plan: PlanCursor = variables[PLAN_VAR]
+    path = _Path()
+    try:
+        for _ in range(MAX_WALK):
+            at = cur.settle(path)
+            node = cur.node
+            path.nodes.append(node)
+            if at is At.END:
+                return path.nodes, cur.end or ""
+            if at is At.PLAN:
+                raise NodeError("E_INTERNAL", "a planned routine invokes a plan-routine")
+            if node.impl.plan_choice:
+                cur.take(plan.choice(node.impl))
+            else:
+                cur.take(sim_port(node, variables, lenient=True))
+    except Unwired:
+        raise NodeError("E_INTERNAL", "the planned path ends at an unwired port") from None
     raise NodeError("E_INTERNAL", "the planned path does not end")
 
 
 # -- execution -------------------------------------------------------------------------------
 
 
-async def execute_step(ctx: Any, impl: Any, step: StepPlan) -> None:
+async def execute_step(ctx: NodeContext, impl: NodeType, step: StepPlan) -> None:
     """Execute one planned step: send its trajectory to the robot, then apply its state."""
     from interpreter.events import RobotProgress
     from interpreter.rpc import ServiceError
@@ -636,17 +632,20 @@ async def execute_step(ctx: Any, impl: Any, step: StepPlan) -> None:
                 raise NodeError("E_ROBOT", e.message) from None
             raise NodeError("E_ROBOT", f"the robot did not execute the trajectory: {e.code}: "
                             f"{e.message}") from None
-        planning = getattr(ctx, "planning", None)
+        planning = ctx.planning
         if planning is not None:
             planning.executed.append({"node": impl.node, "routine": impl.routine,
                                       "trajectory": wire})
         if isinstance(res, dict) and res.get("completed") is False:
             raise NodeError("E_ROBOT", "the robot stopped before the end of the trajectory")
-    if impl.type == "MoveToPick":
-        ctx.picked_count = getattr(ctx, "picked_count", 0) + len(step.objects)
-    before = ctx.vars.get("placed_objects")
+    held, placed = ctx.vars.get("picked_objects"), ctx.vars.get("placed_objects")
     apply_state(ctx.set, ctx.vars, step.state_after)
-    after = ctx.vars.get("placed_objects")
+    # counted as growth: both lists also shrink (a part dropped, a pallet cleared)
+    ctx.picked_count += _growth(held, ctx.vars.get("picked_objects"))
+    ctx.placed_count += _growth(placed, ctx.vars.get("placed_objects"))
+
+
+def _growth(before: Any, after: Any) -> int:
     if isinstance(before, list) and isinstance(after, list) and len(after) > len(before):
-        # counted here: placed_objects also shrinks (a pallet cleared, a belt moved on)
-        ctx.placed_count = getattr(ctx, "placed_count", 0) + len(after) - len(before)
+        return len(after) - len(before)
+    return 0

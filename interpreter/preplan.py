@@ -42,6 +42,7 @@ from collections import deque
 from typing import Any, Literal
 
 from interpreter.backend import BNode
+from interpreter.cursor import STOPPED, At, Cursor, Unwired
 from interpreter.events import (
     LogEvent,
     PlanningFinished,
@@ -52,6 +53,7 @@ from interpreter.events import (
 )
 from interpreter.expressions import ExpressionError
 from interpreter.interpreter import Interpreter
+from interpreter.nodekit import NodeError
 from interpreter.planning import (
     MAX_OPTION_PATHS,
     PLAN_VAR,
@@ -69,7 +71,6 @@ from interpreter.planning import (
     sim_port,
 )
 from interpreter.program import DEFAULT_PLAN_BUDGET_S
-from interpreter.registry import NodeError
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, CannotSimulate
 
 #: Nodes the shadow walks past one invocation before it waits (a loop without planning).
@@ -290,8 +291,8 @@ class _Shadow:
     def __init__(self, it: PlanningInterpreter):
         self.it = it
         self.gen = 0
-        self.pc: BNode | None = None
-        self.stack: list[BNode] = []
+        #: Where the shadow is (None: at the end of the program).
+        self.cur: Cursor | None = None
         self.vars: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         #: (routine, invocation) → task producing the Plan, for invocations ahead.
@@ -337,15 +338,13 @@ class _Shadow:
         it = self.it
         self.suspend(reason)
         self.resets += 1
-        self.pc = node
+        self.cur = Cursor(it.program, node, list(it.stack), base=0)
         self.skip = True
-        self.stack = list(it.stack)
         self.vars = copy_variables(it.vars)
         self.counts = dict(it.counts)
-        cur = it.planning.cursor
-        if cur is not None and any(it.program.routines[s.impl.params.routine].kind == "plan"
-                                   for s in self.stack):
-            self.vars[PLAN_VAR] = cur.clone()
+        plan = it.planning.cursor
+        if plan is not None and any(self._plans(s) for s in self.cur.stack):
+            self.vars[PLAN_VAR] = plan.clone()
         self.parked = None
         self.wake.set()
         self._position(node, "reset", reason)
@@ -359,6 +358,31 @@ class _Shadow:
     def _park(self, reason: str, node: BNode | None = None) -> None:
         self.parked = reason
         self._position(node, "waiting", reason)
+
+    @property
+    def pc(self) -> BNode | None:
+        """The node the shadow is at (None: at the end)."""
+        return self.cur.node if self.cur is not None else None
+
+    def _plans(self, invoker: BNode) -> bool:
+        return self.it.program.routines[invoker.impl.params.routine].kind == "plan"
+
+    def _go(self, port: str) -> None:
+        """Leave the node the shadow is at by ``port`` (an unwired port: the path ends)."""
+        assert self.cur is not None
+        try:
+            self.cur.take(port)
+        except Unwired:
+            self.cur = None
+
+    # cursor visitor: every node passed is predicted for the real program
+
+    def passing(self, node: BNode) -> None:
+        self._append(node)
+
+    def returned(self, invoker: BNode, port: str) -> None:
+        if self._plans(invoker):
+            self.vars.pop(PLAN_VAR, None)
 
     def _append(self, node: BNode) -> None:
         self.appended += 1
@@ -413,46 +437,36 @@ class _Shadow:
         self._park(f"cannot plan ahead: {reason}", node)
 
     async def advance(self, gen: int) -> None:
-        it = self.it
-        routines = it.program.routines
         walked = 0
         while gen == self.gen:
-            node = self.pc
-            if node is None:
+            cur = self.cur
+            if cur is None:
                 return self._park("end")
-            impl = node.impl
-            op = node.op
-            if op == 1:
-                callee = routines[impl.params.routine]
-                if callee.kind == "plan":
-                    if len(self.cache) >= it.lookahead:
-                        return self._park("lookahead", node)
-                    if not await self._plan_ahead(node, callee.name, gen):
-                        return
-                    walked = 0
-                    continue
-                self._append(node)
-                self.stack.append(node)
-                self.pc = callee.entry
-                continue
-            if op == 2:
-                self._append(node)
-                if not self.stack:
-                    self.pc = None
-                    return self._park("end")
-                inv = self.stack.pop()
-                if routines[inv.impl.params.routine].kind == "plan":
-                    self.vars.pop(PLAN_VAR, None)
-                self.pc = inv.next.get(impl.params.name)
-                continue
-            if op == 3:
-                return self._park("end", node)
             try:
-                if impl.type == "PlannerSelect":
-                    cur = self.vars.get(PLAN_VAR)
-                    if cur is None:
+                at = cur.settle(self)
+            except Unwired:
+                self.cur = None
+                return self._park("end")
+            node = cur.node
+            if at is At.END:
+                if cur.end != STOPPED:
+                    self._append(node)
+                self.cur = None
+                return self._park("end", node if cur.end == STOPPED else None)
+            if at is At.PLAN:
+                if len(self.cache) >= self.it.lookahead:
+                    return self._park("lookahead", node)
+                if not await self._plan_ahead(node, cur.callee().name, gen):
+                    return
+                walked = 0
+                continue
+            impl = node.impl
+            try:
+                if impl.plan_choice:
+                    plan = self.vars.get(PLAN_VAR)
+                    if plan is None:
                         raise CannotSimulate(PLAN_VAR)
-                    port = cur.choice(impl)
+                    port = plan.choice(impl)
                 else:
                     port = sim_port(node, self.vars)
             except CannotSimulate as e:
@@ -463,7 +477,7 @@ class _Shadow:
             for v in impl.writes() | impl.system_writes():
                 if self.vars.get(v) is AVAILABLE_UPON_EXECUTION:
                     self.aue_at[v] = self.appended - 1
-            self.pc = node.next.get(port)
+            self._go(port)
             walked += 1
             if walked >= MAX_AHEAD_STEPS:
                 return self._park("look-ahead step limit", self.pc)
@@ -512,9 +526,12 @@ class _Shadow:
             self.vars = plan.vars_after
             for nd in plan.path:
                 self._append(nd)
-            self.pc = node.next.get(plan.exit) if plan.exit != "__stop" else None
+            if plan.exit == STOPPED:
+                self.cur = None
+            else:
+                self._go(plan.exit)
         else:
-            self.pc = node.next.get("PlanFailure")
+            self._go("PlanFailure")
         return True
 
 
@@ -557,10 +574,6 @@ class PlanningInterpreter(Interpreter):
         self.planning = PlanContext()
         #: Invocations so far per plan-routine.
         self.counts: dict[str, int] = {}
-        #: Objects picked so far (MoveToPick).
-        self.picked_count = 0
-        #: Objects placed so far (PlaceObject), including those taken away since.
-        self.placed_count = 0
         #: Seconds spent building the planner before the run started.
         self.planner_warm_s = 0.0
         self._shadow: _Shadow | None = None
@@ -584,12 +597,6 @@ class PlanningInterpreter(Interpreter):
 
         _Bound.__name__ = cls.__name__
         return _Bound
-
-    # -- ctx additions -------------------------------------------------------------------
-
-    def plan_choice(self, impl: Any) -> str:
-        """The option the planner chose at a PlannerSelect node."""
-        return self.planning.choice(impl)
 
     # -- lifecycle -----------------------------------------------------------------------
 
@@ -721,6 +728,26 @@ class PlanningInterpreter(Interpreter):
         task.add_done_callback(self._tasks.discard)
         return await task
 
+    def _injected_failure(self, node: BNode, routine: str, n: int) -> Plan | None:
+        """The failed plan a ``plan_failure`` fault at this invocation asks for (None: none)."""
+        if self.faults is None:
+            return None
+        inside = [(b.routine, b.source) for b in self.program.routines[routine].nodes
+                  if b.first and b.source != node.source]
+        hit = self.faults.plan_failure(node.routine, node.source, inside)
+        if hit is None:
+            return None
+        plan = failed(routine, n, {}, None, "injected",
+                      f"injected fault: no plan (plan_failure at {hit[1]!r})")
+        assert plan.failure is not None
+        plan.failure["node"], plan.failure["routine"] = hit[1], hit[0]
+        bus = self.bus
+        if bus.active:
+            bus.emit(PlanningFinished, routine=routine, node=node.source, invocation=n,
+                     preplanned=False, ok=False, planning_s=0.0, steps=[], trajectories=[],
+                     failure=plan.failure)
+        return plan
+
     async def invoke_plan_routine(self, node: BNode) -> str | None:
         """Use the plan made ahead if its inputs equal the variables, else plan now.
 
@@ -736,7 +763,15 @@ class PlanningInterpreter(Interpreter):
         plan: Plan | None = None
         preplanned = hit = False
         sh = self._shadow
-        if sh is not None:
+        injected = self._injected_failure(node, routine, n)
+        if injected is not None:
+            if sh is not None:
+                task = sh.cache.pop((routine, n), None)
+                if task is not None:
+                    task.cancel()
+                sh.suspend("injected fault")
+            plan = injected
+        elif sh is not None:
             task = sh.cache.pop((routine, n), None)
             if task is not None:
                 preplanned = True

@@ -1,10 +1,8 @@
-"""Node types and functors: their base classes, the registry and the catalog.
+"""The registry of node types and functors, and the catalog.
 
-A node type is defined once: a pydantic parameter model (its field
-descriptions are the help the editor shows) and a :class:`NodeType` subclass
-declaring family, ports, where it is allowed, and its behaviour —
-``execute(ctx)`` and ``simulate(vars)`` for backend primitives, ``lower(b)``
-for sugar that the compiler replaces by primitives. Family modules live in
+Node types are defined with the node kit (:mod:`interpreter.nodekit`: base
+classes, ports, roles, the lowering builder); the registry only registers
+them and answers lookups, by name or by role. Family modules live in
 :mod:`interpreter.nodes`; each exposes ``NODE_TYPES`` and ``FUNCTORS``, and
 :func:`default_registry` registers every such module it finds, so adding a
 family (motion, picking…) needs no edit here or in the compiler.
@@ -15,191 +13,20 @@ palette, parameter forms, ``docs/nodes.md`` and the JSON schemas come from it.
 
 from __future__ import annotations
 
-import builtins
 import importlib
 import inspect
 import pkgutil
 from collections.abc import Iterable
-from dataclasses import dataclass
 from functools import cache
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel
 
-if TYPE_CHECKING:
-    from interpreter.compiler import Lowering
+from interpreter.nodekit import Functor, NodeType, Role
 
 CATALOG_VERSION = 1
 ALLOWED_IN = ("any", "plan", "routine", "entry")
 DYNAMIC_PORTS = (None, "routine_exits", "options")
-
-
-@dataclass(frozen=True, slots=True)
-class Port:
-    """An out-port: its name and whether it is an exception port (may stay unwired)."""
-
-    name: str
-    exception: bool = False
-
-
-class NoParams(BaseModel):
-    """No parameters."""
-
-    model_config = ConfigDict(extra="forbid")
-
-
-class Params(BaseModel):
-    """Base of parameter models: unknown parameters are errors."""
-
-    model_config = ConfigDict(extra="forbid")
-
-
-class NodeError(Exception):
-    """A fault while executing a node: ends the run as ``failed`` with ``code``."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
-        self.message = message
-
-
-class NodeType:
-    """Base class of node types. Subclasses set the class attributes and override methods.
-
-    An instance is one node of a compiled program: ``self.params`` is its
-    validated parameter model, ``self.node`` / ``self.routine`` name it.
-    """
-
-    #: Type name used in program files.
-    type: ClassVar[str] = ""
-    #: Family: control, variables, services, motion…
-    family: ClassVar[str] = ""
-    #: Title shown in the palette (defaults to the type name).
-    title: ClassVar[str] = ""
-    #: Parameter model.
-    #: (`builtins.type`: the class attribute `type` above shadows the builtin here.)
-    Params: ClassVar[builtins.type[BaseModel]] = NoParams
-    #: Out-ports (static); see :attr:`dynamic_ports`.
-    ports: ClassVar[tuple[Port, ...]] = ()
-    #: ``routine_exits`` (RoutineInvoke) or ``options`` (PlannerSelect): ports from params.
-    dynamic_ports: ClassVar[Literal["routine_exits", "options"] | None] = None
-    #: ``any``, ``plan`` (plan-routines only), ``routine`` (ordinary routines only), ``entry``.
-    allowed_in: ClassVar[str] = "any"
-    #: Sugar: replaced by primitives in the compiler (:meth:`lower`).
-    sugar: ClassVar[bool] = False
-    #: A motion node (planned inside plan-routines).
-    motion: ClassVar[bool] = False
-    #: ``execute`` is a coroutine function.
-    is_async: ClassVar[bool] = False
-    #: For loop sugar (Repeat): the port whose paths return into the node.
-    loop_port: ClassVar[str | None] = None
-    #: Interpreter operation: 0 plain, 1 invoke, 2 routine exit, 3 stop.
-    op: ClassVar[int] = 0
-    #: Entry nodes: the routine kind they start (``routine`` or ``plan``); None otherwise.
-    entry_for: ClassVar[str | None] = None
-
-    __slots__ = ("params", "node", "routine")
-
-    def __init__(self, params: BaseModel | None = None, *, node: str = "", routine: str = ""):
-        #: An instance of the subclass's ``Params`` model (``Any``: each subclass reads its own fields).
-        self.params: Any = params if params is not None else self.Params()
-        self.node = node
-        self.routine = routine
-
-    # -- static information for the compiler ---------------------------------------------
-
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
-        """Parse expressions, resolve functors…; returns ``(code, param, message)`` problems."""
-        return []
-
-    def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
-        """Check parameters against the program's cell (joint count, pallet and tool names…).
-
-        ``cell`` is a :class:`planner.cell.Cell`; returns ``(code, param, message)`` problems.
-        """
-        return []
-
-    def reads(self) -> set[str]:
-        """Variables this node reads (for W_READ_BEFORE_WRITE)."""
-        return set()
-
-    def writes(self) -> set[str]:
-        """Variables the user asks this node to write (built-ins here: E_READONLY_VARIABLE)."""
-        return set()
-
-    def system_writes(self) -> set[str]:
-        """Built-in variables this node maintains (allowed; e.g. Capture → perception)."""
-        return set()
-
-    def services(self) -> set[str]:
-        """Service ids this node calls."""
-        return set()
-
-    def port_names(self) -> list[str]:
-        """Static out-port names (dynamic ports are resolved by the compiler)."""
-        return [p.name for p in self.ports]
-
-    # -- behaviour -----------------------------------------------------------------------
-
-    def execute(self, ctx: Any) -> Any:
-        """Run the node; returns the out-port name (a coroutine when ``is_async``)."""
-        raise NotImplementedError
-
-    def simulate(self, variables: dict[str, Any]) -> str | None:
-        """Advance a shadow variable map without side effects; returns the out-port.
-
-        Raises :class:`interpreter.variables.CannotSimulate` when the node reads a
-        value only execution can produce.
-        """
-        raise NotImplementedError
-
-    def lower(self, b: Lowering) -> None:
-        """Sugar only: add the primitives replacing this node to ``b``."""
-        raise NotImplementedError
-
-    def __repr__(self) -> str:
-        return f"{self.type}({self.routine}/{self.node})"
-
-
-class Functor:
-    """A registered Python callable over the variable map, named by FunctorVariableMutation.
-
-    ``kind = "mutation"``: ``__call__(vars) -> dict`` of new values.
-    ``kind = "predicate"``: ``__call__(vars) -> bool`` (FunctorBranch).
-    """
-
-    name: ClassVar[str] = ""
-    kind: ClassVar[Literal["mutation", "predicate"]] = "mutation"
-    Args: ClassVar[type[BaseModel]] = NoParams
-
-    def __init__(self, args: BaseModel):
-        #: An instance of the subclass's ``Args`` model (``Any``: each subclass reads its own fields).
-        self.args: Any = args
-    def prepare(self) -> list[tuple[str, str]]:
-        """Parse expressions in the arguments; returns ``(arg, message)`` problems."""
-        return []
-
-    def simulate(self, variables: dict[str, Any]) -> Any:
-        """Like ``__call__`` on a shadow map; raises CannotSimulate on unknown inputs."""
-        from interpreter.variables import check_simulable
-
-        check_simulable(variables, self.reads())
-        return self(variables)
-
-    def reads(self) -> set[str]:
-        """Variables read."""
-        return set()
-
-    def writes(self) -> set[str]:
-        """Variables written."""
-        return set()
-
-    def system_writes(self) -> set[str]:
-        """Built-in variables written (allowed only here: a user's `writes` may not)."""
-        return set()
-
-    def __call__(self, variables: dict[str, Any]) -> Any:
-        raise NotImplementedError
 
 
 class RegistrationError(ValueError):
@@ -329,6 +156,20 @@ class Registry:
     def node_types(self) -> list[type[NodeType]]:
         """Every registered node type, in registration order."""
         return list(self._types.values())
+
+    def by_role(self, role: Role) -> type[NodeType]:
+        """The primitive node type playing ``role`` (INVOKE, EXIT or STOP), for the compiler."""
+        for cls in self._types.values():
+            if cls.role is role and not cls.sugar:
+                return cls
+        raise LookupError(f"no node type plays role {role.name}")
+
+    def entry(self, kind: str) -> type[NodeType]:
+        """The node type that starts a routine of ``kind`` (``routine`` or ``plan``)."""
+        for cls in self._types.values():
+            if cls.entry_for == kind:
+                return cls
+        raise LookupError(f"no node type starts a {kind}")
 
     def functor(self, name: str) -> type[Functor] | None:
         """The functor called ``name``, or None."""

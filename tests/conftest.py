@@ -38,6 +38,36 @@ def _compiled_planner_kernels(_own_workspace):
     _build_planner(load_cell("ur5_bin"), 0)
 
 
+# One robot per shipped robot model, loaded once for the session (tests/robot_helpers.py):
+# for the tests that only read it. A test that changes a robot loads its own.
+
+
+@pytest.fixture(scope="session")
+def shipped_robot():
+    """``shipped_robot(cell_name)``: the robot of a shipped cell, loaded once a session."""
+    from tests.robot_helpers import shipped_robot
+
+    return shipped_robot
+
+
+@pytest.fixture(scope="session")
+def ur5(shipped_robot):
+    """The UR5 of the shipped cell ``ur5_bin`` (suction tool)."""
+    return shipped_robot("ur5_bin")
+
+
+@pytest.fixture(scope="session")
+def ur10(shipped_robot):
+    """The UR10 of the shipped cell ``ur10_palletizing``."""
+    return shipped_robot("ur10_palletizing")
+
+
+@pytest.fixture(scope="session")
+def panda(shipped_robot):
+    """The Panda of the shipped cell ``panda_table``."""
+    return shipped_robot("panda_table")
+
+
 @pytest.fixture(autouse=True)
 def _overrun_slack(monkeypatch):
     """Give the simulated robot a few seconds (not the shipped 0.5 s) to confirm a trajectory.

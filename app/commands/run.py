@@ -1,5 +1,6 @@
 """``kilobot run PROGRAM [--scene SCENE] [--seed N] [--time-scale X] [--no-preplan]
-[--max-steps N] [--json]``: run a program against the simulated services.
+[--max-steps N] [--fault NODE:KIND[:TIMES]]... [--json]``: run a program against the
+simulated services (``--fault``: interpreter.faults, e.g. ``--fault pick:plan_failure:2``).
 
 Exit 0 when the run finished, 1 when it failed or the program has errors,
 2 when the file cannot be read as JSON (docs/language.md §8).
@@ -46,7 +47,8 @@ def _not_started(code: str, routine: str | None, node: str | None, message: str,
             "error": {"code": code, "routine": routine, "node": node, "message": message},
             "steps": 0, "wall_s": 0.0, "plans": [],
             "robot": {"motion_s": 0.0, "trajectories": 0},
-            "objects": {"picked": 0, "placed": 0}, "variables": variables, "safe_state": []}
+            "objects": {"picked": 0, "placed": 0}, "variables": variables, "safe_state": [],
+            "faults": [], "exception_paths": {"taken": [], "untaken": []}}
 
 
 def register(sub) -> None:
@@ -59,8 +61,23 @@ def register(sub) -> None:
     p.add_argument("--no-preplan", action="store_true", help="do not plan ahead")
     p.add_argument("--max-steps", type=_positive_int, default=None, dest="max_steps",
                    help="fail the run after this many steps")
+    p.add_argument("--fault", action="append", type=_fault, default=[], dest="faults",
+                   metavar="NODE:KIND[:TIMES]",
+                   help="inject a fault: KIND is plan_failure, error, timeout or drop; NODE a "
+                        "node id (or a service id, for error and timeout); repeatable")
     p.add_argument("--json", action="store_true", help="print the run result as JSON")
     p.set_defaults(func=run)
+
+
+def _fault(text: str):
+    import argparse
+
+    from interpreter.faults import FaultError, parse_fault
+
+    try:
+        return parse_fault(text)
+    except FaultError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def run(args) -> int:
@@ -88,11 +105,21 @@ def run(args) -> int:
     assert compiled.program is not None  # compiled.ok
     program = compiled.program
 
+    from interpreter.faults import FaultError, Faults
+
     async def go() -> dict:
         r = Run(program, scene=args.scene, seed=args.seed, time_scale=args.time_scale,
-                preplan=not args.no_preplan, max_steps=args.max_steps)
+                preplan=not args.no_preplan, max_steps=args.max_steps, faults=args.faults)
         await r.start()
         return await r.wait()
+
+    try:
+        Faults(args.faults, program)  # a fault that names no node: refused before running
+    except FaultError as e:
+        if args.json:
+            print(json.dumps(_not_started("E_FAULT", None, None, str(e), {}), indent=2))
+        print(f"{args.program}: {e}", file=sys.stderr)
+        return 1
 
     try:
         result = asyncio.run(go())

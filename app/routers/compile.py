@@ -8,21 +8,13 @@ from typing import Any
 from fastapi import APIRouter, HTTPException
 
 from app.routers.deps import Store, plain_name
-from app.routers.schemas import CompileResponse, Diagnostic
+from app.routers.schemas import CompileResponse, ProgramDocument
+from interpreter.compiler import CompileResult, compile_program
 
 router = APIRouter(prefix="/api", tags=["compile"])
 
 
-def _as_dict(d: Any) -> dict:
-    if hasattr(d, "model_dump"):
-        return d.model_dump()
-    if isinstance(d, dict):
-        return d
-    return {k: getattr(d, k, None)
-            for k in ("severity", "code", "routine", "node", "port", "message")}
-
-
-def compile_document(program: dict[str, Any], workspace: Path | None = None):
+def compile_document(program: dict[str, Any], workspace: Path | None = None) -> CompileResult:
     """Compile a program document; returns the compiler's result object.
 
     Over HTTP a program's ``cell`` must be the name of a cell of the server (shipped, in
@@ -39,16 +31,11 @@ def compile_document(program: dict[str, Any], workspace: Path | None = None):
     cell = program.get("cell") if isinstance(program, dict) else None
     if isinstance(cell, str):
         plain_name(cell, "cell")
-    try:
-        from interpreter.compiler import compile_program
-    except ImportError as e:
-        raise HTTPException(503, f"the compiler is not available: {e}") from None
     return compile_program(program, workspace=workspace)
 
 
 @router.post("/compile", response_model=CompileResponse, summary="Compile a program")
-def compile_endpoint(program: dict[str, Any], store: Store) -> CompileResponse:
+def compile_endpoint(program: ProgramDocument, store: Store) -> CompileResponse:
     """Check a program without running it; every problem is listed, with routine, node, port."""
     result = compile_document(program, store.root)
-    diags = [Diagnostic(**_as_dict(d)) for d in result.diagnostics]
-    return CompileResponse(ok=bool(result.ok), diagnostics=diags)
+    return CompileResponse(ok=result.ok, diagnostics=result.diagnostics)

@@ -2,11 +2,22 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request
 
 from app.store import NAME_RE, ProgramStore
+
+
+def api_error(status: int, message: str, *, code: str | None = None, where: str | None = None,
+              headers: dict[str, str] | None = None, **extra: Any) -> HTTPException:
+    """An HTTP error answered as :class:`app.routers.schemas.ErrorResponse`: ``code`` (None:
+    from the status), ``message``, ``where`` (the part of the request at fault, e.g.
+    ``body.scene``) and ``extra`` fields (e.g. ``available``). A plain
+    ``HTTPException(status, message)`` is answered in the same shape, with no ``where``."""
+    detail = {"code": code, "message": message, "where": where, **extra}
+    return HTTPException(status, {k: v for k, v in detail.items() if v is not None},
+                         headers=headers)
 
 
 def plain_name(value: object, kind: str, status: int = 422) -> str:

@@ -34,17 +34,31 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from fastapi import APIRouter, HTTPException, Query, WebSocket, WebSocketDisconnect
+from fastapi import APIRouter, HTTPException, Query, Response, WebSocket
 
-from app.routers.compile import _as_dict, compile_document
-from app.routers.deps import Runs, Store
-from app.routers.schemas import HelloMessage, RunInfo, RunList, RunRequest, StreamEndMessage
+from app.routers.compile import compile_document
+from app.routers.deps import Runs, Store, api_error
+from app.routers.schemas import (
+    BreakpointsRequest,
+    ErrorResponse,
+    HelloMessage,
+    RunCounts,
+    RunInfo,
+    RunList,
+    RunRequest,
+    RunResult,
+    RunSummary,
+    StreamEndMessage,
+)
+from app.routers.streams import refuse_unknown, stream
 from app.store import StoreError
 from interpreter.events import LOG_MEMORY_EVENTS, LOG_SPILL_BYTES, EventLog, EventQueue
+from interpreter.faults import FaultError
 
 log = logging.getLogger(__name__)
 
-router = APIRouter(prefix="/api/runs", tags=["runs"])
+router = APIRouter(prefix="/api/runs", tags=["runs"],
+                   responses={404: {"model": ErrorResponse, "description": "no run with that id"}})
 
 KEEP_RUNS = 20
 """Finished runs remembered (events and result); older ones are forgotten."""
@@ -62,9 +76,10 @@ PAGE_DEFAULT = 1000
 """Events per page of ``GET /api/runs/{id}/events`` when no ``limit`` is given."""
 PAGE_MAX = 10_000
 """Most events per page of ``GET /api/runs/{id}/events``."""
-LISTENER_QUEUE = 2000
-"""Events queued for one WebSocket; one that lags more catches up from the event log."""
-
+LIST_DEFAULT = 50
+"""Runs per page of ``GET /api/runs`` when no ``limit`` is given."""
+LIST_MAX = 500
+"""Most runs per page of ``GET /api/runs``."""
 
 def event_dict(ev: Any) -> dict:
     """An interpreter event as a JSON-able dict."""
@@ -88,15 +103,35 @@ class ManagedRun:
     result: dict | None = None
     pump: asyncio.Task | None = None
     ended: asyncio.Event = field(default_factory=asyncio.Event)
+    speed: float | None = None
+    started_at: float | None = None
+    ended_at: float | None = None
 
-    def info(self) -> RunInfo:
-        """The run's public state."""
+    def summary(self) -> RunSummary:
+        """The run as listed: state and figures, without the result."""
         if not self.ended.is_set():
             live = getattr(self.run, "status", None)
             if live in ("running", "paused"):
                 self.status = live
-        return RunInfo(run_id=self.run_id, status=self.status, program=self.program,
-                       scene=self.scene, events=self.log.total, result=self.result)
+        res = self.result if isinstance(self.result, dict) else None
+        counts = error = None
+        if res is not None:
+            objects = res.get("objects") if isinstance(res.get("objects"), dict) else {}
+            plans = res.get("plans")
+            counts = RunCounts(steps=int(res.get("steps") or 0),
+                               plans=len(plans) if isinstance(plans, list) else 0,
+                               picked=int(objects.get("picked") or 0),
+                               placed=int(objects.get("placed") or 0))
+            err = res.get("error")
+            error = str(err.get("code")) if isinstance(err, dict) and err.get("code") else None
+        return RunSummary(run_id=self.run_id, status=self.status, program=self.program,
+                          cell=self.cell, scene=self.scene, speed=self.speed,
+                          started_at=self.started_at, ended_at=self.ended_at,
+                          events=self.log.total, counts=counts, error_code=error)
+
+    def info(self) -> RunInfo:
+        """The run's public state, with its result once ended."""
+        return RunInfo(**self.summary().model_dump(), result=self.result)
 
 
 class RunManager:
@@ -144,6 +179,7 @@ class RunManager:
 
         data = {"run_id": m.run_id, "program": m.program, "scene": m.scene, "cell": m.cell,
                 "status": m.status, "result": m.result, "events": m.log.total,
+                "speed": m.speed, "started_at": m.started_at, "ended_at": m.ended_at,
                 "pid": os.getpid(), "saved_at": time.time()}
         try:
             atomic_write(self.records / f"{m.run_id}.json", json.dumps(data, default=str))
@@ -157,7 +193,7 @@ class RunManager:
         for p in self.records.glob("*.json"):
             try:
                 d = json.loads(p.read_text(encoding="utf-8"))
-                found.append((float(d.get("saved_at", 0)), d))
+                found.append((float(d.get("started_at") or d.get("saved_at") or 0), d))
             except (OSError, ValueError, AttributeError):
                 log.warning("run record %s unreadable; ignored", p.name)
         found.sort(key=lambda x: x[0])
@@ -170,13 +206,16 @@ class RunManager:
                 continue
             m = ManagedRun(run_id=rid, program=str(d.get("program", "program")),
                            scene=d.get("scene"), run=None, cell=d.get("cell"),
-                           status=str(d.get("status", "aborted")), result=d.get("result"))
+                           status=str(d.get("status", "aborted")), result=d.get("result"),
+                           speed=_number(d.get("speed")), started_at=_number(d.get("started_at")),
+                           ended_at=_number(d.get("ended_at")))
             if m.status in ("starting", "running", "paused") and not _alive_elsewhere(d):
                 m.status = "aborted"
                 m.result = {"status": "aborted", "error": {
                     "code": "E_ABORTED", "routine": None, "node": None,
                     "message": "the server stopped while the run was going; it was not "
                                "resumed (check where the robot is before running again)"}}
+                m.ended_at = _number(d.get("saved_at"))
                 self._record(m)
             m.ended.set()
             self.runs[rid] = m
@@ -218,24 +257,34 @@ class RunManager:
             raise HTTPException(503, f"the runner is not available: {e}") from None
         from app.routers.deps import plain_name
 
+        scene = None
         if req.scene is not None:
             plain_name(req.scene, "scene")
+            scene = await asyncio.to_thread(self._scene, req.scene)
         cell = program.get("cell") if isinstance(program, dict) else None
         cell = cell if isinstance(cell, str) else None
         self._admit(cell)
         try:
             result = await asyncio.to_thread(compile_document, program, self.workspace)
             if not result.ok:
-                raise HTTPException(422, {
-                    "message": "the program has errors; fix them before running it",
-                    "diagnostics": [_as_dict(d) for d in result.diagnostics]})
-            run = Run(result.program, scene=req.scene, seed=req.seed,
-                      time_scale=req.time_scale, preplan=req.preplan, max_steps=req.max_steps,
-                      run_id=uuid.uuid4().hex[:12], planner_pool=self.planner_pool,
-                      workspace=self.workspace)
+                raise api_error(422, "the program has errors; fix them before running it",
+                                code="compile_errors", where="body.program",
+                                diagnostics=[d.model_dump() for d in result.diagnostics])
+            if scene is not None:
+                await asyncio.to_thread(self._check_scene_serves, scene, result.program.cell)
+            scale = req.wall_scale()
+            try:
+                run = Run(result.program, scene=scene, seed=req.seed,
+                          time_scale=scale, preplan=req.preplan, max_steps=req.max_steps,
+                          run_id=uuid.uuid4().hex[:12], planner_pool=self.planner_pool,
+                          workspace=self.workspace, faults=req.faults,
+                          breakpoints=req.breakpoints)
+            except FaultError as e:
+                raise api_error(422, str(e), code="bad_fault", where="body.faults") from None
             rid = run.id
             m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
-                           scene=req.scene, run=run, cell=cell, log=self._new_log(str(rid)))
+                           scene=req.scene, run=run, cell=cell, log=self._new_log(str(rid)),
+                           speed=0.0 if scale == 0 else 1.0 / scale, started_at=time.time())
             queue = run.subscribe()
             self.runs[m.run_id] = m
         finally:
@@ -250,12 +299,63 @@ class RunManager:
             m.status, m.result = "failed", {"status": "failed", "error": {
                 "code": "E_INTERNAL", "routine": None, "node": None,
                 "message": "the run could not be started"}}
+            m.ended_at = time.time()
             m.ended.set()
             raise
         m.status = "running"
         self._record(m)
         m.pump = asyncio.create_task(self._pump(m, queue))
         return m
+
+    def _scenes(self) -> list[tuple[str, Any]]:
+        """The scenes runs may name: (name, loaded scene), in search-path order; files that
+        do not load, or whose name two files share, are left out."""
+        from app.sim.scene import load_scene
+        from app.store import NAME_RE
+        from planner.cell import CellError, duplicate_of, sample_files
+
+        files = [f for f in sample_files("scenes", self.workspace) if NAME_RE.match(f.name)]
+        out = []
+        for f in files:
+            if duplicate_of(f, files) is not None:
+                continue
+            try:
+                out.append((f.name, load_scene(f.path)))
+            except CellError:
+                continue
+        return out
+
+    def _scene(self, name: str) -> Any:
+        """The scene ``name`` of the search path, loaded; 422 naming it and listing the
+        available ones when there is none (or it does not load)."""
+        from app.sim.scene import load_scene
+        from planner.cell import CellError, samples_dir
+
+        try:
+            return load_scene(name, self.workspace)
+        except CellError as e:
+            available = [n for n, _ in self._scenes()]
+            why = str(e).replace(str(samples_dir()), "samples")
+            if self.workspace is not None:
+                why = why.replace(str(self.workspace), "<workspace>")
+            raise api_error(
+                422, f"scene {name!r} cannot be used: {why}; available scenes: "
+                     f"{', '.join(available) or 'none'} (GET /api/scenes)",
+                code="unknown_scene", where="body.scene", available=available) from None
+
+    def _check_scene_serves(self, scene: Any, cell: Any) -> None:
+        """422 when ``scene`` lacks what ``cell`` needs, listing the scenes that serve it."""
+        problems = scene.check_cell(cell)
+        if not problems:
+            return
+        available = [n for n, s in self._scenes() if not s.check_cell(cell)]
+        shown = "; ".join(problems[:3]) + (f" ({len(problems) - 3} more)"
+                                           if len(problems) > 3 else "")
+        raise api_error(
+            422, f"scene {scene.name!r} does not serve cell {cell.name!r}: {shown}; "
+                 "scenes that serve it: "
+                 f"{', '.join(available) or 'none'} (GET /api/scenes)",
+            code="scene_not_for_cell", where="body.scene", available=available)
 
     async def _pump(self, m: ManagedRun, queue: asyncio.Queue) -> None:
         try:
@@ -283,6 +383,7 @@ class RunManager:
         finally:
             m.run.unsubscribe(queue)
             m.log.seal()
+            m.ended_at = time.time()
             end = StreamEndMessage(run_id=m.run_id, status=m.status).model_dump()
             for q in list(m.listeners):
                 q.offer(end)
@@ -322,7 +423,8 @@ class RunManager:
         """A run by id; 404 if unknown."""
         m = self.runs.get(run_id)
         if m is None:
-            raise HTTPException(404, f"no run with id {run_id!r}")
+            raise api_error(404, f"no run with id {run_id!r}", code="unknown_run",
+                            where="path.run_id")
         return m
 
     async def stop_all(self) -> None:
@@ -387,6 +489,13 @@ class RunManager:
         await self.warm(cell)
 
 
+def _number(value: Any) -> float | None:
+    """``value`` as a float when it is a number (fields of a run record), else None."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    return float(value)
+
+
 def _alive_elsewhere(record: dict) -> bool:
     """Whether the run's record was written by another process that is still alive."""
     try:
@@ -404,26 +513,49 @@ def _alive_elsewhere(record: dict) -> bool:
     return True
 
 
-@router.post("", response_model=RunInfo, status_code=201, summary="Start a run",
-             responses={422: {"description": "the program does not compile"}})
-async def start_run(body: RunRequest, runs: Runs, store: Store) -> RunInfo:
+@router.post(
+    "", response_model=RunInfo, status_code=201, summary="Start a run",
+    responses={
+        201: {"description": "Started; `Location` is the run's URL",
+              "headers": {"Location": {"description": "`/api/runs/{run_id}`",
+                                       "schema": {"type": "string"}}}},
+        404: {"model": ErrorResponse, "description": "no stored program of that name"},
+        422: {"model": ErrorResponse, "description": (
+            "the request is not valid (`invalid_request`), the program does not compile "
+            "(`compile_errors`, with `diagnostics`), the scene is unknown (`unknown_scene`) or "
+            "does not serve the program's cell (`scene_not_for_cell`), both with `available`")},
+        429: {"model": ErrorResponse, "description": "too many runs are going"}})
+async def start_run(body: RunRequest, runs: Runs, store: Store, response: Response) -> RunInfo:
     """Start a program (posted, or stored by name) against the simulated cell."""
     program = body.program
     if program is None:
         if not body.program_name:
-            raise HTTPException(422, "give `program` (a document) or `program_name`")
+            raise api_error(422, "give `program` (a document) or `program_name`",
+                            code="invalid_request", where="body")
         try:
             program = store.get(body.program_name).program
         except StoreError as e:
-            raise HTTPException(e.status, str(e)) from None
+            raise api_error(e.status, str(e), where="body.program_name") from None
     m = await runs.start(program, body)
+    response.headers["Location"] = f"{router.prefix}/{m.run_id}"
     return m.info()
 
 
 @router.get("", response_model=RunList, summary="List runs")
-def list_runs(runs: Runs) -> RunList:
-    """Runs this server knows, newest first."""
-    return RunList(runs=[m.info() for m in reversed(list(runs.runs.values()))])
+def list_runs(
+        runs: Runs,
+        limit: int = Query(LIST_DEFAULT, ge=1, le=LIST_MAX, description=(
+            f"Most runs returned (default {LIST_DEFAULT}, at most {LIST_MAX}).")),
+        offset: int = Query(0, ge=0, description="Runs skipped, newest first."),
+) -> RunList:
+    """Runs this server knows, newest first, going ones included: each as a summary (status,
+    program, cell, times, counts); the result is at ``GET /api/runs/{id}``."""
+    # by start time; runs of an older server's records (no start time) last, as kept
+    order = sorted(enumerate(runs.runs.values()), reverse=True,
+                   key=lambda im: (im[1].started_at or 0.0, im[0]))
+    newest = [m for _, m in order]
+    return RunList(runs=[m.summary() for m in newest[offset:offset + limit]],
+                   total=len(newest), offset=offset, limit=limit)
 
 
 @router.get("/{run_id}", response_model=RunInfo, summary="Run status")
@@ -432,12 +564,14 @@ def get_run(run_id: str, runs: Runs) -> RunInfo:
     return runs.get(run_id).info()
 
 
-@router.get("/{run_id}/result", summary="Run result")
+@router.get("/{run_id}/result", response_model=RunResult, summary="Run result",
+            responses={409: {"model": ErrorResponse, "description": "the run is still going"}})
 def get_result(run_id: str, runs: Runs) -> dict[str, Any]:
     """The run result (docs/language.md §8); 409 while the run is still going."""
     m = runs.get(run_id)
     if m.result is None:
-        raise HTTPException(409, f"run {run_id} has not ended yet (status {m.status})")
+        raise api_error(409, f"run {run_id} has not ended yet (status {m.status})",
+                        code="run_going", where="path.run_id")
     return m.result
 
 
@@ -446,13 +580,18 @@ async def get_events(
         run_id: str, runs: Runs,
         after: int | None = Query(None, ge=0, description=(
             "Return events with `seq` above this (0: from the start). Continue with the "
-            "last event's `seq`; a page shorter than `limit` is the end so far.")),
+            "last event's `seq`; a page ending with `stream_end` is the last one.")),
         limit: int = Query(PAGE_DEFAULT, ge=1, le=PAGE_MAX, description=(
-            f"Most events returned (default {PAGE_DEFAULT}, at most {PAGE_MAX}).")),
+            f"Most items returned (default {PAGE_DEFAULT}, at most {PAGE_MAX}).")),
         since: int | None = Query(None, ge=0, description="Old name of `after`.",
                                   deprecated=True),
 ) -> list[dict[str, Any]]:
-    """The run's kept events with ``seq > after``, oldest first, at most ``limit``.
+    """The run's kept events with ``seq > after``, oldest first, at most ``limit`` items.
+
+    As on the WebSocket, the stream of an ended run ends with a ``stream_end`` message (it
+    has no ``seq``): the page that holds the last event ends with it when there is room,
+    else the next page is that message alone. A page without it is the end *so far*: the
+    run is going.
 
     A run keeps the latest 5,000 events in memory and older ones in a spill file (16 MiB);
     events beyond are dropped, which shows as a gap in ``seq``. The WebSocket streams
@@ -460,14 +599,19 @@ async def get_events(
     """
     m = runs.get(run_id)
     start = after if after is not None else (since or 0)
-    return m.log.page(start, limit)
+    ended = m.ended.is_set()  # read before the page: an event logged after it is not missed
+    page = m.log.page(start, limit)
+    if ended and len(page) < limit:
+        page.append(StreamEndMessage(run_id=m.run_id, status=m.status).model_dump())
+    return page
 
 
 def _control(name: str):
     async def control(run_id: str, runs: Runs) -> RunInfo:
         m = runs.get(run_id)
         if m.ended.is_set():
-            raise HTTPException(409, f"run {run_id} has already ended ({m.status})")
+            raise api_error(409, f"run {run_id} has already ended ({m.status})",
+                            code="run_ended", where="path.run_id")
         if name != "stop":
             # Run.pause/step before the interpreter exists (services still starting) would be
             # lost: wait for it briefly.
@@ -491,58 +635,35 @@ def _control(name: str):
 
 for _name in ("stop", "pause", "resume", "step"):
     router.add_api_route(f"/{{run_id}}/{_name}", _control(_name), methods=["POST"],
-                         response_model=RunInfo, summary=f"{_name.capitalize()} a run")
+                         response_model=RunInfo, summary=f"{_name.capitalize()} a run",
+                         responses={409: {"model": ErrorResponse,
+                                          "description": "the run has already ended"}})
+
+
+@router.put("/{run_id}/breakpoints", response_model=RunInfo,
+            responses={404: {"model": ErrorResponse, "description": "no such run"},
+                       409: {"model": ErrorResponse, "description": "the run has already ended"}})
+async def set_breakpoints(run_id: str, body: BreakpointsRequest, runs: Runs) -> RunInfo:
+    """Replace the nodes the run pauses before (docs/language.md §8 *Breakpoints*)."""
+    m = runs.get(run_id)
+    if m.ended.is_set():
+        raise api_error(409, f"run {run_id} has already ended ({m.status})",
+                        code="run_ended", where="path.run_id")
+    m.run.set_breakpoints(body.breakpoints)
+    return m.info()
 
 
 @router.websocket("/{run_id}/events")
 async def run_events(ws: WebSocket, run_id: str, since: int = 0) -> None:
     """Every kept event of the run with ``seq > since`` (0: from the start), then live
-    ones, then stream_end. A client that reconnects passes the last ``seq`` it got."""
+    ones, then stream_end. A client that reconnects passes the last ``seq`` it got.
+
+    For a run this server does not know, the socket is accepted and closed at once with
+    code 4404 (:data:`app.routers.streams.UNKNOWN_CLOSE`), reason ``unknown run: …``."""
     runs: RunManager = ws.app.state.runs
     m = runs.runs.get(run_id)
     if m is None:
-        await ws.close(code=4404, reason=f"no run with id {run_id}")
+        await refuse_unknown(ws, f"run: no run with id {run_id}")
         return
-    await ws.accept()
-    q = EventQueue(LISTENER_QUEUE)
-    m.listeners.add(q)
-    sent = max(0, since)
-    try:
-        await ws.send_json(HelloMessage(stream="run").model_dump())
-        ended = m.ended.is_set()
-
-        async def catch_up() -> None:
-            """Send what the log has after ``sent`` (every event the queue had, and more)."""
-            nonlocal sent
-            while page := m.log.page(sent, PAGE_DEFAULT):
-                for d in page:
-                    await ws.send_json(d)
-                sent = max(sent, int(page[-1].get("seq") or sent))
-
-        # First from the log; again whenever the queue overflowed because this client
-        # lagged (the queue then lacks events the log has).
-        seen_drops = q.dropped
-        await catch_up()
-        if ended and q.empty():
-            await ws.send_json(StreamEndMessage(run_id=m.run_id, status=m.status).model_dump())
-            return
-        while True:
-            d = await q.get()
-            while q.dropped != seen_drops:
-                seen_drops = q.dropped
-                await catch_up()
-            if d.get("type") == "stream_end":
-                await ws.send_json(d)
-                return
-            seq = d.get("seq")
-            if isinstance(seq, int) and seq <= sent:
-                continue
-            await ws.send_json(d)
-            if isinstance(seq, int):
-                sent = seq
-    except WebSocketDisconnect:
-        pass
-    finally:
-        m.listeners.discard(q)
-        with contextlib.suppress(Exception):
-            await ws.close()
+    await stream(ws, m, since, HelloMessage(stream="run").model_dump(),
+                 lambda: StreamEndMessage(run_id=m.run_id, status=m.status).model_dump())

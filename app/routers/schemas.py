@@ -3,13 +3,52 @@
 These models are the contract with the browser: the OpenAPI document is built
 from them and ``web/src/generated/api.ts`` is generated from them
 (``scripts/generate.py``), so the editor never re-declares a message by hand.
+What the interpreter defines is reused, not copied: the program document
+(:mod:`interpreter.program`), the compiler's :class:`~interpreter.compiler.Diagnostic`,
+the catalog (:mod:`interpreter.catalog`), run errors and plan failures
+(:mod:`interpreter.events`).
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    GetJsonSchemaHandler,
+    model_validator,
+)
+from pydantic.json_schema import JsonSchemaValue
+from pydantic_core import CoreSchema
+
+from interpreter.catalog import Catalog
+from interpreter.compiler import Diagnostic
+from interpreter.events import PlanFailure, RunError
+from interpreter.faults import FaultSpec
+from interpreter.program import Program
+
+PROTOCOL_VERSION = 1
+"""Version of the contract between server and editor (these models, the run events, the
+catalog): stated in ``GET /api/catalog`` and every WebSocket's hello; the editor, which is
+generated with the same number, refuses a server whose number differs. Raise it with any
+change an editor built before it would misread."""
+
+
+class _ProgramSchema:
+    """Gives a JSON object the schema of :class:`interpreter.program.Program`."""
+
+    def __get_pydantic_json_schema__(self, _core: CoreSchema,
+                                     handler: GetJsonSchemaHandler) -> JsonSchemaValue:
+        return handler(Program.__pydantic_core_schema__)
+
+
+ProgramDocument = Annotated[dict[str, Any], _ProgramSchema()]
+"""A program document (docs/language.md §1): described by the
+:class:`~interpreter.program.Program` model, kept as the JSON the client sent or the store
+holds. It is not validated against that model here: a draft the compiler reports on (no
+cell, an empty routine name) is still saved and served; the compiler judges programs."""
 
 
 class ProgramInfo(BaseModel):
@@ -33,13 +72,13 @@ class StoredProgram(BaseModel):
 
     name: str = Field(..., description="Program name.")
     revision: int = Field(..., description="Revision of this version.")
-    program: dict[str, Any] = Field(..., description="The program document (docs/language.md §1).")
+    program: ProgramDocument = Field(..., description="The program document (docs/language.md §1).")
 
 
 class SaveRequest(BaseModel):
     """Body of a save: the program and the revision it was edited from."""
 
-    program: dict[str, Any] = Field(..., description="The program document to store.")
+    program: ProgramDocument = Field(..., description="The program document to store.")
     revision: int = Field(
         0, ge=0,
         description="Revision the edit started from: 0 for a new program. A stale one is refused "
@@ -68,22 +107,17 @@ class History(BaseModel):
     versions: list[HistoryEntry] = Field(..., description="Kept versions, newest first.")
 
 
-class Diagnostic(BaseModel):
-    """One problem the compiler found (docs/language.md §7)."""
-
-    severity: Literal["error", "warning", "info"] = Field(..., description="How bad it is.")
-    code: str = Field(..., description="Stable code, e.g. `E_UNWIRED_PORT`.")
-    routine: str | None = Field(None, description="Routine the problem is in.")
-    node: str | None = Field(None, description="Node id the problem is at, if any.")
-    port: str | None = Field(None, description="Out-port the problem is at, if any.")
-    message: str = Field(..., description="What is wrong, for people.")
-
-
 class CompileResponse(BaseModel):
     """Result of compiling a posted program."""
 
     ok: bool = Field(..., description="True when there is no error (warnings allowed).")
     diagnostics: list[Diagnostic] = Field(..., description="Every problem found.")
+
+
+class CatalogResponse(Catalog):
+    """The node catalog as served: the registry's catalog and the server's protocol version."""
+
+    protocol: int = Field(..., description="Protocol version of the server (`PROTOCOL_VERSION`).")
 
 
 SOURCE_DESCRIPTION = ("Where the file comes from: `shipped` (the samples of KiloBot), "
@@ -131,63 +165,54 @@ class SceneInfo(BaseModel):
                           "taken twice); None when they can.")
 
 
+SPEED_MIN = 0.01
+"""Slowest ``speed`` of a run (a hundredth of real time), as ``time_scale`` is at most 100."""
+
+
 class RunRequest(BaseModel):
     """Start a run: a program (posted or stored) against the simulated services."""
 
-    program: dict[str, Any] | None = Field(
+    program: ProgramDocument | None = Field(
         None, description="The program document to run (takes precedence over `program_name`).")
     program_name: str | None = Field(None, description="A stored program to run instead.")
-    scene: str | None = Field(None, description="Scene name (samples/scenes) to simulate.")
+    scene: str | None = Field(
+        None, description="Scene name (`GET /api/scenes`) to simulate; it must serve the "
+                          "program's cell. None: the cell's default scene.")
     seed: int = Field(0, description="Seed of the simulation.")
-    time_scale: float = Field(
-        1.0, ge=0, le=100,
-        description="Multiplies every simulated duration (robot motion, Wait): 1 is real time, "
-                    "0.5 twice as fast, 0 as fast as possible.")
+    speed: float | None = Field(
+        None, ge=0, description="How fast simulated time runs: 1 real time, 2 twice as fast, "
+                                f"0.5 half as fast (at least {SPEED_MIN}); 0 as fast as "
+                                "possible (no waiting). None: real time, or `time_scale`. "
+                                "Give `speed` or `time_scale`, not both.")
+    time_scale: float | None = Field(
+        None, ge=0, le=100,
+        description="Older way to say `speed`: wall-clock seconds per simulated second (1 real "
+                    "time, 0.5 twice as fast, 0 as fast as possible), i.e. 1 / `speed`. "
+                    "Give `speed` or `time_scale`, not both.",
+        json_schema_extra={"deprecated": True})
     preplan: bool = Field(True, description="Plan the next plan-routine while the robot moves.")
     max_steps: int | None = Field(None, ge=1, description="Stop after this many node steps.")
+    faults: list[FaultSpec] = Field([], max_length=100, description=(
+        "Faults to inject (docs/language.md §8 *Faults*): each names a `node` or `service`, "
+        "a `kind` (`plan_failure`, `error`, `timeout`, `drop`) and `times`."))
+    breakpoints: list[str] = Field([], max_length=1000, description=(
+        "Node ids (or `routine/node`) the run pauses before."))
 
+    @model_validator(mode="after")
+    def _one_speed(self) -> RunRequest:
+        if self.speed is not None and self.time_scale is not None:
+            raise ValueError("give `speed` or `time_scale`, not both (`time_scale` is "
+                             "1 / `speed`)")
+        if self.speed is not None and 0 < self.speed < SPEED_MIN:
+            raise ValueError(f"`speed` must be 0 (as fast as possible) or at least "
+                             f"{SPEED_MIN} (got {self.speed})")
+        return self
 
-class RunResultError(BaseModel):
-    """Why a run failed or was aborted (docs/language.md §8 `error`)."""
-
-    model_config = ConfigDict(extra="allow")
-
-    code: str = Field(..., description="Stable code, e.g. `E_UNHANDLED_EXCEPTION`, `E_ABORTED`.")
-    routine: str | None = Field(None, description="Routine the error happened in, if any.")
-    node: str | None = Field(None, description="Node id the error happened at, if any.")
-    message: str = Field("", description="What went wrong, for people.")
-
-
-class PlanOptionFailure(BaseModel):
-    """Why one option of a PlannerSelect cannot be planned (none of them could)."""
-
-    model_config = ConfigDict(extra="allow")
-
-    select: str | None = Field(None, description="Id of the PlannerSelect node of the option.")
-    option: str = Field("", description="The option (out-port) of that PlannerSelect.")
-    path: list[str] = Field([], description=(
-        "The options chosen from the first PlannerSelect of the plan-routine to this one."))
-    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
-    routine: str | None = Field(None, description="Routine of that node.")
-    constraint: str = Field("", description=(
-        "The constraint that could not be met; `not_tried` when the plan budget ran out first."))
-    message: str = Field("", description="Why this option has no plan, for people.")
-
-
-class PlanFailureInfo(BaseModel):
-    """Why the planner found no plan for an invocation of a plan-routine."""
-
-    model_config = ConfigDict(extra="allow")
-
-    node: str | None = Field(None, description="Node the planner could not satisfy, if known.")
-    routine: str | None = Field(None, description="Routine of that node.")
-    constraint: str = Field("", description="The constraint that could not be met.")
-    message: str = Field("", description="Why there is no plan, for people.")
-    counts: dict[str, Any] = Field({}, description="Counts the planner gathered while searching.")
-    options: list[PlanOptionFailure] = Field([], description=(
-        "When no option of the routine's PlannerSelects can be planned (`constraint` "
-        "`no_option`, `node` the first PlannerSelect): each option's own reason, one entry "
-        "per path through the PlannerSelects; else empty."))
+    def wall_scale(self) -> float:
+        """Wall-clock seconds per simulated second the run uses (0: as fast as possible)."""
+        if self.speed is not None:
+            return 0.0 if self.speed == 0 else 1.0 / self.speed
+        return 1.0 if self.time_scale is None else self.time_scale
 
 
 class PlanRecord(BaseModel):
@@ -206,7 +231,7 @@ class PlanRecord(BaseModel):
     hit: bool = Field(
         False, description="The plan made ahead was used (its inputs equalled the variables).")
     result: str = Field("ok", description="`ok` or `failed: <reason>`.")
-    failure: PlanFailureInfo | None = Field(
+    failure: PlanFailure | None = Field(
         None, description="Why there is no plan; None when there is one.")
     preplan_errors: list[str] = Field([], description=(
         "Each time the pre-planner could not plan this invocation ahead (the path it guessed "
@@ -245,6 +270,37 @@ class SafeStateAction(BaseModel):
     error: str | None = Field(None, description="Why it was not done; None when it was.")
 
 
+class FaultFired(FaultSpec):
+    """A fault of the run request, with how often it fired."""
+
+    fired: int = Field(0, description="How many times it fired.")
+
+
+class ExceptionPort(BaseModel):
+    """An exception port of a node."""
+
+    routine: str = Field(..., description="Routine of the node.")
+    node: str = Field(..., description="Node id.")
+    port: str = Field(..., description="The exception port.")
+    times: int | None = Field(None, description="How often the run took it (`taken` only).")
+
+
+class ExceptionPaths(BaseModel):
+    """Which exception ports of the program a run took (coverage of its exception paths)."""
+
+    taken: list[ExceptionPort] = Field([], description="Ports the run left a node by.")
+    untaken: list[ExceptionPort] = Field([], description="Ports the run never took.")
+
+
+class BreakpointsRequest(BaseModel):
+    """The nodes a run pauses before (replaces the run's breakpoints)."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    breakpoints: list[str] = Field(..., max_length=1000, description=(
+        "Node ids (or `routine/node`); empty: none."))
+
+
 class RunResult(BaseModel):
     """The result of an ended run (docs/language.md §8), as ``app.runner.Run`` builds it.
 
@@ -256,7 +312,7 @@ class RunResult(BaseModel):
 
     status: Literal["finished", "failed", "stopped", "aborted"] = Field(
         ..., description="How the run ended; `aborted`: the server stopped while it was going.")
-    error: RunResultError | None = Field(
+    error: RunError | None = Field(
         None, description="Why it failed or was aborted; None when it did not.")
     steps: int = Field(0, description="Node steps executed.")
     wall_s: float = Field(0.0, description="Wall-clock time of the run, seconds.")
@@ -270,26 +326,61 @@ class RunResult(BaseModel):
     safe_state: list[SafeStateAction] = Field(
         [], description="What a stop or failure drove to the cell's safe state "
                         "(docs/services.md §7); empty when the run finished.")
+    faults: list[FaultFired] = Field([], description="The faults injected, with how often "
+                                                     "each fired.")
+    exception_paths: ExceptionPaths = Field(
+        ExceptionPaths(), description="The program's exception ports the run took, and not.")
 
 
-class RunInfo(BaseModel):
-    """State of a run."""
+class RunCounts(BaseModel):
+    """What an ended run did, in numbers (from its result)."""
+
+    steps: int = Field(0, description="Node steps executed.")
+    plans: int = Field(0, description="Invocations of plan-routines.")
+    picked: int = Field(0, description="Objects picked.")
+    placed: int = Field(0, description="Objects placed.")
+
+
+class RunSummary(BaseModel):
+    """One run as listed: its state and figures, without its result."""
 
     run_id: str = Field(..., description="Run id, used in every run URL.")
     status: str = Field(
         ..., description="`starting`, `running`, `paused`, `finished`, `failed`, `stopped`, or "
                          "`aborted` (the server stopped while the run was going).")
     program: str = Field(..., description="Name of the program being run.")
-    scene: str | None = Field(None, description="Scene simulated.")
+    cell: str | None = Field(None, description="Cell the program names.")
+    scene: str | None = Field(None, description="Scene simulated, as the request named it "
+                                                "(None: the cell's default scene).")
+    speed: float | None = Field(
+        None, description="Speed of simulated time (1 real time, 0 as fast as possible); "
+                          "None for runs of an older server.")
+    started_at: float | None = Field(
+        None, description="When the run was started, seconds since the epoch.")
+    ended_at: float | None = Field(
+        None, description="When it ended, seconds since the epoch; None while it is going.")
     events: int = Field(0, description="Events emitted so far.")
+    counts: RunCounts | None = Field(
+        None, description="What the run did; None until it has ended.")
+    error_code: str | None = Field(
+        None, description="Code of the run error (docs/language.md §8) when it failed or was "
+                          "aborted; the message is in the result.")
+
+
+class RunInfo(RunSummary):
+    """State of a run, with its result once it has ended."""
+
     result: RunResult | None = Field(
         None, description="The run result (docs/language.md §8) once the run has ended.")
 
 
 class RunList(BaseModel):
-    """Runs this server knows, newest first."""
+    """A page of the runs this server knows, newest first."""
 
-    runs: list[RunInfo] = Field(..., description="Runs, newest first.")
+    runs: list[RunSummary] = Field(..., description="Runs, newest first (going ones included).")
+    total: int = Field(..., description="Runs this server knows in all.")
+    offset: int = Field(..., description="Runs skipped before this page.")
+    limit: int = Field(..., description="Most runs a page holds.")
 
 
 class JointsResponse(BaseModel):
@@ -332,10 +423,47 @@ class SelectRequest(BaseModel):
     value: Any = Field(None, description="Its current value.")
 
 
-class ErrorResponse(BaseModel):
-    """Body of every 4xx answer."""
+class ErrorDetail(BaseModel):
+    """What was wrong with a request: a code, a message for people, where, and more fields
+    some errors add (e.g. `diagnostics`, `current_revision`, `available`, `errors`)."""
 
-    detail: Any = Field(..., description="What was wrong with the request, for people.")
+    model_config = ConfigDict(extra="allow")
+
+    code: str = Field(..., description="What kind of error, for programs: e.g. `not_found`, "
+                                       "`invalid_request`, `unknown_scene`, `compile_errors`.")
+    message: str = Field(..., description="What was wrong, for people.")
+    where: str | None = Field(
+        None, description="The part of the request at fault, e.g. `body.scene` or "
+                          "`path.run_id`; None when it is not one part.")
+
+
+class ErrorResponse(BaseModel):
+    """Body of every 4xx and 5xx answer."""
+
+    detail: ErrorDetail = Field(..., description="What was wrong.")
+
+
+ERROR_CODES = {400: "bad_request", 401: "unauthorized", 403: "forbidden", 404: "not_found",
+               405: "method_not_allowed", 409: "conflict", 413: "too_large",
+               421: "misdirected_request", 422: "invalid_request", 429: "too_many_requests",
+               500: "internal_error", 503: "unavailable", 507: "insufficient_storage"}
+"""The ``code`` of an error answer that names none, by HTTP status."""
+
+
+def error_code(status: int) -> str:
+    """The ``code`` of an error answer that names none: :data:`ERROR_CODES`, else ``http_<status>``."""
+    return ERROR_CODES.get(status, f"http_{status}")
+
+
+def error_detail(status: int, detail: Any, where: str | None = None) -> dict[str, Any]:
+    """The ``detail`` of an error answer (:class:`ErrorDetail`) from what was raised: a
+    message, or a dict with a ``message`` and maybe a ``code``, a ``where`` and more fields."""
+    if isinstance(detail, dict):
+        extra = {k: v for k, v in detail.items() if k not in ("code", "message", "where")}
+        return {"code": str(detail.get("code") or error_code(status)),
+                "message": str(detail.get("message") or error_code(status).replace("_", " ")),
+                "where": detail.get("where", where), **extra}
+    return {"code": error_code(status), "message": str(detail), "where": where}
 
 
 # --------------------------------------------------------------------------- WebSocket messages
@@ -345,7 +473,8 @@ class HelloMessage(BaseModel):
     """First message on every server WebSocket: protocol version and what follows."""
 
     type: Literal["hello"] = "hello"
-    protocol: int = Field(1, description="Protocol version of the server's messages.")
+    protocol: int = Field(PROTOCOL_VERSION,
+                          description="Protocol version of the server (`PROTOCOL_VERSION`).")
     stream: str = Field(..., description="`run` or `scene`.")
 
 
@@ -375,5 +504,6 @@ class StreamEndMessage(BaseModel):
     status: str = Field(..., description="Final status.")
 
 
-SERVER_MESSAGES = [HelloMessage, ParamEditedMessage, SceneStatusMessage, StreamEndMessage]
+SERVER_MESSAGES: list[type[BaseModel]] = [HelloMessage, ParamEditedMessage,
+                                         SceneStatusMessage, StreamEndMessage]
 """Messages the server sends that are not run events (run events: interpreter.events)."""

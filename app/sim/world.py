@@ -147,6 +147,8 @@ class World:
         self.objects: dict[str, SimObject] = {}
         self.removed: list[str] = []
         self.captures = 0
+        #: lose_held() found nothing held: what is gripped next slips off.
+        self._lose_next = False
         self._counters: dict[str, int] = {}
         self._statics = []  # (name, shape, T, aabb)
         for o in cell.all_obstacles():
@@ -573,10 +575,15 @@ class World:
         T_tcp = self.robot.fk_tcp(self.joints, tool_i)
         picked = self.would_hold(tool_i, port, T_tcp)
         p = self.scene.slip_probability if self.scene is not None else 0.0
+        lose = self._lose_next and bool(picked)  # an injected drop (lose_held)
+        if lose:
+            self._lose_next = False
         for oid in picked:
             o = self.objects[oid]
             o.attached = Attachment(tool_i, port, inverse(T_tcp) @ o.T)
-            if p > 0 and self.rng.random() < p:  # it will slip during the next motion
+            if lose:
+                o.meta["slip_at"] = 0.5
+            elif p > 0 and self.rng.random() < p:  # it will slip during the next motion
                 o.meta["slip_at"] = float(self.rng.uniform(0.2, 0.8))
         return picked
 
@@ -596,6 +603,14 @@ class World:
         o.attached = None
         o.T = self._settle(o, T)
         log.info("%s slipped off the tool", oid)
+
+    def lose_held(self) -> None:
+        """A fault injected on purpose: what the tools hold slips off during the next motion;
+        when they hold nothing, what they grip next does."""
+        held = [o for o in self.objects.values() if o.attached is not None]
+        for o in held:
+            o.meta["slip_at"] = 0.5
+        self._lose_next = not held
 
     def moved(self) -> None:
         """A motion ended: parts gripped before it no longer slip (only the first motion)."""

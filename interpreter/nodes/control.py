@@ -7,7 +7,16 @@ from typing import Any, Literal
 from pydantic import Field, field_validator
 
 from interpreter.expressions import Expression, ExpressionError, parse_expression
-from interpreter.registry import Functor, NodeError, NodeType, Params, Port, Registry
+from interpreter.nodekit import (
+    Functor,
+    NodeContext,
+    NodeError,
+    NodeLookup,
+    NodeType,
+    Params,
+    Port,
+    Role,
+)
 from interpreter.variables import check_simulable
 
 
@@ -21,7 +30,7 @@ class RoutineEntry(NodeType):
     allowed_in = "entry"
     entry_for = "routine"
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         return "next"
 
     def simulate(self, variables: dict[str, Any]) -> str:
@@ -53,9 +62,9 @@ class RoutineExit(NodeType):
     family = "control"
     title = "Routine exit"
     Params = RoutineExitParams
-    op = 2
+    role = Role.EXIT
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         return self.params.name  # the interpreter pops the call stack
 
     def simulate(self, variables: dict[str, Any]) -> str:
@@ -63,7 +72,7 @@ class RoutineExit(NodeType):
 
 
 class RoutineInvokeParams(Params):
-    routine: str = Field(..., min_length=1, description="Name of the routine to run.")
+    routine: str = Field(..., json_schema_extra={"x-choices": "routines"}, min_length=1, description="Name of the routine to run.")
 
 
 class RoutineInvoke(NodeType):
@@ -78,9 +87,9 @@ class RoutineInvoke(NodeType):
     title = "Invoke routine"
     Params = RoutineInvokeParams
     dynamic_ports = "routine_exits"
-    op = 1
+    role = Role.INVOKE
 
-    def execute(self, ctx: Any) -> None:
+    def execute(self, ctx: NodeContext) -> None:
         return None  # the interpreter pushes the call stack
 
     def simulate(self, variables: dict[str, Any]) -> None:
@@ -102,7 +111,7 @@ class Branch(NodeType):
     ports = (Port("true"), Port("false"))
     __slots__ = ("expr",)
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         try:
             self.expr: Expression = parse_expression(self.params.condition)
         except ExpressionError as e:
@@ -112,7 +121,7 @@ class Branch(NodeType):
     def reads(self) -> set[str]:
         return set(self.expr.names) if hasattr(self, "expr") else set()
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         return "true" if self.expr.evaluate(ctx.vars) else "false"
 
     def simulate(self, variables: dict[str, Any]) -> str:
@@ -129,7 +138,7 @@ class If(NodeType):
     ports = (Port("true"), Port("false"))
     sugar = True
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         try:
             self.names = parse_expression(self.params.condition).names
         except ExpressionError as e:
@@ -150,7 +159,7 @@ class FunctorBranchParams(Params):
     args: dict[str, Any] = Field(default_factory=dict, description="Arguments of the functor.")
 
 
-def _prepare_functor(node: Any, registry: Registry, kind: str) -> list[tuple[str, str, str]]:
+def _prepare_functor(node: Any, registry: NodeLookup, kind: str) -> list[tuple[str, str, str]]:
     cls = registry.functor(node.params.functor)
     if cls is None:
         return [("E_BAD_PARAM", "functor", f"unknown functor {node.params.functor!r}")]
@@ -180,13 +189,13 @@ class FunctorBranch(NodeType):
     fn: Functor  # set by prepare
 
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         return _prepare_functor(self, registry, "predicate")
 
     def reads(self) -> set[str]:
         return self.fn.reads() if hasattr(self, "fn") else set()
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         return "true" if self.fn(ctx.vars) else "false"
 
     def simulate(self, variables: dict[str, Any]) -> str:
@@ -194,7 +203,7 @@ class FunctorBranch(NodeType):
 
 
 class CounterBranchParams(Params):
-    counter_var: str = Field(..., min_length=1, description="Counter variable to compare.")
+    counter_var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description="Counter variable to compare.")
     limit: int | str = Field(..., description=(
         "Leave through `below` while the counter is below this; an integer or an expression."))
 
@@ -209,7 +218,7 @@ class CounterBranch(NodeType):
     ports = (Port("below"), Port("reached"))
     sugar = True
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         self.names = {self.params.counter_var}
         if isinstance(self.params.limit, str):
             try:
@@ -285,13 +294,13 @@ class PlannerSelect(NodeType):
     Params = PlannerSelectParams
     dynamic_ports = "options"
     allowed_in = "plan"
+    plan_choice = True
 
     def port_names(self) -> list[str]:
         return list(self.params.options)
 
-    def execute(self, ctx: Any) -> str:
-        # Without a plan (no planner attached yet) the first alternative is taken.
-        return ctx.plan_choice(self) if hasattr(ctx, "plan_choice") else self.params.options[0]
+    def execute(self, ctx: NodeContext) -> str:
+        return ctx.plan_choice(self)
 
     def simulate(self, variables: dict[str, Any]) -> str:
         return self.params.options[0]
@@ -310,7 +319,7 @@ class Wait(NodeType):
     ports = (Port("next"),)
     is_async = True
 
-    async def execute(self, ctx: Any) -> str:
+    async def execute(self, ctx: NodeContext) -> str:
         await ctx.sleep(self.params.seconds)
         return "next"
 
@@ -330,9 +339,9 @@ class Stop(NodeType):
     type = "Stop"
     family = "control"
     Params = StopParams
-    op = 3
+    role = Role.STOP
 
-    def execute(self, ctx: Any) -> None:
+    def execute(self, ctx: NodeContext) -> None:
         if self.params.status == "failed":
             raise NodeError("E_STOP", self.params.message or "stopped by a Stop node")
         return None

@@ -20,7 +20,7 @@ from typing import Any, Literal
 
 from pydantic import Field, field_validator, model_validator
 
-from interpreter.registry import NodeError, NodeType, Params, Port
+from interpreter.nodekit import NodeContext, NodeError, NodeType, Params, Port
 from interpreter.variables import CannotSimulate, check_simulable, perception_var
 from planner import actions as A
 from planner.geometry import WORLD_FRAME, FramedPose, Pose
@@ -61,10 +61,10 @@ class MotionNode(NodeType):
     def services(self) -> set[str]:
         return {"robot"}
 
-    async def execute(self, ctx: Any) -> str:
+    async def execute(self, ctx: NodeContext) -> str:
         from interpreter.planning import execute_step
 
-        planning = getattr(ctx, "planning", None)
+        planning = ctx.planning
         if planning is None:
             raise NodeError("E_NO_PLAN", f"{self.type} needs a planner; none is attached to "
                                          "this run")
@@ -160,7 +160,8 @@ def joint_limits(cell: Any) -> list[tuple[str, float, float]] | None:
 
 
 class MoveJointParams(Params):
-    target: list[float] = Field(..., min_length=1, max_length=16, description=(
+    target: list[float] = Field(..., min_length=1, max_length=16,
+                                json_schema_extra={"x-widget": "joints"}, description=(
         "Joint positions to move to, radians (metres for prismatic joints), in the robot's "
         "joint order."))
     trajectory_config: TrajectoryConfig = _config_field()
@@ -252,7 +253,7 @@ class MoveToObjectPoseParams(Params):
         "Pose for the picked object's centre, or a map from object type to pose (the type of "
         "the first picked object chooses); each in the world frame or in the frame of a cell "
         "object named by its `frame` (e.g. a slot of the tray)."))
-    target_var: str | None = Field(None, description=(
+    target_var: str | None = Field(None, json_schema_extra={"x-choices": "variables"}, description=(
         "Variable holding the target instead (a pose or a map type → pose, each may name its "
         "`frame`), e.g. computed by a SetVariable from a counter; used when set."))
     trajectory_config: TrajectoryConfig = _config_field("planned")
@@ -332,28 +333,82 @@ class PickFilters(Params):
 
 
 class MoveToPickParams(Params):
-    srv_id: str = Field("camera", min_length=1, description=(
+    srv_id: str = Field("camera", json_schema_extra={"x-choices": "services"}, min_length=1, description=(
         "Perception service whose last result (`{srv_id}_perception`) holds the objects."))
     filters: PickFilters = Field(default_factory=PickFilters, description=(
         "Restrictions on the objects, their number and the tool."))
-    approach: float = Field(0.0, ge=0.0, le=0.5, description=(
+    approach: float = Field(0.05, ge=0.0, le=0.5, description=(
         "Last stretch of the motion, metres: the motion of `trajectory_config` ends this far "
-        "back from the grasp along the tool's z axis (the grasp's approach direction) and a "
-        "straight line at the same speed finishes it, so the tool comes straight onto the "
-        "part (e.g. 0.05). 0 (default): the whole motion is `trajectory_config`'s."))
+        "back from the grasp and a straight line at the same speed finishes it, so the tool "
+        "comes straight onto the part. 0: the whole motion is `trajectory_config`'s."))
+    approach_direction: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description=(
+        "Direction the tool travels on the straight approach, in the grasp frame (the tool "
+        "frame at the grasp); default [0, 0, 1]: along the tool's z axis, onto the part."))
+    retreat: float = Field(0.0, ge=0.0, le=0.5, description=(
+        "Straight line out of the grasp, metres, the part held: the outputs that hold it "
+        "switch on at the grasp, then the tool moves this far along `retreat_direction`. "
+        "0 (default): the motion ends at the grasp (switch the gripper on with a node "
+        "after it)."))
+    retreat_direction: tuple[float, float, float] = Field((0.0, 0.0, 1.0), description=(
+        "Direction of the retreat, in `retreat_frame`; default [0, 0, 1] in the world: "
+        "straight up, clear of the neighbours the part leaves."))
+    retreat_frame: Literal["world", "grasp"] = Field("world", description=(
+        "Frame of `retreat_direction`: `world`, or `grasp` (the tool frame at the grasp; "
+        "[0, 0, -1] there backs out the way the tool came in)."))
     trajectory_config: TrajectoryConfig = _config_field()
+
+    @field_validator("approach_direction", "retreat_direction")
+    @classmethod
+    def _direction(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        import math
+
+        if not all(math.isfinite(x) for x in v):
+            raise ValueError("the direction must be 3 finite numbers")
+        if math.sqrt(sum(x * x for x in v)) < 1e-9:
+            raise ValueError("the direction must not be zero")
+        return v
 
 
 class MoveToPick(MotionNode):
     """Reaches a grasp of object(s) from the perception result; the planner chooses them.
 
     The chosen objects move from `{srv_id}_perception` to `picked_objects` (attached to the
-    tool). Switching the gripper on is a separate node (e.g. SetDigitalOutput).
+    tool). The tool comes onto the part on a straight line (`approach`). Switching the
+    gripper on is a separate node (e.g. SetDigitalOutput), unless the node retreats
+    (`retreat` > 0): it then switches the outputs holding the objects on at the grasp.
     """
 
     type = "MoveToPick"
     title = "Move to pick"
     Params = MoveToPickParams
+
+    async def execute(self, ctx: NodeContext) -> str:
+        from dataclasses import replace
+
+        from interpreter.planning import execute_step
+        from interpreter.rpc import ServiceError
+
+        planning = ctx.planning
+        if planning is None:
+            raise NodeError("E_NO_PLAN", f"{self.type} needs a planner; none is attached to "
+                                         "this run")
+        step = planning.step(self)
+        if step.grasp_point is None:
+            await execute_step(ctx, self, step)
+            return "next"
+        # a retreat: to the grasp, the outputs that hold the objects on, then out of it
+        to_grasp, out = split_trajectory(step.trajectory, step.grasp_point)
+        await execute_step(ctx, self, replace(step, trajectory=to_grasp if len(to_grasp) > 1
+                                              else None, state_after=None))
+        for port in step.outputs:
+            try:
+                await ctx.call("robot", "set_digital_output", {"port": port, "value": True},
+                               GRIP_TIMEOUT_S)
+            except ServiceError as e:
+                raise NodeError("E_ROBOT", f"output {port} (holding the picked objects) could "
+                                f"not be switched on: {e.code}: {e.message}") from None
+        await execute_step(ctx, self, replace(step, trajectory=out))
+        return "next"
 
     def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
         tools = [t.name for t in cell.tools]
@@ -378,7 +433,26 @@ class MoveToPick(MotionNode):
         return A.MoveToPick(label, srv_id=self.params.srv_id, cfg=_cfg(self.params),
                             types=list(f.types) if f.types else None,
                             min_objects=f.min_objects, max_objects=f.max_objects, tool=f.tool,
-                            max_tilt=f.max_tilt, approach=self.params.approach)
+                            max_tilt=f.max_tilt, approach=self.params.approach,
+                            approach_direction=self.params.approach_direction,
+                            retreat=self.params.retreat,
+                            retreat_direction=self.params.retreat_direction,
+                            retreat_frame=self.params.retreat_frame)
+
+
+GRIP_TIMEOUT_S = 5.0
+"""How long MoveToPick waits for the robot to switch an output on (a retreat), seconds."""
+
+
+def split_trajectory(traj: Any, i: int) -> tuple[Any, Any]:
+    """A trajectory cut at point ``i`` (a stop): up to it, and from it (times from 0)."""
+    from planner.timing import Trajectory
+
+    first = Trajectory(list(traj.joint_names), traj.t[: i + 1].copy(), traj.q[: i + 1].copy(),
+                       traj.qd[: i + 1].copy(), traj.qdd[: i + 1].copy())
+    second = Trajectory(list(traj.joint_names), traj.t[i:] - traj.t[i], traj.q[i:].copy(),
+                        traj.qd[i:].copy(), traj.qdd[i:].copy())
+    return first, second
 
 
 class PlaceObject(MotionNode):
@@ -400,6 +474,11 @@ class PalletizationMoveParams(Params):
         "Stop the box this far from its slot (world frame, e.g. 10 cm above it), for a "
         "straight approach by a following RelativeMove; the slot is taken either way. "
         "Empty: into the slot."))
+    pattern_var: str | None = Field(None, json_schema_extra={"x-choices": "variables"}, min_length=1, description=(
+        "Variable holding the answer of a `pallet_pattern` service's `next_slots` (saved by "
+        "a CallService with `response_save_var`): the box goes into one of those slots, "
+        "and they become the pattern of `{pallet}_state`. Empty: the pattern of "
+        "`{pallet}_state`."))
     trajectory_config: TrajectoryConfig = _config_field("planned")
 
 
@@ -421,18 +500,28 @@ class PalletizationMove(MotionNode):
         return []
 
     def reads(self) -> set[str]:
-        return {f"{self.params.pallet}_state"}
+        pattern = {self.params.pattern_var} if self.params.pattern_var else set()
+        return {f"{self.params.pallet}_state"} | pattern
 
     def system_writes(self) -> set[str]:
         return set(MOTION_WRITES) | {f"{self.params.pallet}_state"}
 
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
+        pattern = None
+        var = self.params.pattern_var
+        if var:
+            check_simulable(variables, [var])
+            pattern = variables.get(var)
+            if not (isinstance(pattern, dict) and isinstance(pattern.get("slots"), list)):
+                held = "is not set" if pattern is None else "holds something else"
+                raise NodeError("E_BAD_PARAM", f"pattern_var: variable {var!r} {held}; it must "
+                                "hold the answer of a pallet_pattern service's next_slots")
         return A.PalletizationMove(label, pallet=self.params.pallet, cfg=_cfg(self.params),
-                                   offset=self.params.offset)
+                                   offset=self.params.offset, pattern=pattern)
 
 
 class MoveTrajectoryByVariableParams(Params):
-    var: str = Field(..., min_length=1, description=(
+    var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description=(
         "Variable holding a `robot_trajectory` value (the trajectory wire format: "
         "`joint_names` and time-stamped `points`), e.g. the response of a service."))
 

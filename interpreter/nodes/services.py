@@ -6,22 +6,22 @@ from typing import Any
 
 from pydantic import Field
 
-from interpreter.registry import Functor, NodeError, NodeType, Params, Port
+from interpreter.nodekit import Functor, NodeContext, NodeError, NodeType, Params, Port
 from interpreter.rpc import ServiceError, ServiceTimeout
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, check_simulable, perception_var
 
-SrvId = Field(..., min_length=1, description="Service id of the cell, e.g. `camera`, `robot`.")
+SrvId = Field(..., min_length=1, json_schema_extra={"x-choices": "services"}, description="Service id of the cell, e.g. `camera`, `robot`.")
 Timeout = Field(10.0, gt=0, le=3600, description="Seconds to wait for the answer before `timeout`.")
 
 
 class CallServiceParams(Params):
     srv_id: str = SrvId
     method: str = Field(..., min_length=1, description="Method of the service, e.g. `capture`.")
-    request_var: str | None = Field(None, description=(
+    request_var: str | None = Field(None, json_schema_extra={"x-choices": "variables"}, description=(
         "Variable holding the request parameters (a dict); empty: use `request`."))
     request: dict[str, Any] = Field(default_factory=dict, description=(
         "Request parameters, used when `request_var` is empty."))
-    response_save_var: str | None = Field(None, description=(
+    response_save_var: str | None = Field(None, json_schema_extra={"x-choices": "variables"}, description=(
         "Variable the response is stored in; empty: the response is dropped."))
     timeout_s: float = Timeout
 
@@ -55,7 +55,7 @@ class CallService(NodeType):
     def services(self) -> set[str]:
         return {self.params.srv_id}
 
-    async def execute(self, ctx: Any) -> str:
+    async def execute(self, ctx: NodeContext) -> str:
         p = self.params
         req = ctx.vars.get(p.request_var) if p.request_var else p.request
         if not isinstance(req, dict):
@@ -78,7 +78,7 @@ class CallService(NodeType):
         forget_gone(ctx, result)
         return "ok"
 
-    def _progress(self, ctx: Any) -> Any:
+    def _progress(self, ctx: NodeContext) -> Any:
         from interpreter.events import RobotProgress
 
         bus = ctx.bus
@@ -100,7 +100,7 @@ class CallService(NodeType):
         return "ok"
 
 
-def forget_gone(ctx: Any, result: Any) -> None:
+def forget_gone(ctx: NodeContext, result: Any) -> None:
     """Drop from `placed_objects` the objects a device reports gone from the cell.
 
     A conveyor's `advance` answers `carried_away: [ids]`, a pallet's `reset` answers
@@ -167,7 +167,7 @@ def predict_gone(srv_id: str, method: str, variables: dict[str, Any]) -> None:
 
 
 class CaptureParams(Params):
-    srv_id: str = Field("camera", min_length=1, description="Perception service id.")
+    srv_id: str = Field("camera", json_schema_extra={"x-choices": "services"}, min_length=1, description="Perception service id.")
     timeout_s: float = Timeout
 
 

@@ -13,18 +13,18 @@ from interpreter.expressions import (
     parse_expression,
     parse_template,
 )
+from interpreter.nodekit import Functor, NodeContext, NodeLookup, NodeType, Params, Port
 from interpreter.nodes.control import _prepare_functor
-from interpreter.registry import Functor, NodeType, Params, Port, Registry
 from interpreter.variables import AVAILABLE_UPON_EXECUTION
 
-VarName = Field(..., min_length=1, max_length=200, pattern=r"^[A-Za-z][A-Za-z0-9_]*$",
+VarName = Field(..., min_length=1, json_schema_extra={"x-choices": "variables"}, max_length=200, pattern=r"^[A-Za-z][A-Za-z0-9_]*$",
                 description="Variable name (letters, digits, `_`; starts with a letter).")
 
 # --------------------------------------------------------------------------- functors
 
 
 class _VarArgs(Params):
-    var: str = Field(..., min_length=1, description="Variable to write.")
+    var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description="Variable to write.")
 
 
 class _AssignArgs(_VarArgs):
@@ -121,7 +121,7 @@ class Append(Functor):
 
 
 class _CounterArgs(Params):
-    var: str = Field(..., min_length=1, description="Counter variable.")
+    var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description="Counter variable.")
     limit: int | str = Field(..., description="Integer, or expression giving the limit.")
 
 
@@ -156,7 +156,7 @@ class CounterBelow(Functor):
 
 
 class _VarOnly(Params):
-    var: str = Field(..., min_length=1, description="Variable holding a perception result.")
+    var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description="Variable holding a perception result.")
 
 
 class HasObjects(Functor):
@@ -175,7 +175,7 @@ class HasObjects(Functor):
 
 
 class _InputArgs(Params):
-    var: str = Field(..., min_length=1, description="Variable holding a `get_digital_input` response.")
+    var: str = Field(..., json_schema_extra={"x-choices": "variables"}, min_length=1, description="Variable holding a `get_digital_input` response.")
     expected: bool = Field(True, description="The value that makes the predicate true.")
 
 
@@ -231,7 +231,7 @@ class FunctorVariableMutation(NodeType):
     __slots__ = ("fn",)
     fn: Functor  # set by prepare (or by the sugar lowered to it)
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         return _prepare_functor(self, registry, "mutation")
 
     def reads(self) -> set[str]:
@@ -243,7 +243,7 @@ class FunctorVariableMutation(NodeType):
     def system_writes(self) -> set[str]:
         return self.fn.system_writes() if hasattr(self, "fn") else set()
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         for k, v in self.fn(ctx.vars).items():
             ctx.set(k, v)
         return "next"
@@ -263,12 +263,12 @@ class _Sugar(NodeType):
     def _args(self) -> dict[str, Any]:
         raise NotImplementedError
 
-    def _fn(self, registry: Registry) -> Functor:
+    def _fn(self, registry: NodeLookup) -> Functor:
         cls = registry.functor(self.functor)
         assert cls is not None, f"built-in functor {self.functor!r} is not registered"
         return cls(cls.Args.model_validate(self._args()))
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         self.fn = self._fn(registry)
         return [("E_BAD_EXPRESSION", a, m) for a, m in self.fn.prepare()]
 
@@ -352,7 +352,7 @@ class Log(NodeType):
     ports = (Port("next"),)
     __slots__ = ("template",)
 
-    def prepare(self, registry: Registry) -> list[tuple[str, str, str]]:
+    def prepare(self, registry: NodeLookup) -> list[tuple[str, str, str]]:
         try:
             self.template: Template = parse_template(self.params.message)
         except ExpressionError as e:
@@ -362,7 +362,7 @@ class Log(NodeType):
     def reads(self) -> set[str]:
         return set(self.template.names) if hasattr(self, "template") else set()
 
-    def execute(self, ctx: Any) -> str:
+    def execute(self, ctx: NodeContext) -> str:
         ctx.log(self.params.level, self.template.render(ctx.vars), self)
         return "next"
 

@@ -78,11 +78,11 @@ def test_saved_file_is_the_program_json(client):
 def test_unknown_program_and_version_are_404(client):
     for url in ("/api/programs/nope", "/api/programs/nope/history"):
         r = client.get(url)
-        assert r.status_code == 404 and "nope" in r.json()["detail"]
+        assert r.status_code == 404 and "nope" in r.json()["detail"]["message"]
     assert client.delete("/api/programs/nope").status_code == 404
     save(client, "hello")
     r = client.get("/api/programs/hello/history/7")
-    assert r.status_code == 404 and "no kept version 7" in r.json()["detail"]
+    assert r.status_code == 404 and "no kept version 7" in r.json()["detail"]["message"]
 
 
 @pytest.mark.parametrize("name", [
@@ -93,7 +93,7 @@ def test_traversal_and_bad_names_are_refused(client, name):
     r = client.put(f"/api/programs/{name}", json={"program": PROGRAM, "revision": 0})
     assert r.status_code in (400, 404, 405), (name, r.status_code)
     if r.status_code == 400:
-        assert "invalid program name" in r.json()["detail"]
+        assert "invalid program name" in r.json()["detail"]["message"]
     assert client.get(f"/api/programs/{name}").status_code in (400, 404, 405)
     # Nothing was written outside (or inside) the workspace.
     assert client.app.state.store.names() == []
@@ -114,7 +114,7 @@ def test_symlinked_program_is_refused(client, tmp_path):
     os.symlink(outside, link)
     r = client.get("/api/programs/evil")
     assert r.status_code == 400
-    assert "outside the workspace" in r.json()["detail"] or "symbolic link" in r.json()["detail"]
+    assert "outside the workspace" in r.json()["detail"]["message"] or "symbolic link" in r.json()["detail"]["message"]
     r = save(client, "evil")
     assert r.status_code == 400
     assert json.loads(outside.read_text()) == PROGRAM
@@ -123,11 +123,11 @@ def test_symlinked_program_is_refused(client, tmp_path):
 
 def test_malformed_json_and_wrong_documents_are_422(client):
     r = client.put("/api/programs/x", content=b"{not json", headers={"content-type": "application/json"})
-    assert r.status_code == 422 and "JSON" in r.json()["detail"]
+    assert r.status_code == 422 and "JSON" in r.json()["detail"]["message"]
     r = client.put("/api/programs/x", json={"program": {"routines": []}, "revision": 0})
-    assert r.status_code == 422 and "format" in r.json()["detail"]
+    assert r.status_code == 422 and "format" in r.json()["detail"]["message"]
     r = client.put("/api/programs/x", json={"program": PROGRAM, "revision": -1})
-    assert r.status_code == 422 and "revision" in r.json()["detail"]
+    assert r.status_code == 422 and "revision" in r.json()["detail"]["message"]
     r = client.put("/api/programs/x", json=[1, 2])
     assert r.status_code == 422
     r = client.post("/api/compile", content=b"[", headers={"content-type": "application/json"})
@@ -138,7 +138,7 @@ def test_oversized_body_is_413(tmp_path):
     with make_client(tmp_path, max_body=10_000) as c:
         big = {**PROGRAM, "variables": {"blob": "x" * 20_000}}
         r = c.put("/api/programs/big", json={"program": big, "revision": 0})
-        assert r.status_code == 413 and "too large" in r.json()["detail"]
+        assert r.status_code == 413 and "too large" in r.json()["detail"]["message"]
         # Without a Content-Length (chunked), the limit still holds.
         def chunks():
             yield b'{"program": {"format": "kilobot.program/1", "x": "'
@@ -169,11 +169,12 @@ def test_samples_are_seeded_once(tmp_path, monkeypatch):
 
 
 def test_catalog_comes_from_the_registry(client):
+    from app.routers.schemas import PROTOCOL_VERSION
     from interpreter.registry import catalog
 
     r = client.get("/api/catalog")
     assert r.status_code == 200
-    assert r.json() == json.loads(json.dumps(catalog()))
+    assert r.json() == json.loads(json.dumps({**catalog(), "protocol": PROTOCOL_VERSION}))
     types = {t["type"] for t in r.json()["node_types"]}
     assert {"RoutineEntry", "Branch", "Wait"} <= types
 
@@ -201,7 +202,7 @@ def test_cells_and_scenes(client):
     c = client.get("/api/cells/ur5_bin").json()
     assert c["name"] == "ur5_bin" and c["robot"]["model"] == "ur5" and "source" not in c
     r = client.get("/api/cells/nope")
-    assert r.status_code == 404 and "nope" in r.json()["detail"]
+    assert r.status_code == 404 and "nope" in r.json()["detail"]["message"]
     assert client.get("/api/cells/..%2Fcells%2Fur5_bin").status_code in (400, 404)
     scenes = client.get("/api/scenes").json()
     assert scenes, "the shipped scenes are listed"

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import logging
 import os
-import time
+import threading
 
 import yaml
 
@@ -62,7 +62,7 @@ def test_workspace_cells_are_listed_with_their_source_and_compile(tmp_path):
             "ok": True, "diagnostics": []}
         # over HTTP a cell is named, never given as a path (also not into the workspace)
         r = c.post("/api/compile", json=program("cells/my_cell.yaml"))
-        assert r.status_code == 422 and "name of a cell" in r.json()["detail"]
+        assert r.status_code == 422 and "name of a cell" in r.json()["detail"]["message"]
         assert c.get("/api/cells/..%2Fws%2Fcells%2Fmy_cell").status_code in (400, 404)
 
 
@@ -135,13 +135,25 @@ def _warming_client(tmp_path, doc):
                                 security=SecurityConfig(extra_hosts={"testserver"})))
 
 
-def _wait_for(caplog, text):
-    for _ in range(200):
-        hits = [r for r in caplog.records if text in r.getMessage()]
-        if hits:
-            return hits
-        time.sleep(0.05)
-    return []
+def _wait_for(caplog, text, timeout_s=60):
+    """The captured log records containing ``text``, once there is one: waits for the
+    record itself (a handler after caplog's on the root logger; the timeout is a safety net)."""
+    logged = threading.Event()
+
+    class Seen(logging.Handler):
+        def emit(self, record):
+            if text in record.getMessage():
+                logged.set()
+
+    seen = Seen()
+    root = logging.getLogger()
+    root.addHandler(seen)  # after caplog's: a record it sets for is captured already
+    try:
+        if not any(text in r.getMessage() for r in caplog.records):
+            assert logged.wait(timeout_s), f"no log record with {text!r} in {timeout_s} s"
+    finally:
+        root.removeHandler(seen)
+    return [r for r in caplog.records if text in r.getMessage()]
 
 
 def test_warm_up_follows_the_default_program_and_a_missing_cell_is_one_line(tmp_path, caplog):
@@ -165,3 +177,4 @@ def test_warm_up_of_a_program_without_a_named_cell_is_one_line(tmp_path, caplog)
     with TestClient(app):
         hits = _wait_for(caplog, "names no cell by name")
     assert len(hits) == 1 and hits[0].exc_info is None
+    assert "\n" not in hits[0].getMessage() and "../../etc/cell.yaml" in hits[0].getMessage()

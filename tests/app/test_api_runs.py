@@ -31,14 +31,18 @@ def program(wait_s: float = 0.0, loops: int = 3) -> dict:
     }
 
 
-def wait_end(client, rid, limit_s=60):
-    deadline = time.monotonic() + limit_s
-    while time.monotonic() < deadline:
+def wait_end(client, rid):
+    """The run's info once it has ended: waits for ``stream_end`` on its event stream (sent
+    once the result is set); the stream starts after the events the run already has."""
+    info = client.get(f"/api/runs/{rid}").json()
+    if info["result"] is None:
+        with client.websocket_connect(f"/api/runs/{rid}/events?since={info['events']}") as ws:
+            assert ws.receive_json()["type"] == "hello"
+            while ws.receive_json()["type"] != "stream_end":
+                pass
         info = client.get(f"/api/runs/{rid}").json()
-        if info["result"] is not None:
-            return info
-        time.sleep(0.05)
-    raise AssertionError(f"run {rid} did not end")
+    assert info["result"] is not None, f"run {rid} streamed its end without a result: {info}"
+    return info
 
 
 def test_run_streams_events_in_order_and_finishes(client):
@@ -83,13 +87,14 @@ def test_stored_program_pause_step_resume_stop(client):
     rid = r.json()["run_id"]
     # Pausing at once (while the simulated services still start) is not lost.
     assert client.post(f"/api/runs/{rid}/pause").status_code == 200
-    deadline = time.monotonic() + 20
-    while client.get(f"/api/runs/{rid}").json()["status"] != "paused":
-        assert time.monotonic() < deadline, "the run did not pause"
-        time.sleep(0.05)
-    time.sleep(0.4)  # the node in progress may still leave
+    # run_paused: the node in progress (if any) has left, the run waits before the next one
+    with client.websocket_connect(f"/api/runs/{rid}/events") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        while (ev := ws.receive_json())["type"] != "run_paused":
+            assert ev["type"] != "stream_end", "the run ended instead of pausing"
+    assert ev["reason"] == "pause" and client.get(f"/api/runs/{rid}").json()["status"] == "paused"
     n = client.get(f"/api/runs/{rid}").json()["events"]
-    time.sleep(0.5)
+    time.sleep(0.5)  # time passes (a 0.2 s Wait would have run twice): nothing may happen
     assert client.get(f"/api/runs/{rid}").json()["events"] == n, "a paused run emits nothing"
     assert client.post(f"/api/runs/{rid}/step").status_code == 200
     assert client.post(f"/api/runs/{rid}/resume").status_code == 200

@@ -69,11 +69,11 @@ def test_gizmo_drag_sends_param_edited_to_the_editor(client):
                                  "orientation": [0.0, 1.0, 0.0, 0.0]}}
     # A bad pose is refused with the field named.
     r = client.post("/api/scene/gizmo", json={"position": [0, 0, 0], "orientation": [2, 0, 0, 0]})
-    assert r.status_code == 422 and "orientation" in r.json()["detail"]
+    assert r.status_code == 422 and "orientation" in r.json()["detail"]["message"]
     # Deselecting removes the gizmo; moving it then is a conflict.
     client.post("/api/scene/select", json={"cell": "ur5_bin", "node": None})
     r = client.post("/api/scene/gizmo", json=POSE)
-    assert r.status_code == 409 and "no node is selected" in r.json()["detail"]
+    assert r.status_code == 409 and "no node is selected" in r.json()["detail"]["message"]
 
 
 def test_joint_target_shows_the_tcp_and_run_events_move_the_robot(client):
@@ -216,7 +216,7 @@ def test_select_and_joints_take_plain_cell_names_only(client, tmp_path, ref):
     for cell in (ref, str(secret)):
         shown = client.app.state.scene.cell
         r = client.post("/api/scene/select", json={"cell": cell, "node": None})
-        assert r.status_code == 422 and "name of a cell" in r.json()["detail"], r.text
+        assert r.status_code == 422 and "name of a cell" in r.json()["detail"]["message"], r.text
         r = client.get("/api/scene/joints", params={"cell": cell})
-        assert r.status_code == 400 and "name of a cell" in r.json()["detail"], r.text
+        assert r.status_code == 400 and "name of a cell" in r.json()["detail"]["message"], r.text
         assert client.app.state.scene.cell is shown

@@ -39,7 +39,7 @@ def test_foreign_host_header_is_refused_on_loopback(tmp_path):
         assert c.get("/api/programs").status_code == 200
         assert c.get("/api/programs", headers={"host": "localhost:8000"}).status_code == 200
         r = c.get("/api/programs", headers={"host": "evil.example:8000"})
-        assert r.status_code == 421 and "localhost" in r.json()["detail"]
+        assert r.status_code == 421 and "localhost" in r.json()["detail"]["message"]
 
 
 def test_websocket_with_foreign_origin_is_refused_before_accept(tmp_path):
@@ -60,7 +60,7 @@ def test_state_changing_request_with_foreign_origin_is_refused(tmp_path):
     with client_for(tmp_path) as c:
         body = {"program": {"format": "kilobot.program/1", "routines": []}, "revision": 0}
         r = c.put("/api/programs/x", json=body, headers={"origin": "http://evil.example"})
-        assert r.status_code == 403 and "origin" in r.json()["detail"]
+        assert r.status_code == 403 and "origin" in r.json()["detail"]["message"]
         r = c.put("/api/programs/x", json=body, headers={"origin": "http://127.0.0.1:8000"})
         assert r.status_code == 200
         # Reading is allowed from anywhere the host check lets through (no side effects).
@@ -71,7 +71,7 @@ def test_token_is_required_when_configured(tmp_path):
     with client_for(tmp_path, base_url="http://10.1.2.3:8000", host="10.1.2.3",
                     token="s3cret") as c:
         r = c.get("/api/programs")
-        assert r.status_code == 401 and "token" in r.json()["detail"]
+        assert r.status_code == 401 and "token" in r.json()["detail"]["message"]
         assert c.get("/api/programs", headers={"x-kilobot-token": "wrong"}).status_code == 401
         assert c.get("/api/programs", headers={"x-kilobot-token": "s3cret"}).status_code == 200
         assert c.get("/api/programs",

@@ -98,11 +98,14 @@ def test_run_failures_exit_1(tmp_path, capsys):
     capsys.readouterr()
 
 
-def test_run_rejects_bad_options(tmp_path):
+def test_run_rejects_bad_options(tmp_path, capsys):
     path = str(samples_dir() / "programs" / "counter_loop.json")
     for bad in (["--max-steps", "0"], ["--time-scale", "-1"], ["--seed", "x"]):
-        with pytest.raises(SystemExit):
+        with pytest.raises(SystemExit) as e:
             main(["run", path, *bad])
+        assert e.value.code == 2, bad  # a usage error, before anything runs
+        out, err = capsys.readouterr()
+        assert f"error: argument {bad[0]}:" in err and out == "", (bad, out, err)
 
 
 # --------------------------------------------------------------------------- the program's cell

@@ -4,12 +4,13 @@ old finished runs are forgotten."""
 from __future__ import annotations
 
 import gc
-import time
 import weakref
 
 from app.routers import runs as runs_mod
+from app.routers import streams as streams_mod
 from interpreter.events import EventLog
 from tests.app.test_api_runs import program, wait_end
+from tests.wait_helpers import until_sync
 
 
 def _ev(seq: int) -> dict:
@@ -68,10 +69,8 @@ def test_finished_run_releases_world_and_interpreter_without_gc(client):
         rid = r.json()["run_id"]
         # paused (once the services are up and it started: the world exists)
         assert client.post(f"/api/runs/{rid}/pause").status_code == 200
-        deadline = time.monotonic() + 60
-        while client.get(f"/api/runs/{rid}").json()["status"] != "paused":
-            assert time.monotonic() < deadline, "the run did not pause"
-            time.sleep(0.02)
+        until_sync(lambda: client.get(f"/api/runs/{rid}").json()["status"] == "paused",
+                   "the run pauses")  # (no event announces it)
         run = client.app.state.runs.runs[rid].run
         world, interp = weakref.ref(run.world), weakref.ref(run.interpreter)
         assert world() is not None and interp() is not None
@@ -94,10 +93,11 @@ def test_looping_run_keeps_a_bounded_paged_event_log(client):
     assert r.status_code == 201, r.text
     rid = r.json()["run_id"]
     m = manager.runs[rid]
-    deadline = time.monotonic() + 60
-    while client.get(f"/api/runs/{rid}").json()["events"] < 3000:  # far more than kept
-        assert time.monotonic() < deadline, "the loop emits too few events"
-        time.sleep(0.05)
+    # far more events than kept: the stream after seq 2999 gives its first once there are 3000
+    # (a later one when the 3000th is already in the log's dropped middle)
+    with client.websocket_connect(f"/api/runs/{rid}/events?since=2999") as ws:
+        assert ws.receive_json()["type"] == "hello"
+        assert ws.receive_json()["seq"] >= 3000
     # the WebSocket replays from the log and follows live events
     with client.websocket_connect(f"/api/runs/{rid}/events") as ws:
         assert ws.receive_json()["type"] == "hello"
@@ -109,12 +109,15 @@ def test_looping_run_keeps_a_bounded_paged_event_log(client):
     log = m.log
     assert log.in_memory == 300 and log.spilled > 0 and log.dropped > 0
     assert log.path.stat().st_size <= 60_000
-    events, after = [], 0
-    while page := client.get(f"/api/runs/{rid}/events",
-                             params={"after": after, "limit": 97}).json():
-        assert len(page) <= 97
+    events, after, end = [], 0, None
+    while end is None:  # the last page of an ended run ends with stream_end
+        page = client.get(f"/api/runs/{rid}/events", params={"after": after, "limit": 97}).json()
+        assert page and len(page) <= 97
+        if page[-1]["type"] == "stream_end":
+            end = page.pop()
         events += page
-        after = page[-1]["seq"]
+        after = page[-1]["seq"] if page else after
+    assert end == {"type": "stream_end", "run_id": rid, "status": "stopped"}
     seqs = [e["seq"] for e in events]
     assert len(events) == len(log) == log.in_memory + log.spilled
     assert seqs[0] == 1 and seqs == sorted(set(seqs))
@@ -126,7 +129,7 @@ def test_looping_run_keeps_a_bounded_paged_event_log(client):
     assert [e["seq"] for e in page] == seqs[b - 2:b + 2]
     # default and largest page size
     assert len(client.get(f"/api/runs/{rid}/events").json()) == min(runs_mod.PAGE_DEFAULT,
-                                                                      len(events))
+                                                                      len(events) + 1)
     too_many = client.get(f"/api/runs/{rid}/events", params={"limit": runs_mod.PAGE_MAX + 1})
     assert too_many.status_code == 422
     # reconnecting with ?since= gets what came after, then stream_end
@@ -163,14 +166,17 @@ def test_sequential_runs_keep_a_bounded_number_of_objects(client, monkeypatch):
         return (len(objs), sum(isinstance(o, World) for o in objs),
                 sum(isinstance(o, Run) and o.id in ids for o in objs))
 
+    # what this test's runs leave, not what other tests of the process (or a failed one's
+    # traceback) may keep: worlds are counted from before the first run on
+    _, worlds_before, _ = census()
     for _ in range(4):
         one_run()
     n0, worlds, kept = census()
-    assert worlds == 0 and kept <= 3
+    assert worlds - worlds_before == 0 and kept <= 3
     for _ in range(6):
         one_run()
     n1, worlds, kept = census()
-    assert worlds == 0 and kept <= 3 and len(manager.runs) <= 3
+    assert worlds - worlds_before == 0 and kept <= 3 and len(manager.runs) <= 3
     assert n1 - n0 < 6 * 300, f"{(n1 - n0) / 6:.0f} objects left per run"
     records = list((client.app.state.store.root / "runs").glob("*.json"))
     assert len(records) <= 3
@@ -179,7 +185,7 @@ def test_sequential_runs_keep_a_bounded_number_of_objects(client, monkeypatch):
 def test_a_lagging_websocket_catches_up_from_the_log(client, monkeypatch):
     """A client whose queue overflows (here: a queue of one event) gets every event anyway,
     in order and without a gap, read back from the run's log."""
-    monkeypatch.setattr(runs_mod, "LISTENER_QUEUE", 1)
+    monkeypatch.setattr(streams_mod, "LISTENER_QUEUE", 1)
     # a loop with a 1 ms Wait: several events between two turns of the WebSocket's task
     r = client.post("/api/runs", json={"program": program(0.001, loops=10**9),
                                        "time_scale": 1})

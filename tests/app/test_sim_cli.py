@@ -11,8 +11,6 @@ import pytest
 
 from app.cli import main
 from interpreter.rpc import ServiceClient, ServiceError
-from planner.cell import load_cell
-from planner.robot import load_robot
 from planner.timing import time_parameterize
 
 
@@ -47,23 +45,27 @@ async def test_sim_serves_and_stops_on_ctrl_c():
     assert "stopped" in (await proc.stdout.read()).decode()
 
 
-async def test_server_killed_mid_call_fails_pending_calls_with_disconnected():
+async def test_server_killed_mid_call_fails_pending_calls_with_disconnected(ur5):
     proc, url, _ = await _start("--cell", "ur5_bin", "--time-scale", "1")
     try:
         c = await ServiceClient.connect(url)
-        r = load_robot(load_cell("ur5_bin"))
+        r = ur5
         q0 = np.array((await c.call("robot", "get_joints", {}, 5))["positions"])
         traj = time_parameterize(np.array([q0, q0 + 1.0]), r.vmax * 0.2, r.amax * 0.2,
                                  joint_names=list(r.joint_names)).to_wire()
         assert traj["points"][-1]["t"] > 1.5
+        moving = asyncio.Event()  # the server's first progress notification: mid-trajectory
         pending = [
-            asyncio.create_task(c.call("robot", "execute_trajectory", traj, 60)),
+            asyncio.create_task(c.call("robot", "execute_trajectory", traj, 60,
+                                       on_progress=lambda p: moving.set())),
             asyncio.create_task(c.call("vibrator", "start", {"seconds": 30}, 60)),
         ]
-        await asyncio.sleep(0.3)
+        await asyncio.wait_for(moving.wait(), 30)
+        # the vibrator call is running too (answered by its end only): both are mid-call
+        assert (await c.call("vibrator", "status", {}, 30))["running"] is True
         assert c.in_flight == 2
         proc.kill()
-        done, not_done = await asyncio.wait(pending, timeout=10)
+        done, not_done = await asyncio.wait(pending, timeout=30)
         assert not not_done
         for t in done:
             assert isinstance(t.exception(), ServiceError)
@@ -85,6 +87,9 @@ def test_sim_with_a_bad_cell_or_scene_fails_clearly(capsys):
 @pytest.mark.parametrize("bad", [["--time-scale", "-1"]])
 def test_sim_rejects_a_negative_time_scale(bad, capsys):
     assert main(["sim", "--port", "0", *bad]) == 2
+    out, err = capsys.readouterr()
+    assert "--time-scale must be >= 0" in err
+    assert "ws://" not in out  # refused before serving anything
 
 
 def test_sim_lists_the_shipped_scenes(capsys):

@@ -17,8 +17,8 @@ from interpreter.rpc import ServiceError
 from planner.cell import load_cell
 from planner.geometry import Pose
 from planner.ik import ik
-from planner.robot import load_robot
 from planner.timing import time_parameterize
+from tests.wait_helpers import until
 
 ONE_PART = {
     "name": "one_part", "cell": "ur5_bin", "seed": 3,
@@ -36,12 +36,6 @@ def wire(robot, q0, q1, slow=0.5):
     tr = time_parameterize(np.array([q0, q1]), robot.vmax * slow, robot.amax * slow,
                            joint_names=list(robot.joint_names))
     return tr.to_wire()
-
-
-@pytest.fixture(scope="module")
-def ur5():
-    """The ur5_bin robot, loaded once for the module."""
-    return load_robot(load_cell("ur5_bin"))
 
 
 @pytest.fixture
@@ -176,9 +170,16 @@ async def test_a_slow_trajectory_does_not_block_other_calls(ur5):
         reg = await h.registry()
         r = h.world.robot
         q0 = r.home.copy()
-        traj = wire(r, q0, q0 + 0.5, slow=0.3)
-        move = asyncio.create_task(reg.call("robot", "execute_trajectory", traj, 30))
-        await asyncio.sleep(0.3)
+        traj = wire(r, q0, q0 + 0.5, slow=0.01)  # some 16 s: still moving at every check below
+        moved = asyncio.Event()  # a progress notification past the start: the robot moves
+
+        def on_progress(p):
+            if 0 < p["fraction"] < 1:
+                moved.set()
+
+        move = asyncio.create_task(reg.call("robot", "execute_trajectory", traj, 30,
+                                            on_progress=on_progress))
+        await asyncio.wait_for(moved.wait(), 30)
         mid = await reg.call("robot", "get_joints", {}, 2)
         state = await reg.call("robot", "get_state", {}, 2)
         assert not move.done()
@@ -350,8 +351,9 @@ async def test_vibrator_and_safe_state_after_stop(ur5):
     reg = await h.registry()
     leaning = [o.id for o in h.world.objects.values() if o.meta.get("leaning")]
     assert len(leaning) == 4
+    vibrator = h.services["vibrator"]
     task = asyncio.create_task(reg.call("vibrator", "start", {"seconds": 30}, 60))
-    await asyncio.sleep(0.1)
+    await until(lambda: vibrator.running, "the vibrator started")
     assert (await reg.call("vibrator", "status", {}, 2))["running"] is True
     await reg.call("vibrator", "stop", {}, 2)
     res = await task
@@ -359,7 +361,7 @@ async def test_vibrator_and_safe_state_after_stop(ur5):
     assert not any(o.meta.get("leaning") for o in h.world.objects.values())
     assert h.world.interpenetrations() == []
     task = asyncio.create_task(reg.call("vibrator", "start", {"seconds": 30}, 60))
-    await asyncio.sleep(0.1)
+    await until(lambda: vibrator.running, "the vibrator started again")
     await h.stop()
     assert h.services["vibrator"].running is False
     with pytest.raises(ServiceError) as e:
@@ -411,10 +413,11 @@ async def test_too_many_calls_in_flight_are_refused(sim, monkeypatch):
     monkeypatch.setattr(server, "MAX_IN_FLIGHT", 2)
     for svc in h.services.values():
         svc.time_scale = 1.0
+    long_move = wire(h.world.robot, h.world.joints, h.world.joints + 0.5, slow=0.01)  # ~16 s
     slow = [asyncio.create_task(reg.call("vibrator", "start", {"seconds": 30}, 60)),
-            asyncio.create_task(reg.call("robot", "execute_trajectory",
-                                         wire(h.world.robot, h.world.joints, h.world.joints + 0.5), 60))]
-    await asyncio.sleep(0.1)
+            asyncio.create_task(reg.call("robot", "execute_trajectory", long_move, 60))]
+    await until(lambda: h.services["vibrator"].running and h.services["robot"].moving,
+                "both slow calls are running")
     with pytest.raises(ServiceError) as e:
         await reg.call("robot", "get_joints", {}, 2)
     assert e.value.code == "refused" and "in flight" in e.value.message

@@ -9,9 +9,7 @@ from app.sim import Scene, SpawnError, World, list_scenes, load_scene
 from interpreter.protocol import PerceptionResult
 from planner.cell import Cell, CellError, SuctionTool, load_cell, samples_dir
 from planner.geometry import inverse, rot_z, translation
-from planner.robot import load_robot
-
-_robots: dict = {}
+from tests.robot_helpers import shipped_robot
 
 
 def cell_of(scene) -> str:
@@ -21,19 +19,18 @@ def cell_of(scene) -> str:
 
 
 def world(scene_name: str, seed=None) -> World:
-    """The world of a shipped scene (robots loaded once per cell for speed)."""
+    """The world of a shipped scene (its cell's robot: the session's, tests/robot_helpers.py)."""
     s = load_scene(scene_name)
     cell = cell_of(s)
-    if cell not in _robots:
-        _robots[cell] = load_robot(load_cell(cell))
-    return World(load_cell(cell), s, seed=seed, robot=_robots[cell])
+    return World(load_cell(cell), s, seed=seed, robot=shipped_robot(cell))
 
 
 def ports_of(tool):
     return [z.output for z in getattr(tool, "zones", [])] or list(tool.outputs)
 
 
-SHIPPED = [p.stem for p in list_scenes()]
+# read at collection, before the suite's own empty workspace is set: the shipped scenes only
+SHIPPED = sorted(p.stem for p in (samples_dir() / "scenes").glob("*.yaml"))
 
 
 def test_the_required_scenes_are_shipped():
@@ -116,9 +113,7 @@ def occluding(scene_name: str) -> World:
     s = load_scene(scene_name)
     s = s.model_copy(update={"occlusion": True})
     cell = cell_of(s)
-    if cell not in _robots:
-        _robots[cell] = load_robot(load_cell(cell))
-    return World(load_cell(cell), s, robot=_robots[cell])
+    return World(load_cell(cell), s, robot=shipped_robot(cell))
 
 
 def test_occlusion_shows_only_the_top_pallet_layer_until_it_is_taken():
@@ -262,7 +257,7 @@ def test_scene_for_a_cell_without_what_it_needs_or_overfull_bin_is_refused():
     full = Scene.model_validate({**data, "spawns": [
         {"kind": "bin", "bin": "bin", "objects": [{"type": "slab", "count": 1}]}]})
     with pytest.raises(SpawnError, match="no free place"):
-        World(load_cell("ur5_bin"), full, robot=_robots.get("ur5_bin"))
+        World(load_cell("ur5_bin"), full, robot=shipped_robot("ur5_bin"))
 
 
 def _joints_at(w, T_tcp, tool):
@@ -379,7 +374,7 @@ def test_default_scene_is_the_first_that_serves_the_cell():
 def test_a_user_cell_gets_the_scenes_it_has_the_objects_for(tmp_path):
     import yaml
 
-    from app.sim import default_scene, list_scenes
+    from app.sim import default_scene
 
     ws = tmp_path / "ws"
     data = yaml.safe_load((samples_dir() / "cells" / "ur5_bin.yaml").read_text())
@@ -398,5 +393,5 @@ def test_a_user_cell_gets_the_scenes_it_has_the_objects_for(tmp_path):
     # a cell without a bin has no bin scene
     nobin = Cell.model_validate({**data, "name": "no_bin", "bins": [], "devices": []})
     assert default_scene(nobin, ws) is None
-    w = World(mine, load_scene("my_tangle", ws), robot=_robots.get("ur5_bin"))
+    w = World(mine, load_scene("my_tangle", ws), robot=shipped_robot("ur5_bin"))
     assert w.objects

@@ -17,7 +17,8 @@ from tests.interpreter.progs import R as routine  # compact routine notation, sh
 
 FIXTURES = Path(__file__).parent / "fixtures"
 RESULT_KEYS = {"status", "error", "steps", "wall_s", "plans", "robot", "objects", "variables",
-               "safe_state"}  # safe_state: added by the stop policy (docs/services.md §7)
+               "safe_state",  # added by the stop policy (docs/services.md §7)
+               "faults", "exception_paths"}  # faults injected, coverage (docs/language.md §8)
 DIAG_KEYS = {"severity", "code", "routine", "node", "port", "message"}
 
 

@@ -118,11 +118,16 @@ def test_routine_invoke_ports_are_the_callee_exits():
 def test_routine_invoke_of_a_plan_routine_adds_plan_failure_as_exception():
     ok(program(_caller(["yes", "no", "PlanFailure"]), _sub("plan")))
     ok(program(_caller(["yes", "no"]), _sub("plan")))  # exception port: may stay unwired
+    # an exit's port must be wired: PlanFailure is the exception, not one more exit
+    (d,) = find(program(_caller(["yes", "PlanFailure"]), _sub("plan")), "E_UNWIRED_PORT")
+    assert (d.node, d.port) == ("i", "no")
 
 
 def test_default_exit_name_is_done():
     sub = routine("sub", ["e:RoutineEntry", "x:RoutineExit"], ["e.next>x"])
     ok(program(_caller(["done"]), sub))
+    (d,) = find(program(_caller(["yes"]), sub), "E_UNKNOWN_PORT")  # its only port
+    assert (d.node, d.port) == ("i", "yes") and "ports: done" in d.message
 
 
 # -- run-time behaviour -------------------------------------------------------------------

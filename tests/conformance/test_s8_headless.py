@@ -1,7 +1,6 @@
 """docs/language.md §8: `kilobot check`, `kilobot run`, the run result, the HTTP equivalents."""
 
 import json
-import time
 
 import pytest
 
@@ -173,18 +172,14 @@ def test_http_runs(client):
     rid = r.json()["run_id"]
     types = []
     with client.websocket_connect(f"/api/runs/{rid}/events") as ws:
-        while True:
+        while True:  # to stream_end: it follows run_ended once the result is set
             ev = ws.receive_json()
             types.append(ev["type"])
-            if ev["type"] in ("stream_end", "run_ended") and "run_ended" in types:
+            if ev["type"] == "stream_end":
                 break
     assert "node_entered" in types and "run_ended" in types
-    deadline = time.monotonic() + 60
-    info = client.get(f"/api/runs/{rid}").json()
-    while info.get("result") is None and time.monotonic() < deadline:
-        time.sleep(0.05)
-        info = client.get(f"/api/runs/{rid}").json()
-    res = info["result"]
+    res = client.get(f"/api/runs/{rid}").json()["result"]
+    assert res is not None, "the run's result is not set at its stream_end"
     _check_result(res)
     assert res["status"] == "finished" and res["variables"] == {"n": 3}
 

@@ -9,20 +9,23 @@ from interpreter.events import EventBus
 from interpreter.interpreter import Interpreter
 from interpreter.rpc import ServiceError, ServiceTimeout
 from tests.interpreter.progs import P, R, compiled, main
+from tests.wait_helpers import next_event
 
 
 class Services:
     """Scripted services: ``script[(srv, method)]`` is a dict result, an exception, or a
-    callable ``(params) -> result``; ``delay`` seconds before answering. Records calls."""
+    callable ``(params) -> result``; ``delay`` seconds before answering (only the methods
+    in ``delayed``, if given). Records calls."""
 
-    def __init__(self, script=None, delay=0.0):
+    def __init__(self, script=None, delay=0.0, delayed=None):
         self.script = {("robot", "get_joints"): {"positions": [0.0] * 6}, **(script or {})}
         self.delay = delay
+        self.delayed = delayed
         self.calls = []
 
     async def call(self, srv_id, method, params, timeout_s=10.0):
         self.calls.append((srv_id, method, params))
-        if self.delay:
+        if self.delay and (self.delayed is None or method in self.delayed):
             if self.delay > timeout_s:
                 await asyncio.sleep(timeout_s)
                 raise ServiceTimeout("timeout", f"no answer in {timeout_s} s", srv_id, method)
@@ -205,53 +208,68 @@ def test_tight_loop_yields_so_stop_works():
              ["e.next>i", "i.next>i"], variables={"n": 0})
 
     async def go():
-        it = Interpreter(compiled(p), Services())
+        bus = EventBus("run")
+        q = bus.subscribe()
+        it = Interpreter(compiled(p), Services(), bus=bus)
         task = asyncio.create_task(it.run())
-        await asyncio.sleep(0.05)
+        # this task gets its turn again only if the loop yields: then n is counting
+        await next_event(q, "variable_changed", where=lambda ev: ev.value >= 2)
         it.stop()
-        return await asyncio.wait_for(task, 5)
+        return await asyncio.wait_for(task, 60)
 
     out = asyncio.run(go())
     assert out.status == "stopped" and out.variables["n"] > 0
 
 
 def test_stop_interrupts_wait_and_pending_call():
-    wait = main(["e:RoutineEntry", ("w", "Wait", {"seconds": 60}), "x:RoutineExit"],
+    # an hour-long Wait and call: only an interrupted one ends within the 60 s safety net
+    wait = main(["e:RoutineEntry", ("w", "Wait", {"seconds": 3600}), "x:RoutineExit"],
                 ["e.next>w", "w.next>x"])
     call = main(["e:RoutineEntry", ("c", "CallService", {"srv_id": "robot", "method": "slow",
-                                                         "timeout_s": 120}), "x:RoutineExit"],
+                                                         "timeout_s": 3600}), "x:RoutineExit"],
                 ["e.next>c", "c.ok>x"])
 
-    async def go(prog, svc):
-        it = Interpreter(compiled(prog), svc)
+    async def go(prog, svc, node):
+        bus = EventBus("run")
+        q = bus.subscribe()
+        it = Interpreter(compiled(prog), svc, bus=bus)
         task = asyncio.create_task(it.run())
-        await asyncio.sleep(0.1)
+        # entered, the node runs until it awaits (the Wait, the answer): this task's turn
+        await next_event(q, "node_entered", node)
         it.stop()
-        return await asyncio.wait_for(task, 2)
+        out = await asyncio.wait_for(task, 60)
+        left = [ev.node for ev in [q.get_nowait() for _ in range(q.qsize())]
+                if ev is not None and ev.type == "node_left"]
+        assert node not in left, f"{node} was left through a port, not interrupted"
+        return out
 
-    assert asyncio.run(go(wait, Services())).status == "stopped"
-    assert asyncio.run(go(call, Services({("robot", "slow"): {}}, delay=60))).status == "stopped"
+    assert asyncio.run(go(wait, Services(), "w")).status == "stopped"
+    slow = Services({("robot", "slow"): {}}, delay=3600, delayed={"slow"})
+    assert asyncio.run(go(call, slow, "c")).status == "stopped"
+    assert ("robot", "slow", {}) in slow.calls
 
 
 def test_pause_step_resume():
     async def go():
-        it = Interpreter(compiled(_forever()), Services())
+        bus = EventBus("run")
+        q = bus.subscribe()
+        it = Interpreter(compiled(_forever()), Services(), bus=bus)
         it.pause()
         task = asyncio.create_task(it.run())
-        await asyncio.sleep(0.05)
+        await asyncio.sleep(0.05)  # time passes: paused before the first node, nothing runs
         assert it.steps <= 1 and it.vars["n"] == 0
-        for _ in range(4):  # e, i, w, i
+        for node in ("e", "i", "w", "i"):  # a step runs one node, which it then leaves
             it.step()
-            await asyncio.sleep(0.02)
+            await next_event(q, "node_left", node)
         assert it.vars["n"] == 2
         paused_at = it.steps
-        await asyncio.sleep(0.05)
+        await asyncio.sleep(0.05)  # time passes: a paused program stays where it is
         assert it.steps == paused_at
         it.resume()
-        await asyncio.sleep(0.05)
+        await next_event(q, "variable_changed", where=lambda ev: ev.value > 2)
         assert it.vars["n"] > 2
         it.stop()
-        return await asyncio.wait_for(task, 2)
+        return await asyncio.wait_for(task, 60)
 
     assert asyncio.run(go()).status == "stopped"
 
@@ -306,6 +324,10 @@ def test_robot_unavailable_fails_cleanly():
     svc = Services({("robot", "get_joints"): ServiceError("disconnected", "gone", "robot", "")})
     out, _ = run(compiled(p), svc)
     assert out.status == "failed" and out.error.code == "E_SERVICE"
+    # cleanly: before the first node, saying why, and nothing more was asked of the robot
+    assert out.steps == 0 and out.error.node is None
+    assert "cannot read the robot's joints" in out.error.message and "gone" in out.error.message
+    assert svc.calls == [("robot", "get_joints", {})]
 
 
 def test_interpreter_runs_once():

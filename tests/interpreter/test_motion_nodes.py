@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from interpreter.backend import BNode
+from interpreter.nodekit import NodeError
 from interpreter.nodes import motion as M
 from interpreter.planning import (
     PLAN_VAR,
@@ -13,7 +14,7 @@ from interpreter.planning import (
     plan_state,
     state_updates,
 )
-from interpreter.registry import NodeError, default_registry
+from interpreter.registry import default_registry
 from interpreter.variables import AVAILABLE_UPON_EXECUTION, CannotSimulate, initial_variables
 from planner import actions as A
 from planner.cell import load_cell
@@ -219,9 +220,9 @@ def test_move_to_pick_approach_and_pallet_offset_reach_the_planner():
     v = initial_variables(cell, {}, jps=list(cell.robot.home))
     v["camera_perception"] = {"objects": []}
     default = make("MoveToPick").to_action(v, "grasp")
-    assert default.approach == 0.0  # the whole motion is the trajectory config's
-    straight = make("MoveToPick", {"approach": 0.05}).to_action(v, "grasp")
-    assert isinstance(straight, A.MoveToPick) and straight.approach == 0.05
+    assert default.approach == 0.05  # a straight line onto the part by default
+    whole = make("MoveToPick", {"approach": 0.0}).to_action(v, "grasp")
+    assert isinstance(whole, A.MoveToPick) and whole.approach == 0.0  # trajectory config's
     with pytest.raises(ValueError):
         make("MoveToPick", {"approach": -0.01})
     off = {"position": [0, 0, 0.1], "orientation": [1, 0, 0, 0]}

@@ -16,6 +16,7 @@ import sys
 import pytest
 
 import interpreter.preplan as preplan_mod
+from interpreter.events import PlanFailure
 from interpreter.preplan import PlannerPool
 from tests.interpreter.progs import P, R, compiled, run_planned
 
@@ -193,7 +194,7 @@ def test_planner_select_failure_lists_every_option(pool, preplan):
             for o in f["options"]] == [("sel", "low", ["low"], "d", "collision"),
                                        ("sel", "away", ["away"], "p", "reachability")]
     fin = [e for e in events if e.type == "planning_finished"]
-    assert fin and not fin[-1].ok and fin[-1].failure == f
+    assert fin and not fin[-1].ok and fin[-1].failure == PlanFailure.model_validate(f)
 
 
 def test_a_plan_failure_without_planner_select_has_no_options(pool):
@@ -231,7 +232,8 @@ def test_unusable_target_variable_takes_plan_failure(pool, preplan, value, words
     assert f["message"].startswith("MoveToObjectPose 'put': ") and words in f["message"]
     user_terms(f["message"])
     fin = [e for e in events if e.type == "planning_finished" and not e.ok]
-    assert fin and fin[-1].failure["node"] == "put" and words in fin[-1].failure["message"]
+    failure = fin[-1].failure if fin else None
+    assert failure is not None and failure.node == "put" and words in failure.message
     assert res["robot"]["trajectories"] == 0
 
 

@@ -53,7 +53,7 @@ def test_plan_failure_port_and_reason(pool):
     assert p["result"].startswith("failed: ") and p["failure"]["node"] == "go"
     assert p["failure"]["constraint"]
     fin = [e for e in events if e.type == "planning_finished"]
-    assert fin and not fin[0].ok and fin[0].failure["node"] == "go"
+    assert fin and not fin[0].ok and fin[0].failure is not None and fin[0].failure.node == "go"
     assert res["robot"]["trajectories"] == 0
 
 

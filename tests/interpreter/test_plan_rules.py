@@ -11,7 +11,8 @@ from pydantic import Field
 
 from interpreter.compiler import compile_program
 from interpreter.interpreter import Interpreter
-from interpreter.registry import NodeType, Params, Port, default_registry
+from interpreter.nodekit import NodeType, Params, Port
+from interpreter.registry import default_registry
 from tests.interpreter.progs import P, R
 
 

@@ -5,10 +5,8 @@ from typing import Any
 import pytest
 from pydantic import BaseModel
 
+from interpreter.nodekit import Functor, NodeType, Port
 from interpreter.registry import (
-    Functor,
-    NodeType,
-    Port,
     RegistrationError,
     Registry,
     catalog,

@@ -12,6 +12,7 @@ import pytest
 from websockets.asyncio.server import serve
 
 from interpreter.rpc import ServiceClient, ServiceError, ServiceRegistry, ServiceTimeout
+from tests.wait_helpers import until
 
 
 async def _script(ws):
@@ -122,11 +123,11 @@ async def test_service_errors_carry_code_message_service_and_method(url):
 async def test_connection_loss_fails_every_pending_call_at_once(url):
     c = await ServiceClient.connect(url)
     slow = [asyncio.create_task(c.call("s", "sleep", {"s": 30}, timeout_s=60)) for _ in range(3)]
-    await asyncio.sleep(0.02)
+    await until(lambda: c.in_flight == 3, "the three slow calls are pending")
     with pytest.raises(ServiceError) as e:
         await c.call("s", "die", {"after": 0.05}, timeout_s=60)
     assert e.value.code == "disconnected"
-    done, pending = await asyncio.wait(slow, timeout=5)
+    done, pending = await asyncio.wait(slow, timeout=30)
     assert not pending
     assert all(t.exception().code == "disconnected" for t in done)
     assert not c.connected
@@ -139,7 +140,7 @@ async def test_connection_loss_fails_every_pending_call_at_once(url):
 async def test_close_fails_pending_calls(url):
     c = await ServiceClient.connect(url)
     t = asyncio.create_task(c.call("s", "sleep", {"s": 30}, timeout_s=60))
-    await asyncio.sleep(0.02)
+    await until(lambda: c.in_flight == 1, "the slow call is pending")
     await c.close()
     with pytest.raises(ServiceError) as e:
         await t

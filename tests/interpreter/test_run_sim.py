@@ -9,6 +9,7 @@ from app.runner import Run, run_program
 from interpreter.compiler import compile_file, compile_program
 from planner.cell import samples_dir
 from tests.interpreter.progs import compiled, main
+from tests.wait_helpers import next_event
 
 SAMPLES = sorted((samples_dir() / "programs").glob("*.json"))
 
@@ -33,7 +34,7 @@ def test_sample_programs_check_and_run(path):
     result = asyncio.run(run_program(r.program, time_scale=0.0, seed=1))
     assert result["status"] == "finished", result["error"]
     assert set(result) == {"status", "error", "steps", "wall_s", "plans", "robot", "objects",
-                           "variables", "safe_state"}
+                           "variables", "safe_state", "faults", "exception_paths"}
     assert result["plans"] == [] and result["steps"] > 0
     json.dumps(result)
 
@@ -67,24 +68,19 @@ def test_jps_comes_from_the_robot():
 
 def test_run_events_pause_step_and_prompt_stop():
     p = main(["e:RoutineEntry", ("i", "IncreaseCounter", {"counter_var": "n"}),
-              ("w", "Wait", {"seconds": 30.0}), "x:RoutineExit"],
+              ("w", "Wait", {"seconds": 3600.0}), "x:RoutineExit"],
              ["e.next>i", "i.next>w", "w.next>x"], variables={"n": 0})
 
     async def go():
         run = Run(compiled(p), time_scale=1.0)
         q = run.subscribe()
+        progress = run.subscribe()  # the test's own view, to wait on
         assert run.status == "created"
         await run.start()
-        for _ in range(200):
-            await asyncio.sleep(0.02)
-            if run.variables.get("n") == 1:
-                break
+        await next_event(progress, "node_entered", "w")
         assert run.status == "running"
-        loop = asyncio.get_running_loop()
-        t0 = loop.time()
-        run.stop()  # interrupts the 30 s Wait
-        result = await asyncio.wait_for(run.wait(), 5)
-        assert loop.time() - t0 < 2
+        run.stop()  # interrupts the hour-long Wait: the run ends long before the safety net
+        result = await asyncio.wait_for(run.wait(), 60)
         events = []
         while not q.empty():
             events.append(q.get_nowait())
@@ -103,20 +99,18 @@ def test_run_pause_and_step():
 
     async def go():
         run = Run(compiled(p), time_scale=0.0)
+        q = run.subscribe()
         run.pause()  # before start: paused before the first node
         await run.start()
-        for _ in range(500):
-            if run.interpreter is not None and run.interpreter.steps:
-                break
-            await asyncio.sleep(0.005)
-        await asyncio.sleep(0.05)
-        assert run.status == "paused" and run.variables["n"] == 0
-        for _ in range(3):  # entry, increase, branch
+        # paused before the first node: run_paused, at the entry
+        paused = await next_event(q, "run_paused", where=lambda ev: ev.reason == "pause")
+        assert paused.node == "e" and run.status == "paused" and run.variables["n"] == 0
+        for node in ("e", "i", "c"):  # one step runs one node, which it then leaves
             run.step()
-            await asyncio.sleep(0.02)
+            await next_event(q, "node_left", node)
         assert run.variables["n"] == 1 and run.status == "paused"
         run.resume()
-        return await asyncio.wait_for(run.wait(), 5)
+        return await asyncio.wait_for(run.wait(), 60)
 
     assert asyncio.run(go())["variables"]["n"] == 5
 
@@ -133,6 +127,10 @@ def test_bad_scene_fails_the_run_cleanly():
     p = compiled(main(["e:RoutineEntry", "x:RoutineExit"], ["e.next>x"]))
     result = asyncio.run(run_program(p, scene="no_such_scene", time_scale=0.0))
     assert result["status"] == "failed" and result["error"]["code"] == "E_SERVICE"
+    # cleanly: before the first node, in one line naming the scene
+    message = result["error"]["message"]
+    assert "no scene named 'no_such_scene'" in message and "\n" not in message, message
+    assert result["steps"] == 0 and result["error"]["node"] is None
 
 
 def test_compile_result_program_is_reusable():

@@ -129,7 +129,9 @@ class RogueService:
     ``modes[method]``: ``ok`` (default), ``error``, ``never``, ``garbage`` (unparsable
     frames, then nothing), ``twice`` (the answer sent two times), ``close`` (drops the
     connection), ``late:<s>`` (answers after s seconds), ``huge`` (a frame over the
-    size limit). ``calls`` lists ``(service, method)`` of every request received.
+    size limit), ``slow:<f>`` (``execute_trajectory`` takes f times as long as it should,
+    reporting its progress all along), ``stall:<n>`` (it reports progress n times, then
+    nothing more). ``calls`` lists ``(service, method)`` of every request received.
     The robot part keeps joints: ``execute_trajectory`` in mode ``ok`` moves them to
     the last point after ``duration × time_scale`` seconds.
     """
@@ -189,12 +191,28 @@ class RogueService:
             return
         if method == "execute_trajectory":
             pts = req["params"]["points"]
-            await asyncio.sleep(pts[-1]["t"] * self.time_scale)
+            if mode.startswith(("slow:", "stall:")):
+                await self._progress(ws, rid, pts[-1]["t"], mode)
+            else:
+                await asyncio.sleep(pts[-1]["t"] * self.time_scale)
             self.joints = list(pts[-1]["positions"])
         out = json.dumps({**frame, "result": self.result(service, method, req.get("params", {}))})
         await ws.send(out)
         if mode == "twice":
             await ws.send(out)
+
+    async def _progress(self, ws, rid: str, duration: float, mode: str) -> None:
+        """Progress notifications along a trajectory (modes ``slow`` and ``stall``)."""
+        kind, _, arg = mode.partition(":")
+        wall = duration * self.time_scale * (float(arg) if kind == "slow" else 1.0)
+        steps = max(1, int(wall / 0.05))
+        for i in range(1, steps + 1):
+            if kind == "stall" and i > int(arg):
+                await asyncio.Event().wait()
+            await asyncio.sleep(wall / steps)
+            t = duration * i / steps / (float(arg) if kind == "slow" else 1.0)
+            await ws.send(json.dumps({"id": rid, "ts": 0.0, "progress": {
+                "t": t, "fraction": t / duration if duration else 1.0}}))
 
     async def _handle(self, ws) -> None:
         tasks: set[asyncio.Task] = set()

@@ -22,6 +22,7 @@ import app.routers.runs as runs_module
 import app.sim.server as sim_server
 from app.routers.runs import RunManager
 from app.routers.schemas import RunRequest
+from tests.wait_helpers import until
 
 pytestmark = pytest.mark.timeout(300)
 
@@ -142,8 +143,8 @@ async def test_building_the_simulated_world_leaves_the_event_loop_free(monkeypat
         assert entered.is_set() and m.run.interpreter is None and m.run.world is None
         assert await _loop_turns() == 5 and m.run.interpreter is None
         gate.set()
-        while m.run.interpreter is None:  # the services start once the world is built
-            await asyncio.sleep(0.01)
+        await until(lambda: m.run.interpreter is not None,  # (nothing announces it)
+                    "the services start once the world is built")
         assert await _stop_all(mgr) == ["stopped"]
     finally:
         gate.set()
@@ -165,7 +166,7 @@ def test_a_burst_of_clients_every_admitted_run_finishes(tmp_path):
     assert len(out["ends"]) == codes.count(201)
     for s in out["starts"]:
         if s["status_code"] == 429:
-            assert "too many runs at once" in s["detail"] and s["retry_after"], s
+            assert "too many runs at once" in s["detail"]["message"] and s["retry_after"], s
     assert out["catalog_s"], "the catalog was never answered during the burst"
 
 

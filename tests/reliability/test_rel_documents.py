@@ -65,7 +65,7 @@ def test_bad_documents_are_refused_before_they_are_committed(tmp_path, case):
         assert _put(c, "p", program([], name="p")).status_code == 200
         r = _put(c, "p", doc, revision=1)
         assert r.status_code == 422, r.text
-        detail = r.json()["detail"]
+        detail = r.json()["detail"]["message"]
         assert why in detail, detail
         if node:
             assert "node 'w'" in detail and "routine 'main'" in detail, detail
@@ -94,12 +94,12 @@ def test_nesting_limit_is_stated_and_documents_within_it_are_stored(tmp_path):
         assert c.get("/api/programs/p").status_code == 200
         deeper = program([], variables={"v": _nest(MAX_DEPTH - 1)}, name="p")
         r = _put(c, "p", deeper, revision=1)
-        assert r.status_code == 422 and f"{MAX_DEPTH} levels" in r.json()["detail"]
+        assert r.status_code == 422 and f"{MAX_DEPTH} levels" in r.json()["detail"]["message"]
         # a file written deeper by an older version is answered with the reason, not 500
         (tmp_path / "ws" / "programs" / "p.json").write_text(json.dumps(
             program([], variables={"v": _nest(254)}, name="p")), "utf-8")
         r = c.get("/api/programs/p")
-        assert r.status_code == 422 and "cannot be served" in r.json()["detail"], r.text
+        assert r.status_code == 422 and "cannot be served" in r.json()["detail"]["message"], r.text
 
 
 def test_unparsable_and_absurdly_deep_bodies_are_answered_as_json(tmp_path):
@@ -168,7 +168,7 @@ def test_a_full_disk_answers_507_as_json_and_keeps_the_stored_program(tmp_path, 
                 r = _put(c, doc["name"], doc, revision=rev)
                 assert r.status_code == 507, r.text
                 assert r.headers["content-type"].startswith("application/json")
-                assert "disk is full" in r.json()["detail"]
+                assert "disk is full" in r.json()["detail"]["message"]
             assert (ws / "programs" / "p.json").read_bytes() == before
             r = c.get("/api/programs/p")
             assert r.status_code == 200 and r.json()["revision"] == 1

@@ -41,6 +41,7 @@ from interpreter.rpc import (
     ServiceRegistry,
 )
 from planner.cell import load_cell
+from tests.wait_helpers import next_event, until
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -79,18 +80,19 @@ async def test_robot_process_killed_mid_trajectory_fails_the_run_naming_the_node
         run = Run(compiled(doc), services=reg, time_scale=1.0)
         q = run.subscribe()
         await run.start()
-        await asyncio.sleep(0.5)
+        seen: list[dict] = []
+        await next_event(q, "robot_progress", "move", seen=seen)  # mid-trajectory
         assert run.status == "running"
         os.kill(proc.pid, signal.SIGKILL)
-        t_kill = time.monotonic()
-        res = await run.wait()
-        lost_after = time.monotonic() - t_kill
-        events = await drain(q)
+        res = await asyncio.wait_for(run.wait(), 90)
+        events = seen + await drain(q)
         assert res["status"] == "failed"
         assert res["error"]["node"] == "move" and res["error"]["routine"] == "main"
-        assert "disconnected" in res["error"]["message"]
-        # noticed long before the trajectory (20 s) or the node's timeout (60 s) would end
-        assert lost_after < HEARTBEAT_INTERVAL_S + HEARTBEAT_TIMEOUT_S + 5.0
+        # noticed from the connection's end: not the trajectory's end (20 s, it would
+        # finish), a heartbeat gone silent, nor the node's timeout (60 s)
+        message = res["error"]["message"]
+        assert "disconnected" in message, message
+        assert "heartbeat" not in message and "timeout" not in message, message
         check_event_stream(events)
         # never resumes by itself: the registry stays disconnected, later calls fail at once
         assert not reg.client("robot").connected
@@ -112,25 +114,23 @@ async def test_connection_cut_silently_is_noticed_by_the_heartbeat_and_a_new_run
             run = Run(compiled(doc), services=reg, time_scale=1.0)
             q = run.subscribe()
             await run.start()
-            await asyncio.sleep(0.6)
+            seen: list[dict] = []
+            await next_event(q, "robot_progress", "move", seen=seen)  # mid-trajectory
             proxy.cut.set()  # silence: no FIN, no RST, no error
-            t_cut = time.monotonic()
-            res = await run.wait()
-            noticed = time.monotonic() - t_cut
-            events = await drain(q)
+            res = await asyncio.wait_for(run.wait(), 90)
+            events = seen + await drain(q)
             assert res["status"] == "failed", res
             assert res["error"]["node"] == "move"
-            assert "heartbeat" in res["error"]["message"]
-            assert noticed < 20.0  # not the end of the motion, not the node's 60 s timeout
+            # noticed by the heartbeat: not the end of the motion (20 s), not the node's
+            # 60 s timeout
+            assert "heartbeat" in res["error"]["message"], res["error"]["message"]
             check_event_stream(events)
             assert not reg.client("robot").connected
             # the cut connection is dropped for good: the service ends the motion where it is
             await proxy.close_all()
             await reg.close()
-            for _ in range(100):
-                if not sim.services["robot"]._motion:
-                    break
-                await asyncio.sleep(0.02)
+            await until(lambda: not sim.services["robot"]._motion,
+                        "the service ends the motion of the dropped connection")
             where = list(sim.world.joints)
             assert not np.allclose(where, home, atol=1e-4)
 
@@ -173,6 +173,35 @@ def test_execution_budget_is_duration_times_1_2_plus_half_a_second(shipped_slack
     assert execution_budget({"points": [{"t": float("nan")}]}, 1.0) is None
 
 
+async def test_a_robot_slowed_down_but_reporting_progress_is_not_an_overrun(monkeypatch):
+    """A busy machine slows the simulated robot; while it reports progress, it is not late."""
+    monkeypatch.setattr("interpreter.interpreter.OVERRUN_SLACK_S", 2.0)
+    async with RogueService(time_scale=0.02) as rogue:
+        # 10 s at time scale 0.02: 0.2 s expected, budget 2.24 s; the robot takes 30 times as
+        # long (6 s), reporting where it is every 0.05 s
+        rogue.modes["execute_trajectory"] = "slow:30"
+        reg = await ServiceRegistry.connect({"robot": rogue.url, "camera": rogue.url})
+        doc = program([move_node("move", trajectory(HOME, duration=10.0), timeout_s=3600)])
+        res, events = await asyncio.wait_for(_run(doc, reg, time_scale=0.02), 90)
+        assert res["status"] == "finished", res["error"]
+        assert ("robot", "stop") not in rogue.calls
+        assert sum(e["type"] == "robot_progress" for e in events) > 10
+        await reg.close()
+
+
+async def test_a_robot_that_stops_reporting_progress_is_stopped_as_an_overrun(shipped_slack):
+    async with RogueService(time_scale=0.02) as rogue:
+        rogue.modes["execute_trajectory"] = "stall:3"
+        reg = await ServiceRegistry.connect({"robot": rogue.url, "camera": rogue.url})
+        doc = program([move_node("move", trajectory(HOME, duration=10.0), timeout_s=3600)])
+        res, _ = await asyncio.wait_for(_run(doc, reg, time_scale=0.02), 90)
+        assert res["status"] == "failed" and res["error"]["node"] == "move"
+        assert "overrun" in res["error"]["message"]
+        assert "last reported progress" in res["error"]["message"]
+        assert rogue.calls.count(("robot", "stop")) == 1
+        await reg.close()
+
+
 @pytest.mark.parametrize("wired", [True, False])
 async def test_overrun_trajectory_is_stopped_and_reported_as_timed_out(wired, shipped_slack):
     async with RogueService() as rogue:
@@ -185,13 +214,12 @@ async def test_overrun_trajectory_is_stopped_and_reported_as_timed_out(wired, sh
             extra_edges = [{"from": "move", "port": "timeout", "to": "late"},
                            {"from": "late", "port": "next", "to": "x2"}]
         # 10 s of trajectory at time scale 0.02: 0.2 s expected, budget 0.74 s, node timeout 60 s
-        doc = program([move_node("move", trajectory(HOME, duration=10.0), timeout_s=60)],
+        # (the node's timeout is an hour: only the overrun rule ends the run within the
+        # safety net of 90 s)
+        doc = program([move_node("move", trajectory(HOME, duration=10.0), timeout_s=3600)],
                       extra_nodes=extra_nodes, extra_edges=extra_edges)
-        t0 = time.monotonic()
-        res, events = await _run(doc, reg, time_scale=0.02)
-        took = time.monotonic() - t0
+        res, events = await asyncio.wait_for(_run(doc, reg, time_scale=0.02), 90)
         assert rogue.calls.count(("robot", "stop")) == 1
-        assert took < 30  # stopped by the overrun rule, not by the node's 60 s timeout
         check_event_stream(events)
         if wired:
             assert res["status"] == "finished"
@@ -312,14 +340,10 @@ async def test_stop_at_random_moments_leaves_nothing_running_and_devices_safe(bi
         assert res["status"] in ("stopped", "finished")
         events = await drain(q)
         check_event_stream(events)
-        # the interpreter stopped the motion at once: the robot stands still
-        for _ in range(50):
-            if not robot._motion:
-                break
-            await asyncio.sleep(0.01)
-        assert not robot._motion
+        # the interpreter stopped the motion: it ends, and the robot then stands still
+        await until(lambda robot=robot: not robot._motion, "the robot's motion ends after the stop")
         still = sim.world.joints.copy()
-        await asyncio.sleep(0.05)
+        await asyncio.sleep(0.05)  # time passes: nothing moves the robot any more
         assert np.array_equal(still, sim.world.joints)
         # outputs are not switched by a stop (a held part is not dropped)
         assert dict(sim.world.outputs) == outputs_before
@@ -347,9 +371,8 @@ async def test_a_blocked_event_loop_does_not_cut_a_healthy_connection():
             return pong
 
         ws.ping = ping_then_block
-        while len(blocked) < 3:
-            await asyncio.sleep(0.05)
-        await asyncio.sleep(0.5)
+        await until(lambda: len(blocked) >= 3, "three heartbeats, each followed by a block")
+        await asyncio.sleep(0.5)  # time passes: the heartbeat could judge the pong late
         assert client.connected
         assert (await client.call("robot", "get_joints", {}, 2.0))["positions"] == HOME
         await client.close()

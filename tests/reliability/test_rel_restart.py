@@ -48,7 +48,7 @@ def _serve(workspace) -> tuple[subprocess.Popen, str]:
 def _wait_status(url: str, run_id: str, want: set[str], timeout: float = 30) -> dict:
     deadline = time.monotonic() + timeout
     while True:
-        info = httpx.get(f"{url}/api/runs/{run_id}", timeout=5).json()
+        info = httpx.get(f"{url}/api/runs/{run_id}", timeout=30).json()
         if info["status"] in want or time.monotonic() > deadline:
             return info
         time.sleep(0.1)
@@ -63,16 +63,16 @@ def test_run_of_a_killed_server_shows_as_aborted_after_restart(tmp_path):
         rid = r.json()["run_id"]
         assert _wait_status(url, rid, {"running"})["status"] == "running"
         os.kill(p.pid, signal.SIGKILL)
-        p.wait(10)
+        p.wait(30)
         p, url = _serve(ws)
-        info = httpx.get(f"{url}/api/runs/{rid}", timeout=5).json()
+        info = httpx.get(f"{url}/api/runs/{rid}", timeout=30).json()
         assert info["status"] == "aborted", info
         assert info["result"]["error"]["code"] == "E_ABORTED"
-        assert rid in [x["run_id"] for x in httpx.get(f"{url}/api/runs", timeout=5).json()["runs"]]
+        assert rid in [x["run_id"] for x in httpx.get(f"{url}/api/runs", timeout=30).json()["runs"]]
         # it never comes back by itself, and cannot be resumed
         time.sleep(0.5)
-        assert httpx.get(f"{url}/api/runs/{rid}", timeout=5).json()["status"] == "aborted"
-        assert httpx.post(f"{url}/api/runs/{rid}/resume", timeout=5).status_code == 409
+        assert httpx.get(f"{url}/api/runs/{rid}", timeout=30).json()["status"] == "aborted"
+        assert httpx.post(f"{url}/api/runs/{rid}/resume", timeout=30).status_code == 409
         # a clean stop of the server stops its runs: never "running" after the next start
         r = httpx.post(f"{url}/api/runs", json={"program": LONG, "time_scale": 1.0}, timeout=60)
         rid2 = r.json()["run_id"]
@@ -80,11 +80,11 @@ def test_run_of_a_killed_server_shows_as_aborted_after_restart(tmp_path):
         p.send_signal(signal.SIGINT)
         p.wait(30)
         p, url = _serve(ws)
-        status = httpx.get(f"{url}/api/runs/{rid2}", timeout=5).json()["status"]
+        status = httpx.get(f"{url}/api/runs/{rid2}", timeout=30).json()["status"]
         assert status in ("stopped", "aborted"), status
     finally:
         p.kill()
-        p.wait(10)
+        p.wait(30)
 
 
 def _children(pid: int) -> dict[int, str]:
@@ -123,7 +123,8 @@ def test_planner_worker_of_a_killed_server_exits(tmp_path):
     finally:
         p.kill()
         p.wait()
-    deadline = time.monotonic() + 10
+    # (a process that is not a child cannot be waited for: polled, with a safety deadline)
+    deadline = time.monotonic() + 60
     while any(_alive(w) for w in workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     left = [w for w in workers if _alive(w)]

@@ -246,8 +246,9 @@ async def test_a_silent_connection_cut_stops_the_simulated_robot_within_half_a_s
         assert motion is not None
         proxy.cut.set()  # silence: no FIN, no RST, no error
         t_at_cut = robot._trajectory_t
-        # without the server's heartbeat the robot would move on for the whole 20 s
-        done, _ = await asyncio.wait({motion}, timeout=10.0)
+        # without the server's heartbeat the robot would move on for the whole 20 s (the
+        # wait's 60 s is a safety net; how far it moved after the cut tells)
+        done, _ = await asyncio.wait({motion}, timeout=60.0)
         assert done, "the robot kept moving after its client went silent"
         moved_after_cut = robot._trajectory_t - t_at_cut
         assert moved_after_cut <= 0.5, moved_after_cut

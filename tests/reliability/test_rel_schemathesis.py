@@ -36,12 +36,14 @@ def _schema():
 
 
 schema, APP = _schema()
-seen = {"cases": 0, "5xx": 0}
+#: What the sweep below ran in this process: cases, server errors, operations swept.
+seen: dict = {"cases": 0, "5xx": 0, "operations": set()}
 
 
 def check_response(case, response) -> None:
     """No 5xx; a 4xx carries a JSON body with a non-empty ``detail``."""
     seen["cases"] += 1
+    seen["operations"].add(case.operation.label)
     status = response.status_code
     if status >= 500:
         seen["5xx"] += 1
@@ -69,7 +71,13 @@ def test_api_has_no_server_errors_and_every_refusal_says_why(case, client):
 
 
 def test_schemathesis_ran_hundreds_of_cases_without_a_server_error():
-    if seen["cases"] == 0:
-        pytest.skip("run with the schemathesis test before it")
+    """The sum of the sweep above (which it reads, so it runs after it, in its process):
+    skipped unless that sweep covered every operation here, as a part of it selected
+    alone, or this test alone, would count too few cases."""
+    operations = {op.ok().label for op in schema.get_all_operations()}
+    missing = operations - seen["operations"]
+    if missing:
+        pytest.skip(f"the sweep above did not run whole before this test "
+                    f"({len(missing)} of {len(operations)} operations not swept)")
     print(f"schemathesis: {seen['cases']} cases, {seen['5xx']} server errors")
     assert seen["cases"] >= 200 and seen["5xx"] == 0

@@ -11,7 +11,6 @@ import json
 import os
 import socket
 import threading
-import time
 
 import pytest
 from fastapi.testclient import TestClient
@@ -20,6 +19,7 @@ from starlette.testclient import WebSocketDenialResponse
 from app.main import AppConfig, create_app
 from app.security import SecurityConfig
 from app.store import BadName, ProgramStore, check_name
+from tests.wait_helpers import until_sync
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -101,7 +101,7 @@ def test_every_route_and_websocket_refuses_requests_without_the_token(token_app)
                 if kind == "http":
                     r = c.request(method, path, headers={**host, **bad})
                     assert r.status_code == 401, (method, path, bad, r.status_code)
-                    assert "token" in r.json()["detail"]
+                    assert "token" in r.json()["detail"]["message"]
                 else:
                     with pytest.raises(WebSocketDenialResponse) as e:
                         with c.websocket_connect(path, headers={**host, **bad}):
@@ -272,7 +272,7 @@ def test_request_bodies_over_the_limit_get_413_declared_or_streamed(tmp_path):
     big = json.dumps({"program": {**PROGRAM, "pad": "x" * 100_000}, "revision": 0})
     with TestClient(app, base_url="http://127.0.0.1:8000") as c:
         r = c.put("/api/programs/big", content=big, headers={"content-type": "application/json"})
-        assert r.status_code == 413 and "too large" in r.json()["detail"]
+        assert r.status_code == 413 and "too large" in r.json()["detail"]["message"]
 
         def chunks():  # no content-length: the limit is counted while reading
             for i in range(0, len(big), 8192):
@@ -297,9 +297,8 @@ def _serve(app, max_size: int):
     server = uvicorn.Server(config)
     t = threading.Thread(target=server.run, kwargs={"sockets": [sock]}, daemon=True)
     t.start()
-    deadline = time.monotonic() + 20
-    while not server.started and time.monotonic() < deadline:
-        time.sleep(0.02)
+    until_sync(lambda: server.started or not t.is_alive(), "uvicorn starts")
+    assert server.started, "uvicorn ended without starting"
     return server, t, port
 
 

@@ -44,6 +44,7 @@ async def test_stop_while_planning_leaves_no_planner_work_and_devices_safe():
     assert result.ok, [str(d) for d in result.diagnostics]
     rng = random.Random(8)
     hit = 0
+    children_before = set(multiprocessing.active_children())
     for _ in range(3):
         before = other_tasks()
         run = Run(result.program, time_scale=1.0, seed=1)
@@ -62,12 +63,12 @@ async def test_stop_while_planning_leaves_no_planner_work_and_devices_safe():
             if ev is not None:
                 seen.append(ev.model_dump(mode="json"))
         check_event_stream(seen)  # nothing lost, run_ended once and last
-        # the planner's worker process is gone, and no planning task keeps running
-        for _ in range(100):
-            if not multiprocessing.active_children():
-                break
-            await asyncio.sleep(0.05)
-        assert multiprocessing.active_children() == []
+        # the planner's worker process is gone (its exit is waited for, 60 s at most), and
+        # no planning task keeps running
+        for child in set(multiprocessing.active_children()) - children_before:
+            await asyncio.to_thread(child.join, 60)
+        # (a planner pool other tests of the session keep is not this run's)
+        assert set(multiprocessing.active_children()) - children_before == set()
         await asyncio.sleep(0)
         assert other_tasks() - before == set()
         if sim is not None:

@@ -79,39 +79,45 @@ class _Recorder(PlanningInterpreter):
 
 def run_sample(program: dict | str, *, preplan: bool, scene: str | None = None,
                pool: PlannerPool | None = None, seed: int = 0,
-               max_steps: int = 20_000) -> Outcome:
+               max_steps: int = 20_000, faults: list | None = None) -> Outcome:
     """Run a sample program as fast as possible (``time_scale`` 0) against the simulation."""
     prog = load_program(program) if isinstance(program, str) else copy.deepcopy(program)
     compiled = compile_program(prog)
     assert compiled.ok, [str(d) for d in compiled.diagnostics]
     used: list = []
+    outputs: list = []
+    runs: list[Run] = []
+
+    def record_outputs(world: World) -> None:
+        """Wrap the world's output switch (once), to see what each switch holds and lets go."""
+        if getattr(world.set_output, "recording", False):
+            return
+        orig = world.set_output
+
+        def set_output(port: int, value: bool) -> dict:
+            r = orig(port, value)
+            outputs.append((port, bool(value), list(r["attached"]), list(r["released"])))
+            return r
+
+        set_output.recording = True  # type: ignore[attr-defined]
+        world.set_output = set_output  # type: ignore[method-assign]
 
     class Recorder(_Recorder):
         def __init__(self, *a, **kw):
             super().__init__(*a, **{"pool": pool, "time_budget_s": TIME_BUDGET_S, "seed": seed,
                                     **kw})
             self.used = used
+            # made once the simulation is up, before the first node: no switch is missed
+            record_outputs(runs[0].world)
 
     async def main() -> Outcome:
         run = Run(compiled.program, scene=scene, time_scale=0.0, preplan=preplan,
-                  max_steps=max_steps, interpreter_cls=Recorder)
+                  max_steps=max_steps, interpreter_cls=Recorder, faults=faults)
+        runs.append(run)
         q = run.subscribe(maxsize=1_000_000)
-        outputs: list = []
         await run.start()
-        # wrap the world's output switch once the simulation is up, to see what it holds
-        while run.world is None and not run._task.done():
-            await asyncio.sleep(0.001)
-        world = run.world
-        if world is not None:
-            orig = world.set_output
-
-            def set_output(port: int, value: bool) -> dict:
-                r = orig(port, value)
-                outputs.append((port, bool(value), list(r["attached"]), list(r["released"])))
-                return r
-
-            world.set_output = set_output  # type: ignore[method-assign]
         result = await run.wait()
+        world = run.world
         events = []
         while not q.empty():
             e = q.get_nowait()

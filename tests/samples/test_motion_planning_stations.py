@@ -8,7 +8,6 @@ import pytest
 from planner.collision import CollisionWorld, _densify
 from planner.geometry import inverse
 from planner.motion import path_length
-from planner.robot import load_robot
 from planner.solve import Planner
 from tests.samples.helpers import run_sample, warm_sphere_cache
 
@@ -33,12 +32,12 @@ def _positions(traj: dict) -> np.ndarray:
 
 
 @pytest.mark.parametrize("preplan", [False, True], ids=["no_preplan", "preplan"])
-def test_transfers_are_collision_free_on_the_meshes_and_shortcut(pool, preplan):
+def test_transfers_are_collision_free_on_the_meshes_and_shortcut(pool, preplan, shipped_robot):
     o = run_sample("motion_planning_stations", preplan=preplan, scene=SCENE, pool=pool)
     assert o.result["status"] == "finished", o.result["error"]
     assert o.result["variables"]["moved"] == BLOCKS
     world = o.world
-    robot = load_robot(world.cell)
+    robot = shipped_robot(world.cell.name)
     station_b = next(ob for ob in world.cell.obstacles if ob.name == "station_b")
     Tb_inv = inverse(station_b.pose.matrix())
     on_b = [x for x in world.free_objects()

@@ -10,7 +10,6 @@ from app.sim.world import World
 from interpreter.compiler import compile_program
 from planner.cell import load_cell
 from planner.collision import CollisionWorld
-from planner.robot import load_robot
 from tests.samples.helpers import load_program
 
 SAMPLES = {
@@ -34,14 +33,14 @@ def test_sample_compiles_without_any_diagnostic(name):
 
 
 @pytest.mark.parametrize("name", sorted(SAMPLES))
-def test_scene_fits_the_cell_and_home_is_free(name):
+def test_scene_fits_the_cell_and_home_is_free(name, shipped_robot):
     prog = load_program(name)
     cell = load_cell(prog["cell"])
     scene = load_scene(SAMPLES[name])
     assert scene.check_cell(cell) == []
-    world = World(cell, scene)
+    robot = shipped_robot(prog["cell"])  # the session's (tests/conftest.py)
+    world = World(cell, scene, robot=robot)
     assert world.interpenetrations() == []
-    robot = load_robot(cell)
     # the robot starts where it may be: home collides with nothing (spheres and meshes)
     cw = CollisionWorld(robot)
     assert cw.config_free(np.asarray(robot.home)), cw.collisions(np.asarray(robot.home))
