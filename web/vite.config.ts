@@ -5,7 +5,8 @@ import react from "@vitejs/plugin-react";
 export default defineConfig({
   base: "./",
   plugins: [react()],
-  build: { outDir: "dist", emptyOutDir: true, chunkSizeWarningLimit: 1000 },
+  // The layout engine (ELK, ~1.5 MB) is a chunk of its own, loaded only when a routine is laid out.
+  build: { outDir: "dist", emptyOutDir: true, chunkSizeWarningLimit: 1500 },
   server: {
     proxy: {
       "/api": { target: "http://127.0.0.1:8000", ws: true },

@@ -2,10 +2,30 @@
 import { useState } from "react";
 import type { Json, JsonSchema } from "./types";
 
+/** Lists of values a field may offer, by kind: `routines`, `services`, `variables`, `frames`, `object_types`. */
+export type Choices = Record<string, string[]>;
+
+/**
+ * How a parameter is edited, as its schema states it (the server's `json_schema_extra`):
+ * `x-widget: "joints"` (joint positions, shown in degrees, taught from the robot) and
+ * `x-choices: <kind>` (a text field that offers the values of {@link Choices}).
+ */
+export interface ParamHint {
+  widget?: "joints";
+  choices?: string;
+}
+
+/** The hint of a parameter with schema `s` (the `x-…` keys of the field itself). */
+export function hintOf(s: JsonSchema): ParamHint {
+  const widget = s["x-widget"];
+  const choices = s["x-choices"];
+  return { widget: widget === "joints" ? "joints" : undefined, choices: typeof choices === "string" ? choices : undefined };
+}
+
 interface Ctx {
   root: JsonSchema;
-  /** Suggested values for text fields by name (routine names, service ids…). */
-  choices?: Record<string, string[]>;
+  /** Values text fields offer, by kind (see {@link ParamHint}). */
+  choices?: Choices;
   onTeach?: (kind: "pose" | "joints", path: string[]) => void;
   onFocusPose?: (path: string[], kind: "pose" | "joints") => void;
 }
@@ -52,10 +72,10 @@ export function isPoseSchema(s: JsonSchema, root: JsonSchema): boolean {
   return !!r.properties && "position" in r.properties && "orientation" in r.properties;
 }
 
-export function isJointsSchema(name: string, s: JsonSchema, root: JsonSchema): boolean {
+export function isJointsSchema(s: JsonSchema, root: JsonSchema): boolean {
   const r = unwrapOptional(s, root).schema;
   const t = r.items ? resolve(r.items, root).type : undefined;
-  return r.type === "array" && (t === "number" || t === "integer") && /target|joint|jps|q$/i.test(name);
+  return r.type === "array" && (t === "number" || t === "integer") && hintOf(s).widget === "joints";
 }
 
 /** Parameters of a schema that hold a pose or joint target (for the 3D gizmo). */
@@ -63,7 +83,7 @@ export function targetParams(schema: JsonSchema): { name: string; kind: "pose" |
   const out: { name: string; kind: "pose" | "joints" }[] = [];
   for (const [name, p] of Object.entries(schema.properties ?? {})) {
     if (isPoseSchema(p, schema)) out.push({ name, kind: "pose" });
-    else if (isJointsSchema(name, p, schema)) out.push({ name, kind: "joints" });
+    else if (isJointsSchema(p, schema)) out.push({ name, kind: "joints" });
   }
   return out;
 }
@@ -253,23 +273,23 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
   const poseMap = !!schema["x-alternatives"] && !poseValue && typeof value === "object" && !Array.isArray(value);
   if (isPoseSchema(schema, ctx.root) && poseMap) {
-    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_type} frames={ctx.choices?.frame} />;
+    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_types} frames={ctx.choices?.frames} />;
   } else if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
     input = (
       <>
-        <PoseField value={value} onChange={props.onChange} testid={testid} frames={ctx.choices?.frame} />
+        <PoseField value={value} onChange={props.onChange} testid={testid} frames={ctx.choices?.frames} />
         <div className="row">
           {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>Teach (robot's TCP)</button>}
           {ctx.onFocusPose && <button onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}
           {Boolean(schema["x-alternatives"]) && (
-            <button data-testid={`${testid}-per-type`} title="a different pose for each object type" onClick={() => props.onChange({ [ctx.choices?.object_type?.[0] ?? "type_1"]: value ?? DEFAULT_POSE } as Json)}>
+            <button data-testid={`${testid}-per-type`} title="a different pose for each object type" onClick={() => props.onChange({ [ctx.choices?.object_types?.[0] ?? "type_1"]: value ?? DEFAULT_POSE } as Json)}>
               per object type
             </button>
           )}
         </div>
       </>
     );
-  } else if (isJointsSchema(props.name, schema, ctx.root)) {
+  } else if (isJointsSchema(schema, ctx.root)) {
     input = (
       <>
         <JointsField value={value} onChange={props.onChange} testid={testid} n={schema.minItems} />
@@ -292,7 +312,8 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   } else if (schema.type === "number" || schema.type === "integer") {
     input = <NumberInput testid={testid} integer={schema.type === "integer"} value={(value ?? schema.default) as number | undefined} onChange={props.onChange} />;
   } else if (schema.type === "string") {
-    const options = ctx.choices?.[props.name];
+    const kind = hintOf(props.schema).choices;
+    const options = kind ? ctx.choices?.[kind] : undefined;
     const listId = options ? `choices-${path.join("-")}` : undefined;
     input = (
       <>
@@ -398,7 +419,8 @@ function JsonText(props: { value: Json | undefined; onChange: (v: Json | undefin
 export function ParamForm(props: {
   schema: JsonSchema;
   params: Record<string, Json>;
-  onChange: (p: Record<string, Json>) => void;
+  /** The new parameters, and the (top-level) parameter that changed. */
+  onChange: (p: Record<string, Json>, param: string) => void;
   onTeach?: Ctx["onTeach"];
   onFocusPose?: Ctx["onFocusPose"];
   choices?: Ctx["choices"];
@@ -422,7 +444,7 @@ export function ParamForm(props: {
             const n = { ...props.params };
             if (v === undefined) delete n[k];
             else n[k] = v;
-            props.onChange(n);
+            props.onChange(n, k);
           }}
         />
       ))}

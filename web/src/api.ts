@@ -1,16 +1,51 @@
 // Thin client of the server's HTTP API; the message types are generated from the server.
-import type {
-  CellInfo,
-  CompileResponse,
-  JointsResponse,
-  ProgramList,
-  RunInfo,
-  RunRequest,
-  SceneInfo,
-  SelectRequest,
-  StoredProgram,
+import {
+  PROTOCOL_VERSION,
+  type CampaignInfo,
+  type CampaignList,
+  type CampaignRequest,
+  type CampaignRun,
+  type CellInfo,
+  type CompileResponse,
+  type JointsResponse,
+  type ProgramList,
+  type RunInfo,
+  type RunList,
+  type RunRequest,
+  type SceneInfo,
+  type SelectRequest,
+  type StoredProgram,
 } from "./generated/api";
 import type { Catalog, ProgramDoc } from "./types";
+
+/** Why this page refuses the server (it speaks another protocol); null while it does not. */
+let refusal: string | null = null;
+
+/**
+ * Check the protocol version a server states (the catalog, each WebSocket's hello). When it
+ * is not this page's, the page refuses the server from then on: every request that would
+ * send something (save, compile, run…) fails without being sent. Returns the refusal, or null.
+ */
+export function checkProtocol(server: number): string | null {
+  if (server !== PROTOCOL_VERSION) {
+    refusal = `server speaks protocol ${server}, this page speaks ${PROTOCOL_VERSION}; reload`;
+  }
+  return refusal;
+}
+
+let catalogRequest: Promise<Catalog> | null = null;
+
+/** The server's catalog, fetched once (again after a failure); it states the server's protocol. */
+function serverCatalog(): Promise<Catalog> {
+  if (!catalogRequest) {
+    const req = call<Catalog>("GET", "api/catalog");
+    req.catch(() => {
+      if (catalogRequest === req) catalogRequest = null;
+    });
+    catalogRequest = req;
+  }
+  return catalogRequest;
+}
 
 export class ApiError extends Error {
   status: number;
@@ -32,6 +67,11 @@ function detailText(d: unknown): string {
 }
 
 async function call<T>(method: string, path: string, body?: unknown): Promise<T> {
+  if (method !== "GET") {
+    // Nothing is sent before the server is known to speak this page's protocol.
+    const refused = checkProtocol((await serverCatalog()).protocol);
+    if (refused) throw new ApiError(0, refused);
+  }
   const r = await fetch(path, {
     method,
     headers: body === undefined ? {} : { "Content-Type": "application/json" },
@@ -54,7 +94,7 @@ async function call<T>(method: string, path: string, body?: unknown): Promise<T>
 }
 
 export const api = {
-  catalog: () => call<Catalog>("GET", "api/catalog"),
+  catalog: serverCatalog,
   programs: () => call<ProgramList>("GET", "api/programs"),
   program: (name: string) => call<StoredProgram>("GET", `api/programs/${encodeURIComponent(name)}`),
   save: (name: string, program: ProgramDoc, revision: number) =>
@@ -66,7 +106,16 @@ export const api = {
   control: (id: string, action: "stop" | "pause" | "resume" | "step") =>
     call<RunInfo>("POST", `api/runs/${id}/${action}`),
   run: (id: string) => call<RunInfo>("GET", `api/runs/${id}`),
+  /** Replace the breakpoints of a going run (`routine/node` or node ids). */
+  setBreakpoints: (id: string, breakpoints: RunRequest["breakpoints"]) =>
+    call<RunInfo>("PUT", `api/runs/${id}/breakpoints`, { breakpoints }),
+  runs: () => call<RunList>("GET", "api/runs"),
   select: (req: SelectRequest) => call<Record<string, unknown>>("POST", "api/scene/select", req),
+  startCampaign: (req: Partial<CampaignRequest>) => call<CampaignInfo>("POST", "api/campaigns", req),
+  campaign: (id: string) => call<CampaignInfo>("GET", `api/campaigns/${encodeURIComponent(id)}`),
+  campaigns: () => call<CampaignList>("GET", "api/campaigns"),
+  stopCampaign: (id: string) => call<CampaignInfo>("POST", `api/campaigns/${encodeURIComponent(id)}/stop`),
+  campaignRun: (id: string, index: number) => call<CampaignRun>("GET", `api/campaigns/${encodeURIComponent(id)}/runs/${index}`),
   joints: (cell: string, frame?: string) =>
     call<JointsResponse>("GET", `api/scene/joints?cell=${encodeURIComponent(cell)}${frame ? `&frame=${encodeURIComponent(frame)}` : ""}`),
 };

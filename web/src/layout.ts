@@ -3,7 +3,7 @@
 import type { ELK, ElkNode } from "elkjs/lib/elk-api";
 import { nodePorts } from "./graph";
 import { summarize } from "./summary";
-import type { CatalogPort, NodeTypeInfo, ProgramDoc, ProgramNode, Routine } from "./types";
+import type { CatalogPort, EditorRoutine, NodeTypeInfo, ProgramDoc, ProgramNode } from "./types";
 
 /** A node as the layout sees it: its size and its out-ports, in the order they are drawn. */
 export interface LayoutNode {
@@ -27,9 +27,9 @@ export const edgeKey = (e: LayoutEdge) => `${e.from}:${e.port}`;
 export const NODE_WIDTH = 240;
 
 /** Height of a card before it has been measured (matches app.css): head, summary lines, ports. */
-export function estimateHeight(summaryLines: number, hasPorts: boolean, hasDiagnostic = false): number {
+export function estimateHeight(summaryLines: number, hasPorts: boolean): number {
   // Measured in Chromium: 60 px of borders, title, subtitle and port-row padding.
-  return 60 + (hasPorts ? 15 : 0) + (summaryLines ? 5 + summaryLines * 16 : 0) + (hasDiagnostic ? 17 : 0);
+  return 60 + (hasPorts ? 15 : 0) + (summaryLines ? 5 + summaryLines * 16 : 0);
 }
 
 /**
@@ -174,7 +174,7 @@ export const estimatedSize: SizeOf = (node, ports) => ({
 /** Auto-layout positions of one routine of a program, with ports from the node catalog. */
 export function layoutRoutine(
   program: ProgramDoc,
-  routine: Routine,
+  routine: EditorRoutine,
   types: Map<string, NodeTypeInfo>,
   sizeOf: SizeOf = estimatedSize,
 ): Promise<Map<string, [number, number]>> {

@@ -1,94 +1,39 @@
-// The program document (docs/language.md §1) and the node catalog (GET /api/catalog).
+// The program document (docs/language.md §1) and the node catalog (GET /api/catalog) are
+// generated from the server's models (generated/api.ts). Here: the editor's names for them,
+// the program as the editor holds it, and the empty program it starts from.
+import type { CatalogResponse, Edge, Node, Program, Routine } from "./generated/api";
 
-export type Json = null | boolean | number | string | Json[] | { [k: string]: Json };
+export type { CatalogPort, FunctorInfo, Json, JsonSchema, NodeTypeInfo } from "./generated/api";
 
-export interface ProgramNode {
-  id: string;
-  type: string;
-  params?: Record<string, Json>;
-  position?: [number, number];
-  label?: string;
-  comment?: string;
-  collapsed?: boolean;
-  [k: string]: unknown;
+export type Catalog = CatalogResponse;
+export type ProgramNode = Node;
+export type ProgramEdge = Edge;
+
+/** A routine as the editor holds it: kind, nodes and edges always there (see {@link editorProgram}). */
+export interface EditorRoutine extends Routine {
+  kind: NonNullable<Routine["kind"]>;
+  nodes: Node[];
+  edges: Edge[];
 }
 
-export interface ProgramEdge {
-  from: string;
-  port: string;
-  to: string;
-  exception?: boolean;
-  [k: string]: unknown;
-}
-
-export interface Routine {
+/** A program as the editor holds it: format, name and its routines' lists always there. */
+export interface ProgramDoc extends Program {
+  format: NonNullable<Program["format"]>;
   name: string;
-  kind: "routine" | "plan";
-  nodes: ProgramNode[];
-  edges: ProgramEdge[];
-  [k: string]: unknown;
+  routines: EditorRoutine[];
 }
 
-export interface ProgramDoc {
-  format: string;
-  name: string;
-  cell: string;
-  variables?: Record<string, Json>;
-  routines: Routine[];
-  [k: string]: unknown;
-}
+export const PROGRAM_FORMAT: ProgramDoc["format"] = "kilobot.program/1";
 
-export interface CatalogPort {
-  name: string;
-  exception: boolean;
+/** The program the editor holds for a document: what the file leaves out, at its default. */
+export function editorProgram(doc: Program): ProgramDoc {
+  return {
+    ...doc,
+    format: doc.format ?? PROGRAM_FORMAT,
+    name: doc.name ?? "untitled",
+    routines: doc.routines.map((r) => ({ ...r, kind: r.kind ?? "routine", nodes: r.nodes ?? [], edges: r.edges ?? [] })),
+  };
 }
-
-export interface NodeTypeInfo {
-  type: string;
-  family: string;
-  title: string;
-  doc: string;
-  ports: CatalogPort[];
-  dynamic_ports: null | "routine_exits" | "options";
-  params_schema: JsonSchema;
-  allowed_in: "any" | "plan" | "routine" | "entry";
-  sugar: boolean;
-  motion: boolean;
-}
-
-export interface Catalog {
-  version: number;
-  families: string[];
-  node_types: NodeTypeInfo[];
-}
-
-export interface JsonSchema {
-  type?: string | string[];
-  title?: string;
-  description?: string;
-  default?: Json;
-  enum?: Json[];
-  const?: Json;
-  properties?: Record<string, JsonSchema>;
-  required?: string[];
-  items?: JsonSchema;
-  prefixItems?: JsonSchema[];
-  minItems?: number;
-  maxItems?: number;
-  anyOf?: JsonSchema[];
-  oneOf?: JsonSchema[];
-  allOf?: JsonSchema[];
-  $ref?: string;
-  $defs?: Record<string, JsonSchema>;
-  minimum?: number;
-  maximum?: number;
-  exclusiveMinimum?: number;
-  exclusiveMaximum?: number;
-  additionalProperties?: boolean | JsonSchema;
-  [k: string]: unknown;
-}
-
-export const PROGRAM_FORMAT = "kilobot.program/1";
 
 export function emptyProgram(name: string, cell: string): ProgramDoc {
   return {
