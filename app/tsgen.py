@@ -175,6 +175,7 @@ def web_types() -> str:
     from app.campaign.spec import Campaign
 
     models += [cm.CampaignRequest, cm.CampaignInfo, cm.CampaignList, cm.CampaignRun,
+               cm.CampaignFile,
                *cm.CAMPAIGN_MESSAGES]
     unions["CampaignMessage"] = list(cm.CAMPAIGN_MESSAGES)
     return typescript(models, unions, documents=[Program, Campaign],

@@ -68,6 +68,18 @@ class CampaignList(BaseModel):
     campaigns: list[CampaignInfo]
 
 
+class CampaignFile(BaseModel):
+    """A campaign file the server has (shipped, or in the workspace's ``campaigns/``)."""
+
+    name: str = Field(..., description="File name without its suffix; `campaign_name` names it.")
+    source: str = Field(..., description="Where it was found (`samples`, `workspace`…).")
+    program: str | None = Field(None, description="The program it runs (None: it does not load).")
+    cell: str | None = Field(None, description="The program's cell.")
+    description: str = Field("", description="What it is for.")
+    runs: int | None = Field(None, description="How many runs it asks for.")
+    error: str | None = Field(None, description="Why it cannot be used (it does not load).")
+
+
 class CampaignRun(BaseModel):
     """One run of a campaign: its record and how to open it again."""
 

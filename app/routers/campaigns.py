@@ -26,6 +26,7 @@ from fastapi.responses import HTMLResponse
 
 from app.campaign.manager import CampaignManager, ManagedCampaign
 from app.campaign.messages import (
+    CampaignFile,
     CampaignInfo,
     CampaignList,
     CampaignRequest,
@@ -35,6 +36,7 @@ from app.campaign.messages import (
 from app.routers.deps import plain_name
 from app.routers.schemas import HelloMessage
 from app.routers.streams import refuse_unknown, stream
+from planner.cell import samples_dir
 
 router = APIRouter(prefix="/api/campaigns", tags=["campaigns"])
 
@@ -103,6 +105,40 @@ async def start_campaign(body: CampaignRequest, campaigns: Campaigns) -> Campaig
 def list_campaigns(campaigns: Campaigns) -> CampaignList:
     """Campaigns this server knows, newest first."""
     return CampaignList(campaigns=[m.info() for m in reversed(list(campaigns.campaigns.values()))])
+
+
+@router.get("/files", response_model=list[CampaignFile], summary="List campaign files")
+def campaign_files(campaigns: Campaigns) -> list[CampaignFile]:
+    """The campaign files on the search path (shipped, the workspace's), each with the program
+    it runs; one that does not load says why."""
+    from app.campaign.spec import CampaignError, load_campaign
+    from planner.cell import sample_files
+
+    out = []
+    for f in sample_files("campaigns", campaigns.workspace):
+        info = CampaignFile(name=f.name, source=f.source)
+        try:
+            c = load_campaign(f.path)
+        except CampaignError as e:
+            info.error = str(e).replace(str(f.path), f.name)
+        else:
+            info.program, info.cell = c.program, c.cell
+            info.description, info.runs = c.description, c.runs
+        out.append(info)
+    return out
+
+
+@router.get("/files/{name}", summary="Get a campaign file",
+            responses={404: {"description": "no campaign file of that name"}})
+def campaign_file(name: str, campaigns: Campaigns) -> dict[str, Any]:
+    """One campaign file, checked, as the document `POST /api/campaigns` takes."""
+    from app.campaign.spec import CampaignError, load_campaign
+
+    try:
+        c = load_campaign(plain_name(name, "campaign"), campaigns.workspace)
+    except CampaignError as e:
+        raise HTTPException(404, str(e).replace(str(samples_dir()), "samples")) from None
+    return c.model_dump(mode="json", exclude={"source"})
 
 
 @router.get("/{campaign_id}", response_model=CampaignInfo, summary="Campaign state and report")

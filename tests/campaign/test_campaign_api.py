@@ -96,3 +96,16 @@ def test_a_failing_run_can_be_opened_with_its_scene_and_seed(api):
     assert run["replay_request"]["scene"] == f"c{cid}-run-0"
     scenes = {s["name"] for s in api.get("/api/scenes").json()}
     assert f"c{cid}-run-0" in scenes
+
+
+def test_the_campaign_files_are_listed_and_read_as_documents_a_start_takes(api):
+    files = {f["name"]: f for f in api.get("/api/campaigns/files").json()}
+    assert files["bin_picking"]["program"] == "bin_picking" and files["bin_picking"]["runs"]
+    assert all(f["error"] is None for f in files.values()), files
+    doc = api.get("/api/campaigns/files/bin_picking").json()
+    assert doc["program"] == "bin_picking" and "source" not in doc and doc["vary"]["parts"]
+    r = api.post("/api/campaigns", json={"campaign": {**doc, "runs": 1}})  # as it was read
+    assert r.status_code == 201, r.text
+    r = api.get("/api/campaigns/files/no_such")
+    assert r.status_code == 404 and "no campaign named 'no_such'" in _message(r)
+    assert api.get("/api/campaigns/files/..%2Fx").status_code in (404, 422)

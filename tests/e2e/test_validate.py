@@ -78,6 +78,13 @@ def test_the_shipped_campaign_of_the_program_is_started_and_stopped(page, server
     page.click("[data-testid=validate]")
     page.select_option("[data-testid=validate-source]", "shipped")
     assert page.locator("[data-testid=validate-vary]").count() == 0
+    # the shipped file can be loaded into the form, its variation there to change
+    page.click("[data-testid=validate-edit-file]")
+    page.wait_for_selector("[data-testid=validate-vary]", timeout=LONG)
+    assert page.input_value("[data-testid=validate-name]") == "bin_picking"
+    assert page.input_value("[data-testid=validate-runs]") == str(
+        server.api("GET", "api/campaigns/files/bin_picking")["runs"])
+    page.select_option("[data-testid=validate-source]", "shipped")
     page.fill("[data-testid=validate-runs]", "200")
     page.click("[data-testid=validate-start]")
     wait_campaign(page, "running")

@@ -1,6 +1,8 @@
 // Thin client of the server's HTTP API; the message types are generated from the server.
 import {
   PROTOCOL_VERSION,
+  type Campaign,
+  type CampaignFile,
   type CampaignInfo,
   type CampaignList,
   type CampaignRequest,
@@ -114,6 +116,8 @@ export const api = {
   startCampaign: (req: Partial<CampaignRequest>) => call<CampaignInfo>("POST", "api/campaigns", req),
   campaign: (id: string) => call<CampaignInfo>("GET", `api/campaigns/${encodeURIComponent(id)}`),
   campaigns: () => call<CampaignList>("GET", "api/campaigns"),
+  campaignFiles: () => call<CampaignFile[]>("GET", "api/campaigns/files"),
+  campaignFile: (name: string) => call<Campaign>("GET", `api/campaigns/files/${encodeURIComponent(name)}`),
   stopCampaign: (id: string) => call<CampaignInfo>("POST", `api/campaigns/${encodeURIComponent(id)}/stop`),
   campaignRun: (id: string, index: number) => call<CampaignRun>("GET", `api/campaigns/${encodeURIComponent(id)}/runs/${index}`),
   joints: (cell: string, frame?: string) =>

@@ -74,6 +74,24 @@ export interface CampaignEnded {
   error: string | null;
 }
 
+/** A campaign file the server has (shipped, or in the workspace's ``campaigns/``). */
+export interface CampaignFile {
+  /** File name without its suffix; `campaign_name` names it. */
+  name: string;
+  /** Where it was found (`samples`, `workspace`…). */
+  source: string;
+  /** The program it runs (None: it does not load). */
+  program: string | null;
+  /** The program's cell. */
+  cell: string | null;
+  /** What it is for. */
+  description: string;
+  /** How many runs it asks for. */
+  runs: number | null;
+  /** Why it cannot be used (it does not load). */
+  error: string | null;
+}
+
 /** A campaign's public state. */
 export interface CampaignInfo {
   /** Id of the campaign on this server. */

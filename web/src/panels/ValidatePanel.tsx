@@ -3,7 +3,7 @@
 // progress, success rate, failures by node and reason, each failed run opened in the editor.
 import { useCallback, useEffect, useReducer, useState } from "react";
 import { api, ApiError } from "../api";
-import type { Campaign, Dist, FaultVariation, Json, PartsVariation, SceneInfo, Variation } from "../generated/api";
+import type { Campaign, CampaignFile, Dist, FaultVariation, Json, PartsVariation, SceneInfo, Variation } from "../generated/api";
 import { campaignGoing, campaignReducer, idleCampaign, type FailedRun } from "../state/campaign";
 import { useCampaign } from "../hooks/useCampaign";
 
@@ -164,7 +164,33 @@ export function ValidatePanel(props: {
   const [doc, setDoc] = useState<Campaign>(() => defaultCampaign(program ?? "untitled", cell));
   const [error, setError] = useState<string | null>(null);
   const [stopping, setStopping] = useState(false);
+  const [files, setFiles] = useState<CampaignFile[]>([]);
   useCampaign(state.id, dispatch, props.onRefused);
+
+  // The campaign files of the server that run the open program (shipped, the workspace's).
+  useEffect(() => {
+    let cancelled = false;
+    api
+      .campaignFiles()
+      .then((l) => !cancelled && setFiles(l.filter((f) => !f.error && f.program === program)))
+      .catch(() => undefined);
+    return () => {
+      cancelled = true;
+    };
+  }, [program]);
+  const shippedName = files.find((f) => f.name === program)?.name ?? files[0]?.name ?? program;
+  /** Load a campaign file into the form, to change its variation before starting it. */
+  const editFile = async (name: string | null | undefined) => {
+    if (!name) return;
+    setError(null);
+    try {
+      const loaded = await api.campaignFile(name);
+      setDoc(loaded);
+      setSource("form");
+    } catch (e) {
+      setError(`cannot load campaign ${name}: ${(e as Error).message}`);
+    }
+  };
 
   // Another program opened: the form follows it (its variation starts afresh).
   useEffect(() => {
@@ -192,12 +218,12 @@ export function ValidatePanel(props: {
     setError(null);
     dispatch({ type: "starting" });
     try {
-      const req = source === "shipped" ? { campaign_name: program, runs: doc.runs } : { campaign: { ...doc, program } as unknown as Record<string, Json> };
+      const req = source === "shipped" ? { campaign_name: shippedName, runs: doc.runs } : { campaign: { ...doc, program } as unknown as Record<string, Json> };
       dispatch({ type: "started", info: await api.startCampaign(req) });
     } catch (e) {
       dispatch({ type: "start_failed", message: (e as ApiError).message });
     }
-  }, [program, source, doc]);
+  }, [program, source, doc, shippedName]);
   const stop = async () => {
     if (!state.id || stopping) return;
     setStopping(true);
@@ -251,9 +277,14 @@ export function ValidatePanel(props: {
             campaign{" "}
             <select data-testid="validate-source" value={source} onChange={(e) => setSource(e.target.value as "form" | "shipped")} disabled={going}>
               <option value="form">variation below</option>
-              <option value="shipped">shipped campaign «{program ?? "?"}»</option>
+              <option value="shipped">shipped campaign «{shippedName ?? "?"}»</option>
             </select>
           </label>
+          {source === "shipped" && (
+            <button data-testid="validate-edit-file" disabled={going || !files.length} title="Load the campaign file's variation into the form, to change it before starting" onClick={() => void editFile(shippedName)}>
+              Edit as a form
+            </button>
+          )}
         </div>
         <fieldset disabled={going} className="validate-form">
           <div className="validate-row">
