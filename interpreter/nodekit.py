@@ -84,16 +84,36 @@ class Port:
     exception: bool = False
 
 
+#: Words of parameter names as the editor's form says them.
+_TITLE_WORDS = {"srv": "service", "var": "variable", "jps": "joints", "tcp": "TCP",
+                "io": "I/O"}
+#: Unit suffixes of parameter names (``timeout_s``) and how a title shows them.
+_TITLE_UNITS = {"s": "(s)", "m": "(m)", "rad": "(rad)", "kg": "(kg)"}
+
+
+def param_title(name: str, *_: Any) -> str:
+    """The title a parameter's form field shows: ``timeout_s`` → ``Timeout (s)``,
+    ``srv_id`` → ``Service id`` (a field's own ``title`` wins)."""
+    words = [w for w in name.split("_") if w]
+    unit = _TITLE_UNITS.get(words[-1]) if len(words) > 1 else None
+    if unit is not None:
+        words = words[:-1]
+    text = " ".join(_TITLE_WORDS.get(w, w) for w in words) or name
+    text = text[0].upper() + text[1:]
+    return f"{text} {unit}" if unit else text
+
+
 class NoParams(BaseModel):
     """No parameters."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", field_title_generator=param_title)
 
 
 class Params(BaseModel):
-    """Base of parameter models: unknown parameters are errors."""
+    """Base of parameter models: unknown parameters are errors; field titles are
+    :func:`param_title`'s."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", field_title_generator=param_title)
 
 
 class NodeError(Exception):
