@@ -17,7 +17,18 @@ from fastapi.routing import APIRoute
 from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
-from app.routers import campaigns, catalog, cells, compile, programs, runs, scene
+from app.routers import (
+    campaigns,
+    catalog,
+    cells,
+    compile,
+    programs,
+    replay,
+    runs,
+    scene,
+    snippets,
+    templates,
+)
 from app.routers.schemas import ErrorResponse, error_detail
 from app.security import BodyTooLarge, SecurityConfig, SecurityMiddleware
 from app.store import ProgramStore
@@ -131,7 +142,8 @@ def create_app(config: AppConfig | None = None) -> FastAPI:
                                                          f"{str(exc)[:200]}")}, status_code=500)
 
     for r in (programs.router, catalog.router, cells.router, compile.router, runs.router,
-              scene.router, campaigns.router):
+              scene.router, campaigns.router, replay.router, templates.router,
+              snippets.router):
         _document_invalid_requests(r)
         app.include_router(r)
 

@@ -17,11 +17,17 @@ it shows:
 * while a run is followed: the robot at the joints its ``robot_progress``
   events report, the perceived objects (``{srv}_perception`` variables), the
   attached and placed objects, and the tool path of each planned trajectory;
-* a transform gizmo at the pose parameter of the node selected in the editor;
-  dragging it sends :class:`~app.routers.schemas.ParamEditedMessage` to the
-  editor's scene WebSocket, which writes the node's parameter. A pose given in
-  a named frame of the cell (``frame``: the tray, a bin…) is shown at its world
-  pose with that frame's axes, and a drag writes it back relative to that frame.
+* a transform gizmo at the pose parameter of the node selected in the editor —
+  arrows to move it and, on a larger gizmo of its own, rings to turn it, so the
+  rings lie outside the arrows; sized to the cell; dragging it sends
+  :class:`~app.routers.schemas.ParamEditedMessage` to the editor's scene
+  WebSocket, which writes the node's parameter (or the variable the node takes
+  its target from). A pose given in a named frame of the cell (``frame``: the
+  tray, a bin…) is shown at its world pose with that frame's axes, and a drag
+  writes it back relative to that frame; an offset (a Relative move's) is drawn
+  from the pose it is relative to and written back as an offset;
+* placed objects where they come to rest (the simulated world's rule), and, for a
+  new editor session with no run going, the cell at rest (:meth:`Scene3D.rest`).
 
 Viser callbacks run on viser's threads; they hand work to the app's loop with
 ``loop.call_soon_threadsafe``.
@@ -62,8 +68,14 @@ OBJECT_COLOUR = (230, 150, 40)
 ATTACHED_COLOUR = (60, 190, 90)
 PLACED_COLOUR = (120, 120, 200)
 PATH_COLOUR = (220, 40, 160)
-GIZMO_SCALE = 0.2
-"""Length of the gizmo's arrows, metres."""
+COLLISION_COLOUR = (225, 45, 45)
+"""Where a failed plan's target collides: the robot's ghost there and what it hits."""
+GIZMO_SCALE = 0.35
+"""Length of the gizmo's arrows, metres, in a cell about a metre across (it grows with the
+cell: :meth:`Scene3D.gizmo_scale`): about 65 px in the docked view, 80 px enlarged."""
+RINGS_SCALE = 1.7
+"""Size of the rotation rings' gizmo against the arrows': its rings (at 0.65 of its size)
+lie just outside the arrows' tips, so a press on an arrow never turns the target."""
 
 
 def _rgb(c) -> tuple[int, int, int]:
@@ -83,6 +95,16 @@ def _framed(p: Any) -> FramedPose | None:
         return FramedPose.model_validate(p)
     except Exception:
         return None
+
+
+def _extent(cell: Cell) -> tuple[np.ndarray, float]:
+    """The middle of a cell's robot base and furniture (bins, pallets, conveyors), and their
+    extent in metres (at least 1)."""
+    pts = [np.asarray(cell.robot.base_pose.position, dtype=float)]
+    pts += [np.asarray(x.pose.position, dtype=float)
+            for x in (*cell.bins, *cell.pallets, *cell.conveyors)]
+    span = float(np.max(np.ptp(np.array(pts), axis=0))) if len(pts) > 1 else 1.0
+    return np.mean(pts, axis=0), max(1.0, span)
 
 
 SECRET_HEADER = "X-Kilobot-Viser-Secret"
@@ -257,9 +279,19 @@ class Scene3D:
         self.listeners: set[asyncio.Queue] = set()
         self.selection: SelectRequest | None = None
         self._gizmo = None
+        self._rings = None  # the gizmo's rotation rings (a pose target's)
+        self._base: np.ndarray | None = None  # the pose an offset being edited is relative to
         self._links: list[tuple[Any, int, np.ndarray]] = []
+        #: The robot's link meshes by visual geometry index (a ghost of the robot is made of them).
+        self._link_meshes: list[tuple[int, Any]] = []
+        #: The configuration in collision of the last plan failure, drawn as a red ghost.
+        self._collision: dict | None = None
         self._mesh_cache: dict[str, Any] = {}
         self._paths = 0
+        self._paths_shown = 0
+        #: Objects drawn, by root (perceived, attached, placed): how many, and where.
+        self._object_counts: dict[str, int] = {}
+        self._drawn: dict[str, list[dict]] = {}
         self._attached: list[tuple[int, np.ndarray]] = []
         self._attached_handles: list = []
         self.gizmo_updates = 0
@@ -327,9 +359,12 @@ class Scene3D:
             self.cell = cell
             self._cell_key = key
             self._links = []
+            self._link_meshes = []
+            self._collision = None
             # the reset removed every handle: objects held in an earlier cell are gone too
             self._attached, self._attached_handles = [], []
-            self._gizmo = None
+            self._object_counts, self._drawn, self._paths_shown = {}, {}, 0
+            self._gizmo = self._rings = None
             self.selection = None
             sc = self.server.scene
             sc.add_grid("/floor", width=6, height=6, cell_size=0.25, section_size=1.0)
@@ -359,11 +394,8 @@ class Scene3D:
 
     def _aim_camera(self, cell: Cell) -> None:
         """Look at the middle of the cell's furniture from the front right, above."""
-        pts = [np.asarray(cell.robot.base_pose.position, dtype=float)]
-        pts += [np.asarray(x.pose.position, dtype=float)
-                for x in (*cell.bins, *cell.pallets, *cell.conveyors)]
-        centre = np.mean(pts, axis=0) + np.array([0.0, 0.0, 0.2])
-        span = max(1.0, float(np.max(np.ptp(np.array(pts), axis=0))) if len(pts) > 1 else 1.0)
+        centre, span = _extent(cell)
+        centre = centre + np.array([0.0, 0.0, 0.2])
         cam = self.server.initial_camera
         cam.look_at = tuple(centre)
         cam.position = tuple(centre + span * np.array([0.9, -1.1, 0.8]))
@@ -453,6 +485,7 @@ class Scene3D:
                 continue
             h = self.server.scene.add_mesh_trimesh(f"/robot/links/{i}_{go.name}", mesh)
             self._links.append((h, i, None))
+            self._link_meshes.append((i, mesh))
         for t, tool in enumerate(self.cell.tools):
             for k, g in enumerate(tool.geometry):
                 h = self._add_shape(f"/robot/tool{t}/{k}", g.shape, g.pose, (90, 90, 100))
@@ -472,23 +505,17 @@ class Scene3D:
             q = np.asarray(q, dtype=float)
             if q.shape != (self.robot.dof,):
                 return
-            import pinocchio as pin
 
             if remember:
                 self.joints = q
                 self.joints_source = source
-            model, vm = self.robot.model, self.robot.visual_model
-            data = model.createData()
-            vdata = pin.GeometryData(vm)
-            pin.forwardKinematics(model, data, q)
-            pin.updateGeometryPlacements(model, data, vm, vdata)
-            Tb = self.robot.T_world_base
+            link_T = self._link_poses(q)
             T_flange = self.robot.fk_flange(q)
             active = 0
             with self.server.atomic():
                 for h, i, T_local in self._links:
                     if i >= 0:
-                        T = Tb @ vdata.oMg[i].homogeneous
+                        T = link_T[i]
                     else:
                         tool = -1 - i
                         h.visible = tool == active
@@ -503,6 +530,57 @@ class Scene3D:
                         h.position = p.position
                         h.wxyz = p.orientation
 
+    def _link_poses(self, q: np.ndarray) -> list[np.ndarray]:
+        """World pose (4x4) of every visual geometry of the robot at joints ``q``."""
+        import pinocchio as pin
+
+        assert self.robot is not None
+        model, vm = self.robot.model, self.robot.visual_model
+        data = model.createData()
+        vdata = pin.GeometryData(vm)
+        pin.forwardKinematics(model, data, q)
+        pin.updateGeometryPlacements(model, data, vm, vdata)
+        Tb = self.robot.T_world_base
+        return [Tb @ vdata.oMg[i].homogeneous for i in range(len(vm.geometryObjects))]
+
+    def _show_collision(self, ev: dict) -> None:
+        """After a plan failure whose targets were in collision: the robot there as a red
+        ghost, the obstacles it hits in red, and a label naming the pair; cleared by the next
+        plan found."""
+        failure = ev.get("failure") if not ev.get("ok") else None
+        coll = failure.get("collision") if isinstance(failure, dict) else None
+        with self.lock:
+            with contextlib.suppress(Exception):
+                self.server.scene.remove_by_name("/collision")  # type: ignore[attr-defined]
+            self._collision = None
+            if not isinstance(coll, dict) or self.robot is None or self.cell is None:
+                return
+            q = np.asarray(coll.get("joints") or [], dtype=float)
+            if q.shape != (self.robot.dof,):
+                return
+            sc = self.server.scene
+            poses = self._link_poses(q)
+            for i, mesh in self._link_meshes:
+                p = Pose.from_matrix(poses[i])
+                sc.add_mesh_simple(f"/collision/robot/{i}", np.asarray(mesh.vertices),
+                                   np.asarray(mesh.faces), color=COLLISION_COLOUR, opacity=0.45,
+                                   position=p.position, wxyz=p.orientation, cast_shadow=False)
+            pairs = [p for p in coll.get("pairs") or [] if isinstance(p, dict)]
+            obstacles = {o.name: o for o in self.cell.obstacles}
+            for k, pair in enumerate(pairs):
+                o = obstacles.get(str(pair.get("other")))
+                if o is not None:
+                    self._add_shape(f"/collision/other/{k}_{o.name}", o.shape, o.pose,
+                                    COLLISION_COLOUR, opacity=0.55)
+            if pairs:
+                at = self.robot.fk_tcp(q, 0)[:3, 3] + np.array([0.0, 0.0, 0.08])
+                sc.add_label("/collision/label", "; ".join(
+                    f"{p.get('body')} hits {p.get('other')}" for p in pairs[:3]),
+                    position=tuple(float(x) for x in at))
+            self._collision = {"joints": [float(x) for x in q],
+                               "pairs": [{"body": str(p.get("body")), "other": str(p.get("other"))}
+                                         for p in pairs]}
+
     # ------------------------------------------------------------------ runs
 
     def follow_run(self, run_id: str, cell: str) -> None:
@@ -510,14 +588,63 @@ class Scene3D:
         self.show_cell(cell)
         with self.lock:
             self.run_id = run_id
-            for name in ("/objects", "/paths"):
+            self._collision = None
+            for name in ("/objects", "/paths", "/collision"):
                 try:
                     self.server.scene.remove_by_name(name)  # type: ignore[attr-defined]
                 except Exception:
                     pass
             self._paths = 0
+            self._paths_shown = 0
+            self._object_counts, self._drawn = {}, {}
             self._attached, self._attached_handles = [], []
         self._broadcast(SceneStatusMessage(cell=cell, run_id=run_id).model_dump())
+
+    def rest(self, cell: str | None = None, busy=lambda: False,
+             objects: list | None = None) -> bool:
+        """Show the cell at rest: the robot at home, no objects or tool paths of an earlier run.
+
+        For a new editor session that attaches to no going run (a run's picture is not left
+        for the next person to take for the present). ``cell``: show that cell first.
+        ``busy()`` tells whether a run goes on it; it is asked with the scene locked, so a
+        run that starts meanwhile (and follows the scene) is never cleared. ``objects``: the
+        scene's objects as a run starts with them (id, shape, pose), drawn. Returns whether
+        the scene was set at rest.
+        """
+        with self.lock:
+            if cell:
+                self.show_cell(cell)
+            if busy():
+                return False
+            self.run_id = None
+            self._latest_joints = None
+            self._collision = None
+            for name in ("/objects", "/paths", "/collision"):
+                with contextlib.suppress(Exception):
+                    self.server.scene.remove_by_name(name)  # type: ignore[attr-defined]
+            self._paths = 0
+            self._paths_shown = 0
+            self._object_counts, self._drawn = {}, {}
+            self._attached, self._attached_handles = [], []
+            if self.robot is not None:
+                self.set_joints(self.robot.home, source="home")
+            if objects:
+                self._show_objects("/objects/scene", objects, OBJECT_COLOUR)
+        self._broadcast(SceneStatusMessage(cell=self.cell.name if self.cell else None,
+                                           run_id=None).model_dump())
+        return True
+
+    def shown(self) -> dict:
+        """What the view shows now: cell, run followed, where the robot's position comes from,
+        how many objects and tool paths are drawn, where the placed objects rest."""
+        with self.lock:
+            return {"cell": self.cell.name if self.cell is not None else None,
+                    "run_id": self.run_id, "robot": self.joints_source,
+                    "objects": sum(self._object_counts.values()), "paths": self._paths_shown,
+                    "objects_by_kind": {k.rsplit("/", 1)[-1]: n
+                                        for k, n in sorted(self._object_counts.items()) if n},
+                    "placed": list(self._drawn.get("/objects/placed", [])),
+                    "collision": self._collision}
 
     def on_event(self, run_id: str, ev: dict) -> None:
         """Queue one run event for the scene (cheap: called on the app loop for every event)."""
@@ -546,11 +673,12 @@ class Scene3D:
             elif name == "picked_objects" and isinstance(value, list):
                 self._show_attached(value)
             elif name == "placed_objects" and isinstance(value, list):
-                self._show_objects("/objects/placed", value, PLACED_COLOUR)
+                self._show_objects("/objects/placed", self._at_rest(value), PLACED_COLOUR)
             elif name == "jps" and isinstance(value, list):
                 self.set_joints(value, source="run")
         elif t == "planning_finished":
             self._show_paths(ev)
+            self._show_collision(ev)
 
     def _show_attached(self, objects: list) -> None:
         """Objects held by the tool: drawn at TCP × ``T_tcp_obj``, following the robot."""
@@ -568,6 +696,38 @@ class Scene3D:
             self._attached_handles = self._show_objects("/objects/attached", with_pose,
                                                         ATTACHED_COLOUR)
 
+    def _at_rest(self, objects: list) -> list:
+        """Placed objects where they come to rest: a part let go above a tray falls onto it.
+
+        ``placed_objects`` holds the poses the parts were let go at (where the tool was);
+        the simulated world drops a released part onto the surface beneath, and so is it
+        drawn — by the world's own rule (:meth:`app.sim.world.World.put`), in order, each
+        on the cell and the parts placed before it.
+        """
+        if self.cell is None:
+            return objects
+        from app.sim.scene import ObjectType
+        from app.sim.world import World
+
+        try:
+            world = World(self.cell)
+        except Exception as e:  # the view still shows them, where they were let go
+            log.warning("3D view: placed objects not settled: %s", e)
+            return objects
+        out = []
+        for o in objects:
+            pose = _pose(o.get("pose")) if isinstance(o, dict) else None
+            try:
+                otype = ObjectType(name=str(o.get("type") or "object"), shape=o.get("shape"))
+            except Exception:
+                otype = None
+            if pose is None or otype is None:
+                out.append(o)
+                continue
+            rest = world.put(otype, pose.matrix())
+            out.append({**o, "pose": Pose.from_matrix(rest).model_dump(mode="json")})
+        return out
+
     def _tcp(self, tool: int = 0) -> np.ndarray:
         q = self.joints if self.joints is not None else self.robot.home
         return self.robot.fk_tcp(q, tool)
@@ -581,6 +741,7 @@ class Scene3D:
             from planner.cell import BoxShape, CylinderShape
 
             handles = []
+            drawn: list[tuple[dict, Pose]] = []
             for k, o in enumerate(objects):
                 if not isinstance(o, dict):
                     continue
@@ -595,6 +756,10 @@ class Scene3D:
                     dims = o.get("dimensions") or [0.05, 0.05, 0.05]
                     s = BoxShape(half_extents=tuple(float(d) / 2 for d in dims[:3]))
                 handles.append(self._add_shape(f"{root}/{k}_{o.get('id', k)}", s, pose, colour))
+                drawn.append((o, pose))
+            self._object_counts[root] = sum(h is not None for h in handles)
+            self._drawn[root] = [{"id": str(o.get("id", k)), "position": list(p.position)}
+                                 for k, (o, p) in enumerate(drawn)]
         return handles
 
     def _show_paths(self, ev: dict) -> None:
@@ -621,6 +786,7 @@ class Scene3D:
                     self.server.scene.remove_by_name("/paths")  # type: ignore[attr-defined]
                 except Exception:
                     pass
+                self._paths_shown = 0
             for tr in trajs:
                 pts = []
                 for p in tr.get("points", [])[:: max(1, len(tr["points"]) // 60)]:
@@ -629,19 +795,31 @@ class Scene3D:
                         pts.append(self.robot.fk_tcp(q, 0)[:3, 3])
                 if len(pts) >= 2:
                     self._paths += 1
+                    self._paths_shown += 1
                     self.server.scene.add_spline_catmull_rom(
                         f"/paths/{self._paths}", np.array(pts), color=PATH_COLOUR,
                         thickness=0.004)
 
     # ------------------------------------------------------------------ gizmo
 
-    def select(self, sel: SelectRequest) -> dict:
-        """Put the gizmo on the selected node's pose parameter (or remove it)."""
+    def gizmo_scale(self) -> float:
+        """Length of the gizmo's arrows for the shown cell: :data:`GIZMO_SCALE` per metre of
+        the cell's extent (:func:`_extent`), at least :data:`GIZMO_SCALE`."""
+        return GIZMO_SCALE * (_extent(self.cell)[1] if self.cell is not None else 1.0)
+
+    def select(self, sel: SelectRequest, base: np.ndarray | None = None) -> dict:
+        """Put the gizmo on the selected node's pose parameter (or remove it).
+
+        ``base``: for an offset (``sel.relative``), the TCP pose (4x4, world) it is relative
+        to; the gizmo is drawn where the offset leads from there.
+        """
         self.show_cell(sel.cell)
         with self.lock:
-            if self._gizmo is not None:
-                self._gizmo.remove()
-                self._gizmo = None
+            for g in (self._gizmo, self._rings):
+                if g is not None:
+                    g.remove()
+            self._gizmo = self._rings = None
+            self._base = base if sel.relative is not None else None
             self.selection = sel if sel.node else None
             if not sel.node or sel.kind == "none":
                 return {"gizmo": False}
@@ -651,7 +829,14 @@ class Scene3D:
                 pass
             pose = None
             frame = WORLD_FRAME
-            if sel.kind == "pose":
+            if sel.kind == "pose" and sel.relative is not None:
+                off = _pose(sel.value) if sel.value is not None else Pose()
+                if base is None or off is None:
+                    return {"gizmo": False}
+                from app.teach import moved
+
+                pose = Pose.from_matrix(moved(base, off.matrix(), sel.relative.frame))
+            elif sel.kind == "pose":
                 framed = _framed(sel.value)
                 T_frame = self._frame(framed.frame) if framed is not None else None
                 if framed is not None and T_frame is None:
@@ -670,16 +855,36 @@ class Scene3D:
                 fp = Pose.from_matrix(self._frame(frame))
                 self.server.scene.add_frame("/gizmo_frame", axes_length=0.12, axes_radius=0.004,
                                             position=fp.position, wxyz=fp.orientation)
+            scale = self.gizmo_scale()
+            # Arrows to move; rings to turn, on a gizmo of their own that is larger, so the
+            # rings lie outside the arrows. Each follows the other.
             g = self.server.scene.add_transform_controls(
-                "/gizmo", scale=GIZMO_SCALE, position=pose.position, wxyz=pose.orientation,
-                disable_sliders=True)
-            self._gizmo = g
+                "/gizmo", scale=scale, line_width=4.0, position=pose.position,
+                wxyz=pose.orientation, disable_sliders=True, disable_rotations=True,
+                depth_test=False)
+            rings = None
+            if sel.kind in ("pose", "joints"):
+                rings = self.server.scene.add_transform_controls(
+                    "/gizmo_rings", scale=RINGS_SCALE * scale, line_width=3.0,
+                    position=pose.position, wxyz=pose.orientation, disable_axes=True,
+                    disable_sliders=True, depth_test=False, opacity=0.8)
+            self._gizmo, self._rings = g, rings
 
             @g.on_update
             def _(_event) -> None:
+                if rings is not None:
+                    rings.position = g.position
                 self._gizmo_moved(tuple(g.position), tuple(g.wxyz))
 
-        return {"gizmo": True, "pose": pose.model_dump(mode="json"), "frame": frame}
+            if rings is not None:
+                @rings.on_update
+                def _(_event) -> None:
+                    g.wxyz = rings.wxyz
+                    self._gizmo_moved(tuple(rings.position), tuple(rings.wxyz))
+
+        return {"gizmo": True, "pose": pose.model_dump(mode="json"), "frame": frame,
+                "scale": scale, "relative": sel.relative is not None,
+                "variable": sel.variable}
 
     def _frame(self, name: str) -> np.ndarray | None:
         """World pose (4x4) of the shown cell's frame ``name``, or None when it has none."""
@@ -706,6 +911,9 @@ class Scene3D:
                 raise LookupError("no node is selected in the 3D view")
             self._gizmo.position = pose.position
             self._gizmo.wxyz = pose.orientation
+            if self._rings is not None:
+                self._rings.position = pose.position
+                self._rings.wxyz = pose.orientation
         return self._gizmo_moved(pose.position, pose.orientation)
 
     def _gizmo_moved(self, position, wxyz) -> dict:
@@ -716,7 +924,15 @@ class Scene3D:
             return {}
         p = Pose(position=tuple(float(v) for v in position),
                  orientation=tuple(float(v) for v in wxyz))
-        if sel.kind == "pose":
+        if sel.kind == "pose" and sel.relative is not None:
+            if self._base is None:
+                return {}
+            from app.teach import offset_of
+
+            off = Pose.from_matrix(offset_of(self._base, p.matrix(), sel.relative.frame))
+            value = {"position": [round(v, 5) for v in off.position],
+                     "orientation": list(off.orientation)}
+        elif sel.kind == "pose":
             # written back in the frame the pose is given in (the world unless it names one)
             framed = _framed(sel.value)
             frame = framed.frame if framed is not None else WORLD_FRAME
@@ -741,7 +957,8 @@ class Scene3D:
             self.set_joints(value, source=self.joints_source, remember=False)
         self.gizmo_updates += 1
         msg = ParamEditedMessage(routine=sel.routine, node=sel.node or "", param=sel.param or "",
-                                 value=value).model_dump(mode="json")
+                                 value=value, variable=sel.variable).model_dump(
+            mode="json", exclude={"variable"} if sel.variable is None else None)
         sel.value = value
         self._broadcast(msg)
         return msg

@@ -177,17 +177,19 @@ def check_name(name: str) -> str:
     return name
 
 
-def atomic_write(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so a crash leaves either the old or the new file.
+def atomic_write(path: Path, text: str | bytes) -> None:
+    """Write ``text`` (UTF-8, or bytes as they are) to ``path`` so a crash leaves either the
+    old or the new file.
 
     Temp file in the same folder, fsync, ``os.replace``, then fsync of the folder
     so the rename itself is durable.
     """
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    data = text.encode("utf-8") if isinstance(text, str) else text
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -302,7 +304,7 @@ class ProgramStore:
         return Stored(name, self.revision(name), data)
 
     def history(self, name: str) -> list[dict]:
-        """Earlier versions of a program, newest first: ``[{"revision", "saved_at"}]``."""
+        """Earlier versions of a program, newest first: ``[{"revision", "saved_at", "size"}]``."""
         if not self.exists(name):
             raise NotFound(f"no program named {name!r}")
         d = self._history_dir(name)
@@ -312,7 +314,8 @@ class ProgramStore:
         current = self.revision(name)
         for p in d.glob("*.json"):
             if p.stem.isdigit() and int(p.stem) != current:
-                out.append({"revision": int(p.stem), "saved_at": p.stat().st_mtime})
+                st = p.stat()
+                out.append({"revision": int(p.stem), "saved_at": st.st_mtime, "size": st.st_size})
         return sorted(out, key=lambda r: -r["revision"])
 
     def get_version(self, name: str, revision: int) -> Stored:

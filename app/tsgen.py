@@ -165,9 +165,15 @@ def web_types() -> str:
     models: list[type[BaseModel]] = [s.ProgramList, s.StoredProgram, s.SaveRequest, s.RestoreRequest, s.History,
                                      s.CompileResponse, s.CatalogResponse, s.CellInfo,
                                      s.SceneInfo, s.RunRequest, s.RunInfo, s.RunList,
-                                     s.RunResult, s.JointsResponse, s.SelectRequest,
-                                     s.ErrorResponse, *s.SERVER_MESSAGES]
+                                     s.RunResult, s.JointsResponse, s.TeachResponse, s.SelectRequest,
+                                     s.ReachRequest, s.ReachResponse,
+                                     s.ErrorResponse, s.TemplateList, s.TemplateProgram,
+                                     s.SnippetList, s.SnippetDocument, s.SnippetBody,
+                                     *s.SERVER_MESSAGES]
     unions: dict[str, list[type[BaseModel]]] = {"ServerMessage": list(s.SERVER_MESSAGES)}
+    from app.records import ReplayFrame, RunRecord
+
+    models += [RunRecord, ReplayFrame]
     events = run_event_models()
     models += events
     unions["RunEvent"] = events

@@ -113,6 +113,29 @@ class BackendProgram:
                     out[(n.routine, n.source, n.report[port])] = None
         return sorted(out)
 
+    def frontend_node(self, routine: str, node_id: str) -> dict[str, Any] | None:
+        """The frontend node ``node_id`` of ``routine`` as the program file holds it (None
+        when the program was not compiled from a file's JSON, or has no such node)."""
+        src = self.source
+        if not isinstance(src, dict):
+            return None
+        for r in src.get("routines") or ():
+            if isinstance(r, dict) and r.get("name") == routine:
+                for n in r.get("nodes") or ():
+                    if isinstance(n, dict) and n.get("id") == node_id:
+                        return n
+        return None
+
     def node_count(self) -> int:
         """Number of backend nodes."""
         return sum(len(r.nodes) for r in self.routines.values())
+
+
+def node_name(program: BackendProgram | None, node: BNode) -> str:
+    """How messages name a node: by its label with the id in parentheses when it has a label
+    (``“Reach a part” (grasp)``), else by its id (``'grasp'``)."""
+    fn = program.frontend_node(node.routine, node.source) if program is not None else None
+    label = fn.get("label") if fn is not None else None
+    if isinstance(label, str) and label.strip() and label != node.source:
+        return f"“{label.strip()}” ({node.source})"
+    return repr(node.source)

@@ -26,7 +26,16 @@ from pydantic import BaseModel, Field, TypeAdapter, ValidationError
 from interpreter.backend import BackendProgram, BNode, BRoutine
 from interpreter.cursor import simulated_port
 from interpreter.nodekit import Lowering, LoweringError, NodeType, Prim, Role
-from interpreter.program import FORMAT, Edge, Node, Program, ProgramError, read_program_json
+from interpreter.program import (
+    FORMAT,
+    Edge,
+    Group,
+    Node,
+    Note,
+    Program,
+    ProgramError,
+    read_program_json,
+)
 from interpreter.registry import Registry, default_registry
 from interpreter.variables import AVAILABLE_UPON_EXECUTION as AUE
 from interpreter.variables import HIDDEN_PREFIX, CannotSimulate, builtin_names
@@ -127,6 +136,9 @@ _NODES = TypeAdapter(list[Node])
 #: Node fields only the editor uses (docs/language.md §1).
 _EDITOR_FIELDS = frozenset({"position", "label", "comment", "collapsed"})
 _EDGES = TypeAdapter(list[Edge])
+_DECOR: dict[str, TypeAdapter[Any]] = {"notes": TypeAdapter(list[Note]),
+                                       "groups": TypeAdapter(list[Group])}
+"""A routine's editor-only lists, checked only to warn about a malformed one."""
 
 
 def _loc(err: dict[str, Any]) -> str:
@@ -232,6 +244,14 @@ class _Compiler:
         self.routines[name] = fr
         if "plan_budget_s" in r:
             fr.plan_budget_s = self.parse_budget(r["plan_budget_s"], kind, name)
+        for key, adapter in _DECOR.items():
+            if r.get(key) is not None:
+                try:
+                    adapter.validate_python(r[key])
+                except ValidationError as e:
+                    er = e.errors()[0]
+                    self.warn("W_EDITOR_FIELD", f"{key}: {_loc(er)}: {er['msg']} (editor-only; "
+                              "ignored)", name)
         nodes = r.get("nodes", [])
         edges = r.get("edges", [])
         if not isinstance(nodes, list):

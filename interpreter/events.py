@@ -27,6 +27,13 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 
+class NodePlace(BaseModel):
+    """A node of the program: its routine and id."""
+
+    routine: str = Field(..., description="Routine of the node.")
+    node: str = Field(..., description="Node id (as in the program file).")
+
+
 class RunError(BaseModel):
     """Why a run failed or was aborted (docs/language.md §8 `error`)."""
 
@@ -54,6 +61,20 @@ class PlanOptionFailure(BaseModel):
     message: str = Field("", description="Why this option has no plan, for people.")
 
 
+class CollidingPair(BaseModel):
+    """Two things that collide: a robot body, the tool or a held object, and what it hits."""
+
+    body: str = Field(..., description="Robot link, tool name or held object id.")
+    other: str = Field(..., description="Obstacle, object id, or another robot body.")
+
+
+class PlanCollision(BaseModel):
+    """A configuration the planner found in collision, for the 3D view."""
+
+    joints: list[float] = Field(..., description="The robot's joint positions there, radians.")
+    pairs: list[CollidingPair] = Field([], description="What collides there, closest first.")
+
+
 class PlanFailure(BaseModel):
     """Why the planner found no plan for an invocation of a plan-routine."""
 
@@ -64,6 +85,9 @@ class PlanFailure(BaseModel):
     constraint: str = Field("", description="The constraint that could not be met.")
     message: str = Field("", description="Why there is no plan, for people.")
     counts: dict[str, Any] = Field({}, description="Counts the planner gathered while searching.")
+    collision: PlanCollision | None = Field(None, description=(
+        "When the planner's targets were all in collision (`constraint` `collision`): the "
+        "robot's configuration at the first of them and what collides there."))
     options: list[PlanOptionFailure] = Field([], description=(
         "When no option of the routine's PlannerSelects can be planned (`constraint` "
         "`no_option`, `node` the first PlannerSelect): each option's own reason, one entry "
@@ -143,6 +167,11 @@ class RunEnded(EventBase):
 
     status: Literal["finished", "failed", "stopped"] = Field(..., description="How it ended.")
     error: RunError | None = Field(None, description="Why it failed; None when it did not.")
+    inside: NodePlace | None = Field(None, description=(
+        "When the run failed at a plan-routine that could not be planned (`error.node` is the "
+        "invoking node, whose `PlanFailure` port is not wired): the node inside the "
+        "plan-routine the planner could not satisfy. None otherwise. (The run result's "
+        "`error` keeps its four keys, docs/language.md §8.)"))
 
 
 class PlanningStarted(EventBase):

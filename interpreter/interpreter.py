@@ -26,13 +26,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from interpreter.backend import BackendProgram, BNode
+from interpreter.backend import BackendProgram, BNode, node_name
 from interpreter.cursor import STOPPED, At, Cursor, Unwired
 from interpreter.events import (
     EventBus,
     LogEvent,
     NodeEntered,
     NodeLeft,
+    NodePlace,
     RunEnded,
     RunError,
     RunPaused,
@@ -135,6 +136,11 @@ class Interpreter:
         self.steps = 0
         #: What the last exception port was taken for (set by nodes).
         self.exception = ""
+        #: Where inside an invoked plan-routine that exception happened, ``(routine, node)``
+        #: (the node the planner could not satisfy), when it is known.
+        self.exception_at: tuple[str, str] | None = None
+        #: The node inside a plan-routine a failed run could not plan (``RunEnded.inside``).
+        self.failed_inside: NodePlace | None = None
         self.node: BNode | None = None
         #: Where the program is: the node and the invocations it is inside.
         self.cursor = Cursor(program, program.main.entry)
@@ -565,10 +571,16 @@ class Interpreter:
             status, error = "failed", self._fault
         safe_state = await self.drive_safe_state() if status != "finished" else []
         wall = time.monotonic() - t0
-        self.bus.emit(RunEnded, status=status, error=error.model_dump() if error else None)
+        inside = self.failed_inside.model_dump() if error and self.failed_inside else None
+        self.bus.emit(RunEnded, status=status, error=error.model_dump() if error else None,
+                      inside=inside)
         return Outcome(status, error, self.steps, wall,
                        user_view(self.vars, self.program.builtins), dict(self.robot),
                        safe_state)
+
+    def _named(self, node: BNode) -> str:
+        """A node as messages name it: its type, then its label (with its id) or its id."""
+        return f"{node.impl.type} {node_name(self.program, node)}"
 
     def _fail(self, node: BNode, code: str, message: str) -> _Ended:
         return _Ended("failed", RunError(code=code, routine=node.routine, node=node.source, message=message))
@@ -581,7 +593,7 @@ class Interpreter:
         steps = self.steps + 1
         if self.max_steps is not None and steps > self.max_steps:
             raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} reached "
-                             f"(at {node.impl.type} {node.source!r})")
+                             f"(at {self._named(node)})")
         self.steps = steps
         self.node = node
         if self.observer is not None:
@@ -625,7 +637,7 @@ class Interpreter:
             steps += 1
             if steps > max_steps:
                 raise self._fail(node, "E_STEP_LIMIT", f"step limit of {self.max_steps} "
-                                 f"reached (at {node.impl.type} {node.source!r})")
+                                 f"reached (at {self._named(node)})")
             self.steps = steps
             self.node = node
             if self.observer is not None:
@@ -636,6 +648,7 @@ class Interpreter:
                 if at is NODE:
                     if node.is_async:
                         self.exception = ""
+                        self.exception_at = None
                         self._in_await = True
                         try:
                             port = await node.impl.execute(self)
@@ -644,6 +657,7 @@ class Interpreter:
                     else:
                         port = node.impl.execute(self)
                 elif at is PLAN:
+                    self.exception_at = None
                     self._in_await = True
                     try:
                         port = await self.invoke_plan_routine(node)
@@ -661,15 +675,15 @@ class Interpreter:
                         bus.emit(NodeLeft, routine=node.routine, node=node.source, port=cur.end)
                     raise _Ended("finished")
             except ExpressionError as e:
-                raise self._fail(node, "E_EXPRESSION", f"{node.impl.type} {node.source!r}: "
+                raise self._fail(node, "E_EXPRESSION", f"{self._named(node)}: "
                                  f"{e}") from None
             except NodeError as e:
-                raise self._fail(node, e.code, f"{node.impl.type} {node.source!r}: "
+                raise self._fail(node, e.code, f"{self._named(node)}: "
                                  f"{e.message}") from None
             except (_Ended, _Stopped, asyncio.CancelledError):
                 raise
             except Exception as e:  # noqa: BLE001 - a fault in a node ends the run, named
-                raise self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r}: "
+                raise self._fail(node, "E_INTERNAL", f"{self._named(node)}: "
                                  f"{type(e).__name__}: {e}") from None
             if faults is not None:
                 self._inject_drop(node)
@@ -696,16 +710,20 @@ class Interpreter:
     def _unwired(self, e: Unwired) -> _Ended:
         node, port = e.node, e.port
         if not e.known:
-            return self._fail(node, "E_INTERNAL", f"{node.impl.type} {node.source!r} "
+            return self._fail(node, "E_INTERNAL", f"{self._named(node)} "
                               f"returned unknown port {port!r}")
         if port in node.last_ports and self.bus.active:
             self.bus.emit(NodeLeft, routine=node.routine, node=node.source,
                           port=node.report[port])
         shown = node.report.get(port, port)
         why = f": {self.exception}" if self.exception else ""
-        return self._fail(node, "E_UNHANDLED_EXCEPTION",
-                          f"{node.source!r} left through exception port {shown!r}, "
-                          f"which is not wired{why}")
+        ended = self._fail(node, "E_UNHANDLED_EXCEPTION",
+                           f"{node_name(self.program, node)} left through exception port "
+                           f"{shown!r}, which is not wired{why}")
+        at = self.exception_at
+        if at is not None and at != (node.routine, node.source):
+            self.failed_inside = NodePlace(routine=at[0], node=at[1])
+        return ended
 
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 from typing import Any, ClassVar, Literal, Protocol
 
 from pydantic import BaseModel, ConfigDict
+from pydantic.json_schema import GenerateJsonSchema
 
 from interpreter.variables import HIDDEN_PREFIX
 
@@ -101,6 +102,19 @@ def param_title(name: str, *_: Any) -> str:
     text = " ".join(_TITLE_WORDS.get(w, w) for w in words) or name
     text = text[0].upper() + text[1:]
     return f"{text} {unit}" if unit else text
+
+
+class ParamsJsonSchema(GenerateJsonSchema):
+    """The JSON schema of a parameter model: the fields of the models it nests (a trajectory,
+    a pose, pick filters) are titled by :func:`param_title` too, not ``Max Planning S``."""
+
+    def get_title_from_name(self, name: str) -> str:
+        return param_title(name)
+
+
+def params_schema(model: type[BaseModel]) -> dict[str, Any]:
+    """The JSON schema the editor's form is built from (:class:`ParamsJsonSchema`)."""
+    return model.model_json_schema(schema_generator=ParamsJsonSchema)
 
 
 class NoParams(BaseModel):

@@ -30,10 +30,11 @@ from typing import Any, cast
 
 import numpy as np
 
-from interpreter.backend import BackendProgram, BNode
+from interpreter.backend import BackendProgram, BNode, node_name
 from interpreter.cursor import At, Cursor, Unwired, simulated_port
 from interpreter.expressions import ExpressionError
 from interpreter.nodekit import NodeContext, NodeError, NodeType
+from interpreter.patterns import pattern_var
 from interpreter.variables import (
     AVAILABLE_UPON_EXECUTION,
     CannotSimulate,
@@ -213,8 +214,13 @@ def _known(variables: dict[str, Any], name: str) -> Any:
     return v
 
 
-def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str]) -> PlanState:
-    """The planner's state from the variables (CannotSimulate if one is not known yet)."""
+def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str],
+               patterns: set[str] | frozenset[str] = frozenset()) -> PlanState:
+    """The planner's state from the variables (CannotSimulate if one is not known yet).
+
+    ``patterns``: the place patterns the plan places on; the slots taken of each are in
+    its ``{name}_state`` (unset: none taken yet).
+    """
     jps = _known(variables, "jps")
     if not isinstance(jps, list | tuple) or not jps:
         raise SkeletonError(None, "the robot's joint positions (`jps`) are not known",
@@ -241,8 +247,14 @@ def plan_state(variables: dict[str, Any], cell: Any, srv_ids: set[str]) -> PlanS
         v = _known(variables, pallet_var(p.name))
         if isinstance(v, dict) and "boxes" in v:  # else the planner starts an empty pallet
             pallets[p.name] = v
+    taken = {}
+    for name in sorted(patterns):
+        v = _known(variables, pattern_var(name))
+        if v is not None:  # unset: the planner starts the pattern empty
+            taken[name] = v
     return PlanState(jps=np.array(list(jps), dtype=float), active_tool=int(_known(variables, "active_tool") or 0),
-                     picked=picked, placed=placed, perception=perception, pallets=pallets)
+                     picked=picked, placed=placed, perception=perception, pallets=pallets,
+                     patterns=taken)
 
 
 def state_updates(state: PlanState) -> dict[str, Any]:
@@ -254,6 +266,8 @@ def state_updates(state: PlanState) -> dict[str, Any]:
         out[perception_var(srv)] = r
     for p, s in d["pallets"].items():
         out[pallet_var(p)] = s
+    for name, s in d["patterns"].items():
+        out[pattern_var(name)] = s
     return out
 
 
@@ -299,7 +313,7 @@ def node_words(node: BNode, top: str | None = None,
     """A node as the user wrote it: ``Type 'id'`` (the type of the frontend node, not of
     the primitive it was lowered to), with its routine when it is not ``top``."""
     t = source_type(program, node) or (node.impl.type if node.id == node.source else None)
-    words = f"{t} {node.source!r}" if t else f"node {node.source!r}"
+    words = f"{t or 'node'} {node_name(program, node)}"
     if top is not None and node.routine != top:
         words += f" (routine {node.routine!r})"
     return words
@@ -323,6 +337,7 @@ class _Walk:
         self.reads: set[str] = set()  # read before written along the path
         self.written: set[str] = set()
         self.srv_ids: set[str] = set()
+        self.patterns: set[str] = set()  # place patterns the path places on
         self.planned_by: dict[str, BNode] = {}  # variable → motion node that changes it
 
     def build(self, cur: Cursor, variables: dict, seen: set[str]) -> list[A.Action]:
@@ -355,6 +370,8 @@ class _Walk:
                 self.written |= impl.system_writes()
                 if isinstance(a, A.MoveToPick):
                     self.srv_ids.add(a.srv_id)
+                if isinstance(a, A.MoveToObjectPose) and a.pattern is not None:
+                    self.patterns.add(a.pattern["name"])
                 actions.append(a)
                 for v in impl.system_writes():
                     if variables.get(v) is not AVAILABLE_UPON_EXECUTION:
@@ -420,12 +437,13 @@ def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
     start.take("next")
     actions = w.build(start, walk_vars, set())
     try:
-        state = plan_state(variables, cell, w.srv_ids)
+        state = plan_state(variables, cell, w.srv_ids, w.patterns)
     except CannotSimulate as e:
         raise SkeletonError(None, f"the plan needs {e.variable!r}, which is known only upon "
                             "execution", variable=e.variable) from None
     names = set(STATE_VARS) | {perception_var(s) for s in w.srv_ids} | w.reads
     names |= {pallet_var(p.name) for p in getattr(cell, "pallets", []) or []}
+    names |= {pattern_var(n) for n in w.patterns}
     inputs = {n: copy.deepcopy(variables[n]) for n in sorted(names)
               if n in variables and variables[n] is not AVAILABLE_UPON_EXECUTION}
     base = copy_variables(variables)
@@ -435,13 +453,17 @@ def prepare(program: BackendProgram, routine: str, variables: dict[str, Any],
 
 def failed(routine: str, invocation: int, inputs: dict[str, Any], node: BNode | None,
            constraint: str, message: str, planning_s: float = 0.0,
-           counts: dict | None = None, options: list[dict[str, Any]] | None = None) -> Plan:
+           counts: dict | None = None, options: list[dict[str, Any]] | None = None,
+           collision: dict | None = None) -> Plan:
     """A failed :class:`Plan` (the invoking node leaves through PlanFailure)."""
-    return Plan(routine, invocation, False, planning_s, inputs, failure={
+    failure = {
         "node": node.source if node is not None else None,
         "routine": node.routine if node is not None else routine,
         "constraint": constraint, "message": message, "counts": dict(counts or {}),
-        "options": list(options or [])})
+        "options": list(options or [])}
+    if collision is not None:
+        failure["collision"] = collision
+    return Plan(routine, invocation, False, planning_s, inputs, failure=failure)
 
 
 Choices = tuple[tuple[str, str], ...]
@@ -480,12 +502,16 @@ def select_prefix(actions: list[A.Action]) -> set[str]:
     return out
 
 
-def _failure_words(prep: Prepared, f: Any, budget_s: float | None) -> tuple[BNode | None, str]:
-    """The node a planner failure names and its message in the user's node ids."""
+def _failure_words(prep: Prepared, f: Any, budget_s: float | None,
+                   program: BackendProgram | None = None) -> tuple[BNode | None, str]:
+    """The node a planner failure names and its message in the user's words: the node by
+    its label (with its id), else its id."""
     node = prep.labels.get(f.label) if f is not None else None
     msg = f.message if f is not None else "the planner found no plan"
-    if node is not None and f is not None and f.label != node.source:
-        msg = msg.replace(repr(f.label), repr(node.source))
+    if node is not None and f is not None:
+        named = node_name(program, node)
+        if named != repr(f.label):
+            msg = msg.replace(repr(f.label), named)
     if f is not None and f.constraint == "time_budget" and budget_s is not None:
         why = ("its `plan_budget_s`" if prep.budget_s is not None
                else "the default; set its `plan_budget_s` to allow more")
@@ -507,7 +533,7 @@ def _options_failed(program: BackendProgram, prep: Prepared, invocation: int,
             node, constraint = None, "not_tried"
             msg = "not tried: the plan budget was spent on the options before it"
         else:
-            node, msg = _failure_words(prep, r.failure, budget_s)
+            node, msg = _failure_words(prep, r.failure, budget_s, program)
             constraint = r.failure.constraint if r.failure is not None else "unknown"
         entries.append({
             "select": sel.source if sel is not None else None, "option": path[-1],
@@ -540,10 +566,10 @@ def finish(program: BackendProgram, prep: Prepared, invocation: int,
         if options:
             return _options_failed(program, prep, invocation, result, budget_s, options)
         f = result.failure
-        node, msg = _failure_words(prep, f, budget_s)
+        node, msg = _failure_words(prep, f, budget_s, program)
         return failed(prep.routine, invocation, prep.inputs, node,
                       f.constraint if f else "unknown", msg, result.planning_s,
-                      f.counts if f else None)
+                      f.counts if f else None, collision=f.collision if f else None)
     pairs = []
     for s in result.steps:
         bn = prep.labels.get(s.label)

@@ -805,6 +805,9 @@ class PlanningInterpreter(Interpreter):
         })
         if not plan.ok:
             self.exception = plan.failure["message"] if plan.failure else "no plan"
+            f = plan.failure or {}
+            if f.get("node") and f.get("routine"):
+                self.exception_at = (str(f["routine"]), str(f["node"]))
             self.planning.cursor = None
             return "PlanFailure"
         self.planning.cursor = PlanCursor(plan)

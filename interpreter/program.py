@@ -1,7 +1,7 @@
 """The program file (docs/language.md §1): pydantic models of the frontend graph, load and save.
 
 Loading keeps editor-only fields (``position``, ``label``, ``comment``,
-``collapsed``) and unknown keys — at the top level and on routines, nodes and
+``collapsed`` of nodes, ``notes`` and ``groups`` of routines) and unknown keys — at the top level and on routines, nodes and
 edges — so a file saved by a newer editor survives a round trip. Behaviour
 never depends on them. Checking beyond the shape of the file is the
 compiler's job (:func:`interpreter.compiler.compile_program`).
@@ -61,6 +61,23 @@ class Edge(_Open):
     )
 
 
+class Note(_Open):
+    """Editor only: a note on a routine's canvas."""
+
+    id: str = Field(..., min_length=1, description="Unique id of the note within its routine.")
+    text: str = Field("", description="The note's text.")
+    position: tuple[float, float] = Field((0.0, 0.0), description="Top-left corner on the canvas.")
+    size: tuple[float, float] | None = Field(None, description="Width and height on the canvas.")
+
+
+class Group(_Open):
+    """Editor only: a labelled frame around some nodes of a routine."""
+
+    id: str = Field(..., min_length=1, description="Unique id of the group within its routine.")
+    label: str = Field("", description="The group's title.")
+    nodes: list[str] = Field(default_factory=list, description="Ids of the nodes it frames.")
+
+
 class Routine(_Open):
     """A routine: one entry, nodes and edges. ``kind: plan`` makes it a plan-routine."""
 
@@ -75,6 +92,10 @@ class Routine(_Open):
             "invoking node leaves through PlanFailure with a reason naming the budget."))
     nodes: list[Node] = Field(default_factory=list, description="The nodes of the routine.")
     edges: list[Edge] = Field(default_factory=list, description="The edges between its nodes.")
+    notes: list[Note] | None = Field(
+        None, description="Editor only: notes on the canvas; they never change behaviour.")
+    groups: list[Group] | None = Field(
+        None, description="Editor only: labelled frames around nodes; they never change behaviour.")
 
 
 class Program(_Open):

@@ -22,7 +22,7 @@ from typing import Any
 
 from pydantic import BaseModel
 
-from interpreter.nodekit import Functor, NodeType, Role
+from interpreter.nodekit import Functor, NodeType, Role, params_schema
 
 CATALOG_VERSION = 1
 ALLOWED_IN = ("any", "plan", "routine", "entry")
@@ -194,7 +194,7 @@ class Registry:
             "node_types": [self.describe(c) for c in self._types.values()],
             "functors": [
                 {"name": f.name, "kind": f.kind, "doc": _doc(f),
-                 "args_schema": f.Args.model_json_schema()}
+                 "args_schema": params_schema(f.Args)}
                 for f in self._functors.values()
             ],
         }
@@ -209,7 +209,7 @@ class Registry:
             "doc": _doc(cls),
             "ports": [{"name": p.name, "exception": p.exception} for p in cls.ports],
             "dynamic_ports": cls.dynamic_ports,
-            "params_schema": cls.Params.model_json_schema(),
+            "params_schema": params_schema(cls.Params),
             "allowed_in": cls.allowed_in,
             "sugar": cls.sugar,
             "motion": cls.motion,

@@ -121,10 +121,16 @@ class MoveToObjectPose(Action):
     object's type chooses). With several picked objects the first one is the
     reference; the others move rigidly with it. The object's symmetry (order n
     about its z axis) gives n alternative TCP targets.
+
+    ``pattern`` instead of ``target``: a place pattern (:func:`planner.pattern.grid`:
+    ``name``, ``rows``, ``columns``, ``layers``, ``pitch``, world ``origin``); the
+    object goes into the first free slot the planner can reach, which the state after
+    the move (``PlanState.patterns``) marks taken.
     """
 
     target: Any = None
     cfg: TrajectoryConfig | None = None
+    pattern: dict | None = None
 
 
 @dataclass

@@ -16,7 +16,9 @@ record removed).
 With a ``records`` folder (``<workspace>/runs``), each run also leaves a small
 JSON record — written when it starts and when it ends — so that after a server
 restart (or crash) the runs of the previous process are listed, and one that was
-still going shows as ``aborted``, never as ``running``.
+still going shows as ``aborted``, never as ``running``. Beside it is the run's full
+record (:mod:`app.records`: program, options, events, variables, plans with their
+trajectories, perception results, result), exported by ``GET /api/runs/{id}/record``.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from typing import Any
 
 from fastapi import APIRouter, HTTPException, Query, Response, WebSocket
 
+from app import records
 from app.routers.compile import compile_document
 from app.routers.deps import Runs, Store, api_error
 from app.routers.schemas import (
@@ -106,6 +109,8 @@ class ManagedRun:
     speed: float | None = None
     started_at: float | None = None
     ended_at: float | None = None
+    #: Gathers the run's full record from its events (None for runs of an earlier process).
+    record: records.RecordBuilder | None = None
 
     def summary(self) -> RunSummary:
         """The run as listed: state and figures, without the result."""
@@ -186,6 +191,40 @@ class RunManager:
         except OSError:
             log.exception("run %s: cannot write its record", m.run_id)
 
+    def _write_full_record(self, m: ManagedRun) -> None:
+        """Write the run's full record (:mod:`app.records`) beside its small one."""
+        if self.records is None or m.record is None:
+            return
+        try:
+            records.write_record(self.records, self._build_record(m))
+        except OSError:
+            log.exception("run %s: cannot write its full record", m.run_id)
+
+    def _build_record(self, m: ManagedRun) -> dict:
+        """The full record of a run this process ran (its events as its log kept them)."""
+        assert m.record is not None
+        events: list[dict] = []
+        after = 0
+        while True:
+            page = m.log.page(after, PAGE_MAX)
+            if not page:
+                break
+            events.extend(page)
+            after = int(page[-1].get("seq") or after)
+        return m.record.build(events, status=m.status, result=m.result, ended_at=m.ended_at,
+                              emitted=m.log.total)
+
+    def record_bytes(self, m: ManagedRun) -> bytes | None:
+        """The JSON of the run's full record: as kept on disk, else built from memory;
+        None when there is none (a run of an earlier server that kept none)."""
+        if self.records is not None:
+            data = records.read_record(self.records, m.run_id)
+            if data is not None:
+                return data
+        if m.record is not None:
+            return records.encode(self._build_record(m))
+        return None
+
     def _load_records(self) -> None:
         """Runs of earlier server processes; those that were still going become ``aborted``."""
         self.records.mkdir(parents=True, exist_ok=True)
@@ -217,8 +256,22 @@ class RunManager:
                                "resumed (check where the robot is before running again)"}}
                 m.ended_at = _number(d.get("saved_at"))
                 self._record(m)
+                self._mark_aborted(m)
             m.ended.set()
             self.runs[rid] = m
+
+    def _mark_aborted(self, m: ManagedRun) -> None:
+        """Give the full record of a run found aborted its status and result."""
+        assert self.records is not None
+        data = records.read_record(self.records, m.run_id)
+        if data is None:
+            return
+        try:
+            rec = json.loads(data)
+            rec.update(status=m.status, result=m.result, ended_at=m.ended_at)
+            records.write_record(self.records, rec)
+        except (OSError, ValueError, AttributeError, KeyError):
+            log.warning("run %s: its full record could not be marked aborted", m.run_id)
 
     # -- admission ---------------------------------------------------------------------
 
@@ -244,9 +297,11 @@ class RunManager:
                                 headers={"Retry-After": "1"})
         self._admitting.append(cell)
 
-    async def start(self, program: dict, req: RunRequest) -> ManagedRun:
+    async def start(self, program: dict, req: RunRequest,
+                    revision: int | None = None) -> ManagedRun:
         """Compile and start ``program``; 422 with the diagnostics when it does not compile,
         429 when :attr:`max_runs` (or :attr:`max_runs_per_cell`) runs are going already.
+        ``revision``: the stored revision ``program`` is (for its record), if it is one.
 
         Compiling, and loading the cell for the 3D view, run in a worker thread: the event
         loop goes on serving every other request (and every run's services) meanwhile.
@@ -285,6 +340,13 @@ class RunManager:
             m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
                            scene=req.scene, run=run, cell=cell, log=self._new_log(str(rid)),
                            speed=0.0 if scale == 0 else 1.0 / scale, started_at=time.time())
+            m.record = records.RecordBuilder(
+                run_id=m.run_id, program_name=m.program, program=program, revision=revision,
+                cell=cell, scene=req.scene, seed=req.seed,
+                options=records.RecordOptions(speed=m.speed, preplan=req.preplan,
+                                              max_steps=req.max_steps,
+                                              breakpoints=req.breakpoints),
+                faults=req.faults, started_at=m.started_at)
             queue = run.subscribe()
             self.runs[m.run_id] = m
         finally:
@@ -304,6 +366,7 @@ class RunManager:
             raise
         m.status = "running"
         self._record(m)
+        self._write_full_record(m)  # program and options now: kept if the server dies
         m.pump = asyncio.create_task(self._pump(m, queue))
         return m
 
@@ -384,6 +447,12 @@ class RunManager:
             m.run.unsubscribe(queue)
             m.log.seal()
             m.ended_at = time.time()
+            if m.record is not None and self.records is not None:
+                # (the log is sealed: nothing appends to it while the thread reads it)
+                try:
+                    await asyncio.shield(asyncio.to_thread(self._write_full_record, m))
+                except asyncio.CancelledError:
+                    pass
             end = StreamEndMessage(run_id=m.run_id, status=m.status).model_dump()
             for q in list(m.listeners):
                 q.offer(end)
@@ -393,6 +462,8 @@ class RunManager:
 
     def _publish(self, m: ManagedRun, d: dict) -> None:
         m.log.append(d)
+        if m.record is not None:
+            m.record.see(d)
         t = d.get("type")
         if t == "run_paused":
             m.status = "paused"
@@ -418,6 +489,7 @@ class RunManager:
         if self.records is not None and run_id:
             with contextlib.suppress(OSError):
                 (self.records / f"{run_id}.json").unlink(missing_ok=True)
+            records.drop_record(self.records, run_id)
 
     def get(self, run_id: str) -> ManagedRun:
         """A run by id; 404 if unknown."""
@@ -528,15 +600,19 @@ def _alive_elsewhere(record: dict) -> bool:
 async def start_run(body: RunRequest, runs: Runs, store: Store, response: Response) -> RunInfo:
     """Start a program (posted, or stored by name) against the simulated cell."""
     program = body.program
+    revision = None
     if program is None:
         if not body.program_name:
             raise api_error(422, "give `program` (a document) or `program_name`",
                             code="invalid_request", where="body")
         try:
-            program = store.get(body.program_name).program
+            stored = store.get(body.program_name)
         except StoreError as e:
             raise api_error(e.status, str(e), where="body.program_name") from None
-    m = await runs.start(program, body)
+        program, revision = stored.program, stored.revision
+    else:
+        revision = _stored_revision(store, program)
+    m = await runs.start(program, body, revision=revision)
     response.headers["Location"] = f"{router.prefix}/{m.run_id}"
     return m.info()
 
@@ -573,6 +649,47 @@ def get_result(run_id: str, runs: Runs) -> dict[str, Any]:
         raise api_error(409, f"run {run_id} has not ended yet (status {m.status})",
                         code="run_going", where="path.run_id")
     return m.result
+
+
+def _stored_revision(store: Any, program: dict) -> int | None:
+    """The revision of the stored program that ``program`` is unchanged, if it is one (a
+    program of the same name whose document has the same digest)."""
+    from app.store import NAME_RE
+
+    name = program.get("name") if isinstance(program, dict) else None
+    if not isinstance(name, str) or not NAME_RE.match(name):
+        return None
+    try:
+        stored = store.get(name)
+    except (StoreError, OSError, ValueError):
+        return None
+    same = records.program_digest(stored.program) == records.program_digest(program)
+    return stored.revision if same else None
+
+
+@router.get(
+    "/{run_id}/record", summary="The run's record, as one file",
+    response_class=Response,
+    responses={200: {"model": records.RunRecord, "content": {"application/json": {}},
+                     "description": "The record (`Content-Disposition`: a file name)"},
+               409: {"model": ErrorResponse, "description": "the run is still going"}})
+async def get_record(run_id: str, runs: Runs) -> Response:
+    """Everything the run did, as one JSON file (`app/records.py`, README *Record and
+    replay*): program document with its revision and digest, cell, scene, seed, options,
+    faults, every event with its time, snapshots of the variables, every plan with its
+    trajectories (times and joint positions), every perception result and the run result.
+    Kept on disk in the workspace, so it survives a restart; 409 while the run is going."""
+    m = runs.get(run_id)
+    if not m.ended.is_set():
+        raise api_error(409, f"run {run_id} has not ended yet (status {m.status}); its "
+                             "record is complete once it has", code="run_going",
+                        where="path.run_id")
+    data = await asyncio.to_thread(runs.record_bytes, m)
+    if data is None:
+        raise api_error(404, f"run {run_id} has no record (a run of an older server, "
+                             "which kept none)", code="no_record", where="path.run_id")
+    return Response(data, media_type="application/json", headers={
+        "Content-Disposition": f'attachment; filename="run-{run_id}.json"'})
 
 
 @router.get("/{run_id}/events", summary="Events so far, a page at a time")

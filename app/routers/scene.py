@@ -10,23 +10,29 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import logging
 from pathlib import Path
 from typing import Any
 
 from fastapi import APIRouter, HTTPException, WebSocket, WebSocketDisconnect
 from fastapi.responses import HTMLResponse, RedirectResponse
 
-from app.routers.deps import Scene, plain_name
+from app.routers.deps import Runs, Scene, plain_name
 from app.routers.schemas import (
     HelloMessage,
     JointsResponse,
+    ReachRequest,
+    ReachResponse,
     SceneStatusMessage,
     SelectRequest,
+    TeachResponse,
     ViewsResponse,
 )
+from app.store import NAME_RE
 from planner.geometry import Pose
 
 router = APIRouter(tags=["scene"])
+log = logging.getLogger(__name__)
 
 
 def _need(scene):
@@ -110,10 +116,21 @@ async def viser_ws_slash(ws: WebSocket) -> None:
 
 
 @router.post("/api/scene/select", tags=["scene"], summary="Select a node in the 3D view")
-def select(body: SelectRequest, scene: Scene) -> dict[str, Any]:
-    """Show the cell and put the gizmo on the node's pose (or joint) parameter."""
+def select(body: SelectRequest, scene: Scene, runs: Runs) -> dict[str, Any]:
+    """Show the cell and put the gizmo on the node's pose (or joint) parameter; an offset
+    (``relative``) is drawn from the pose it is relative to."""
     plain_name(body.cell, "cell")
-    return _need(scene).select(body)
+    s = _need(scene)
+    base = None
+    if body.relative is not None and body.kind == "pose":
+        from app import teach as T
+
+        c, robot, sc = _cell_robot_scene(runs, body.cell, None)
+        try:
+            base = T.base_tcp(c, robot, T.robot_now(runs, c, robot), body.relative.base, sc)
+        except ValueError as e:
+            return {"gizmo": False, "error": str(e)}
+    return s.select(body, base)
 
 
 @router.post("/api/scene/gizmo", tags=["scene"], summary="Move the gizmo")
@@ -151,11 +168,125 @@ def joints(scene: Scene, cell: str | None = None, frame: str = "world") -> Joint
         raise HTTPException(409, str(e)) from None
 
 
+def _cell_robot_scene(runs: Any, cell: str, scene: str | None):
+    """The cell named, its robot and the scene whose grasps it uses (``scene``, else the
+    cell's default one, None when none serves it); 404 naming what is missing."""
+    from app.sim.scene import default_scene, load_scene
+    from planner.cell import CellError, load_cell, resolve_sample
+    from planner.robot import shared_robot
+
+    ws = getattr(runs, "workspace", None)
+    try:
+        c = load_cell(resolve_sample(plain_name(cell, "cell", 404), "cells", ws))
+        robot = shared_robot(c)
+    except (CellError, OSError) as e:
+        raise HTTPException(404, f"cell {cell!r}: {e}") from None
+    try:
+        sc = load_scene(plain_name(scene, "scene"), ws) if scene else default_scene(c, ws)
+    except CellError as e:
+        raise HTTPException(404, f"scene {scene!r}: {e}") from None
+    return c, robot, sc
+
+
+@router.post("/api/scene/reach", response_model=ReachResponse, tags=["scene"],
+             summary="Can the robot reach a target (IK)")
+def reach(body: ReachRequest, runs: Runs) -> ReachResponse:
+    """Whether the cell's robot can put its TCP at the target, by its inverse kinematics
+    (within the joint limits; collisions are the planner's to find). An object target is
+    held by its grasp; an offset is taken from what it is relative to."""
+    from app import teach as T
+
+    c, robot, sc = _cell_robot_scene(runs, body.cell, body.scene)
+    now = T.robot_now(runs, c, robot)
+    try:
+        if body.relative is not None:
+            base = T.base_tcp(c, robot, now, body.relative.base, sc)
+            Tt = T.moved(base, Pose.model_validate(body.value).matrix(), body.relative.frame)
+        else:
+            Tt = T.world_of(body.value, c.frames())
+        if body.target == "object":
+            T_obj_tcp, why = T.grasp(c, sc, now.tool, body.object_type)
+            if T_obj_tcp is None:
+                raise ValueError(why)
+            Tt = Tt @ T_obj_tcp
+    except ValueError as e:
+        raise HTTPException(422, f"cannot tell: {e}") from None
+    n = T.reach(robot, Tt, now.tool)
+    words = (f"reachable ({n} IK solution{'s' if n != 1 else ''})" if n else
+             "out of reach: no IK solution within the joint limits")
+    return ReachResponse(reachable=n > 0, solutions=n, message=f"{words} — robot of {c.name}",
+                         tcp_pose=Pose.from_matrix(Tt).model_dump(mode="json"))
+
+
+@router.get("/api/scene/teach", response_model=TeachResponse, tags=["scene"],
+            summary="Where the robot is now (teach)")
+def teach(runs: Runs, cell: str, frame: str = "world", object_type: str | None = None,
+          scene: str | None = None) -> TeachResponse:
+    """The robot of ``cell`` at the moment of the request — the robot of the run going on the
+    cell, else the cell's home (never what a 3D view last showed) — with its TCP pose and
+    the pose an object target takes from it (the held object, else the TCP with the grasp
+    of ``object_type`` undone; the grasps are the scene's, ``scene`` or the cell's default
+    one). Poses are in ``frame``, a named frame of the cell (default the world).
+    """
+    from app import teach as T
+
+    c, robot, sc = _cell_robot_scene(runs, cell, scene)
+    frames = c.frames()
+    if frame not in frames:
+        raise HTTPException(404, f"no frame {frame!r} in cell {c.name!r} (frames: "
+                                 f"{', '.join(frames)})")
+    now = T.robot_now(runs, c, robot)
+    T_tcp = robot.fk_tcp(now.joints, now.tool)
+    T_frame = frames[frame].matrix()
+    T_obj, why = T.object_pose(now, T_tcp, c, sc, object_type)
+    return TeachResponse(
+        joint_names=list(robot.joint_names), positions=[float(v) for v in now.joints],
+        tcp_pose=T.in_frame(T_tcp, frame, T_frame),
+        object_pose=T.in_frame(T_obj, frame, T_frame) if T_obj is not None else None,
+        object_from=why, source=now.source, run_id=now.run_id)
+
+
+@router.get("/api/scene/shown", tags=["scene"], summary="What the 3D view shows")
+def shown(scene: Scene) -> dict[str, Any]:
+    """The cell shown, the run followed (None: at rest), where the robot's position comes
+    from (`home`, `run`) and how many objects and tool paths are drawn."""
+    return _need(scene).shown()
+
+
+def _rest(scene: Any, runs: Any, cell: str, busy) -> None:
+    """Show ``cell`` at rest with the objects its default scene starts with."""
+    objects: list[dict] = []
+    try:
+        from app.sim.world import World
+
+        c, robot, sc = _cell_robot_scene(runs, cell, None)
+        if sc is not None:
+            types = {t.name: t for t in sc.object_types}
+            objects = [{**o, "shape": types[o["type"]].shape.model_dump(mode="json")}
+                       for o in World(c, sc, robot=robot).snapshot()["objects"]
+                       if o["type"] in types]
+    except Exception:  # noqa: BLE001 - the cell is still shown at rest, without the objects
+        log.exception("3D view: the scene's objects are not shown")
+    scene.rest(cell, busy, objects)
+
+
 @router.websocket("/api/scene/events")
-async def scene_events(ws: WebSocket) -> None:
-    """Messages of the 3D view for the editor: gizmo edits (param_edited), scene status."""
+async def scene_events(ws: WebSocket, session: str | None = None,
+                       cell: str | None = None) -> None:
+    """Messages of the 3D view for the editor: gizmo edits (param_edited), scene status.
+
+    ``session=new`` (an editor page that has just opened, with its program's ``cell``): when
+    no run goes, the view shows that cell at rest — robot at home, no objects or
+    paths of an earlier run — rather than what an earlier session left.
+    """
     scene = ws.app.state.scene
     await ws.accept()
+    if session == "new" and scene is not None and cell and NAME_RE.match(cell):
+        from app.teach import going_run
+
+        runs = ws.app.state.runs
+        # (one view for every run: while any run goes, it shows that run)
+        await asyncio.to_thread(_rest, scene, runs, cell, lambda: going_run(runs) is not None)
     q: asyncio.Queue = asyncio.Queue()
     if scene is not None:
         scene.listeners.add(q)

@@ -27,7 +27,7 @@ from interpreter.catalog import Catalog
 from interpreter.compiler import Diagnostic
 from interpreter.events import PlanFailure, RunError
 from interpreter.faults import FaultSpec
-from interpreter.program import Program
+from interpreter.program import Edge, Node, Program
 
 PROTOCOL_VERSION = 1
 """Version of the contract between server and editor (these models, the run events, the
@@ -97,6 +97,7 @@ class HistoryEntry(BaseModel):
 
     revision: int = Field(..., description="Revision number of that version.")
     saved_at: float = Field(..., description="When it was replaced, seconds since the epoch.")
+    size: int = Field(0, ge=0, description="Size of that version's file, bytes.")
 
 
 class History(BaseModel):
@@ -394,6 +395,25 @@ class JointsResponse(BaseModel):
     source: str = Field(..., description="`run` (from the robot service) or `home` (the cell's).")
 
 
+class TeachResponse(BaseModel):
+    """Where the robot is now, and the target poses taught from it (``GET /api/scene/teach``)."""
+
+    joint_names: list[str] = Field(..., description="Joint names in the robot's order.")
+    positions: list[float] = Field(..., description="Joint positions now, radians.")
+    tcp_pose: dict[str, Any] = Field(..., description=(
+        "Pose of the active tool's TCP: in the world, or in the frame asked for (then it "
+        "names its `frame`)."))
+    object_pose: dict[str, Any] | None = Field(None, description=(
+        "Pose for an object target (*Move object to pose*), in the same frame: the held "
+        "object's pose, else the TCP pose with the grasp of the object type undone (never "
+        "the tool's orientation as the object's); None when there is no grasp to undo."))
+    object_from: str = Field("", description="Where `object_pose` comes from, or why there is none.")
+    source: Literal["run", "home"] = Field(..., description=(
+        "`run`: the robot of the run going on this cell; `home`: no run goes, the robot "
+        "is at the cell's home (where a run starts)."))
+    run_id: str | None = Field(None, description="The going run read, for `source` `run`.")
+
+
 class ViewCamera(BaseModel):
     """The camera of one browser showing the 3D view."""
 
@@ -411,6 +431,31 @@ class ViewsResponse(BaseModel):
     views: list[ViewCamera]
 
 
+class BaseStep(BaseModel):
+    """One step towards the TCP pose an offset is relative to, as the program states it."""
+
+    kind: Literal["pose", "object", "joints", "offset"] = Field(..., description=(
+        "`pose`: a TCP target (a pose, may name its `frame`); `object`: an object target "
+        "(the TCP holds the object by its grasp); `joints`: joint positions; `offset`: a "
+        "Relative move's offset from the step before, in `frame`."))
+    value: Any = Field(..., description="The step's pose, joints or offset.")
+    frame: Literal["tool", "world"] = Field("tool", description="Frame of an `offset` step.")
+    object_type: str | None = Field(None, description=(
+        "For an `object` step: the object type whose grasp holds it (None: the scene's first)."))
+
+
+class RelativeTarget(BaseModel):
+    """An offset parameter (a Relative move's): what it is relative to."""
+
+    frame: Literal["tool", "world"] = Field("tool", description=(
+        "`tool`: the offset is in the TCP frame of the base; `world`: a translation along "
+        "world axes and a rotation about the TCP point in world axes."))
+    base: list[BaseStep] = Field([], description=(
+        "The steps from the last target the program fixes to the pose the offset is "
+        "relative to, oldest first (the previous motion nodes); when the first is an "
+        "`offset` or there is none, they start from the robot's TCP now."))
+
+
 class SelectRequest(BaseModel):
     """Tell the 3D view which node parameter its gizmo edits."""
 
@@ -421,6 +466,36 @@ class SelectRequest(BaseModel):
     kind: Literal["pose", "joints", "none"] = Field(
         "none", description="Whether that parameter is a pose or joint positions.")
     value: Any = Field(None, description="Its current value.")
+    relative: RelativeTarget | None = Field(None, description=(
+        "For an offset (kind `pose`): what it is relative to — the gizmo is drawn at the "
+        "base moved by the offset, and a drag writes the offset back. None: an absolute pose."))
+    variable: str | None = Field(None, description=(
+        "When the value is a variable's (a node's `target_var`): its name. The gizmo edits "
+        "the variable's initial value, and `param_edited` names it."))
+
+
+class ReachRequest(BaseModel):
+    """Is a target reachable by the cell's robot (IK)?"""
+
+    cell: str = Field(..., description="Cell whose robot is asked.")
+    value: Any = Field(..., description="The target: a pose (may name its `frame`).")
+    target: Literal["tcp", "object"] = Field("tcp", description=(
+        "`tcp`: a pose of the TCP; `object`: a pose of the held object (the TCP holds it by "
+        "its grasp)."))
+    object_type: str | None = Field(None, description="For `object`: the type whose grasp is used.")
+    scene: str | None = Field(None, description="Scene whose object types' grasps are used.")
+    relative: RelativeTarget | None = Field(None, description=(
+        "For an offset: what it is relative to (then `value` is the offset)."))
+
+
+class ReachResponse(BaseModel):
+    """The answer of the cell's robot's inverse kinematics for a target."""
+
+    reachable: bool = Field(..., description="Whether the robot can put its TCP there (IK, "
+                                             "within the joint limits).")
+    solutions: int = Field(0, description="Number of IK solutions found (at most 8).")
+    message: str = Field("", description="The answer in words.")
+    tcp_pose: dict[str, Any] | None = Field(None, description="The TCP pose asked of the IK, world.")
 
 
 class ErrorDetail(BaseModel):
@@ -486,6 +561,9 @@ class ParamEditedMessage(BaseModel):
     node: str = Field(..., description="Node id.")
     param: str = Field(..., description="Parameter name.")
     value: Any = Field(..., description="New value (a pose, or joint positions).")
+    variable: str | None = Field(None, description=(
+        "Set when the gizmo edits a variable (the node's `target_var`): the new value is that "
+        "variable's initial value, not the parameter's."))
 
 
 class SceneStatusMessage(BaseModel):
@@ -507,3 +585,60 @@ class StreamEndMessage(BaseModel):
 SERVER_MESSAGES: list[type[BaseModel]] = [HelloMessage, ParamEditedMessage,
                                          SceneStatusMessage, StreamEndMessage]
 """Messages the server sends that are not run events (run events: interpreter.events)."""
+
+
+class TemplateInfo(BaseModel):
+    """A shipped application a new program can start from (*New* in the IDE)."""
+
+    name: str = Field(..., description="Template name (the sample program it is).")
+    title: str = Field(..., description="What the IDE calls it, e.g. `Bin picking`.")
+    description: str = Field("", description="What the program does, in one line.")
+    cell: str = Field(..., description="The cell it runs on.")
+    scene: str | None = Field(
+        None, description="The scene a run of it uses by default (its cell's default scene).")
+    error: str | None = Field(
+        None, description="Why the template cannot be used (its program or cell does not load).")
+
+
+class TemplateList(BaseModel):
+    """The templates *New* offers (besides an empty program), in the order offered."""
+
+    templates: list[TemplateInfo] = Field(..., description="The templates.")
+
+
+class TemplateProgram(BaseModel):
+    """A template's program document."""
+
+    name: str = Field(..., description="Template name.")
+    program: ProgramDocument = Field(..., description="The program document (docs/language.md §1).")
+
+
+class SnippetBody(BaseModel):
+    """A snippet as saved: some nodes and the edges between them."""
+
+    description: str = Field("", max_length=500, description="What the snippet does, in a line.")
+    nodes: list[Node] = Field(..., min_length=1, max_length=200, description=(
+        "Its nodes (no entry node); positions are relative to where it is inserted."))
+    edges: list[Edge] = Field(default_factory=list, max_length=400,
+                              description="Edges between its nodes.")
+
+
+class SnippetDocument(SnippetBody):
+    """A stored snippet."""
+
+    name: str = Field(..., description="Snippet name.")
+
+
+class SnippetInfo(BaseModel):
+    """A snippet as listed."""
+
+    name: str = Field(..., description="Snippet name.")
+    description: str = Field("", description="What the snippet does.")
+    nodes: int = Field(..., description="How many nodes it holds.")
+    types: list[str] = Field(..., description="The node types it holds.")
+
+
+class SnippetList(BaseModel):
+    """The workspace's snippets, by name."""
+
+    snippets: list[SnippetInfo] = Field(..., description="The snippets.")

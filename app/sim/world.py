@@ -671,6 +671,15 @@ class World:
             width = 2 * (shape.radius * math.sqrt(max(0.0, 1 - a * a)) + shape.length / 2 * abs(a))
         return inside and tool.min_opening - tol <= width <= tool.max_opening + tol
 
+    def put(self, otype: ObjectType, T: np.ndarray) -> np.ndarray:
+        """Let go of a new object of ``otype`` at world pose ``T``: it comes to rest as a
+        released object does (on the surface beneath, :meth:`_settle`) and stays in the
+        world; returns its resting pose (4x4)."""
+        obj = self._add(otype, T)
+        obj.placed = True
+        obj.T = self._settle(obj, np.asarray(T, dtype=float))
+        return obj.T
+
     def _release(self, port: int) -> list[str]:
         out = []
         for oid in self.attached_to(port):

@@ -21,6 +21,7 @@ from typing import Any, Literal
 from pydantic import Field, field_validator, model_validator
 
 from interpreter.nodekit import NodeContext, NodeError, NodeType, Params, Port
+from interpreter.patterns import PlacePattern, pattern_var
 from interpreter.variables import CannotSimulate, check_simulable, perception_var
 from planner import actions as A
 from planner.geometry import WORLD_FRAME, FramedPose, Pose
@@ -227,7 +228,8 @@ class MovePose(MotionNode):
 
 
 class RelativeMoveParams(Params):
-    offset: Pose = Field(..., description=(
+    offset: Pose = Field(..., json_schema_extra={"x-pose": "offset", "x-frame-param": "frame"},
+                         description=(
         "Offset from the previous target of the TCP (the current TCP pose at the start of "
         "the plan-routine): a translation in metres and a rotation."))
     frame: Literal["tool", "world"] = Field("tool", description=(
@@ -249,19 +251,32 @@ class RelativeMove(MotionNode):
 
 
 class MoveToObjectPoseParams(Params):
-    target: FramedPose | dict[str, FramedPose] | None = Field(None, description=(
+    target: FramedPose | dict[str, FramedPose] | None = Field(None, json_schema_extra={
+        "x-pose": "object"}, description=(
         "Pose for the picked object's centre, or a map from object type to pose (the type of "
         "the first picked object chooses); each in the world frame or in the frame of a cell "
         "object named by its `frame` (e.g. a slot of the tray)."))
-    target_var: str | None = Field(None, json_schema_extra={"x-choices": "variables"}, description=(
+    target_var: str | None = Field(None, json_schema_extra={
+        "x-choices": "variables", "x-replaces": "target"}, description=(
         "Variable holding the target instead (a pose or a map type → pose, each may name its "
         "`frame`), e.g. computed by a SetVariable from a counter; used when set."))
+    pattern: PlacePattern | None = Field(None, description=(
+        "Place on a pattern instead: a grid of rows × columns (× layers) slots, `pitch_x` / "
+        "`pitch_y` apart, starting at `origin` (in a frame of the cell, e.g. the tray). Each "
+        "placement takes the next free slot (one the planner cannot reach now is left for "
+        "later); the runtime counts the slots taken (in "
+        "`{name}_state`), so no counter or expression is needed. When every slot is taken "
+        "the plan fails, naming this node and the pattern."))
     trajectory_config: TrajectoryConfig = _config_field("planned")
 
     @model_validator(mode="after")
     def _one_target(self) -> MoveToObjectPoseParams:
-        if self.target is None and not self.target_var:
-            raise ValueError("give `target` or `target_var`")
+        given = [k for k in ("target", "target_var", "pattern") if getattr(self, k)]
+        if not given:
+            raise ValueError("give `target`, `target_var` or `pattern`")
+        if self.pattern is not None and len(given) > 1:
+            raise ValueError(f"give one of `target`, `target_var` or `pattern`, not "
+                             f"{' and '.join(f'`{k}`' for k in given)}")
         return self
 
 
@@ -291,6 +306,14 @@ class MoveToObjectPose(MotionNode):
     Params = MoveToObjectPoseParams
 
     def check_cell(self, cell: Any) -> list[tuple[str, str, str]]:
+        pat = self.params.pattern
+        if pat is not None:
+            out = check_frame(cell, pat.origin, "pattern.origin")
+            if pat.name in [p.name for p in cell.pallets]:
+                out.append(("E_BAD_PARAM", "pattern.name", f"{pat.name!r} is a pallet of cell "
+                            f"{cell.name!r} (its `{pattern_var(pat.name)}` is the pallet's "
+                            "state); give the pattern another name"))
+            return out
         t = self.params.target
         if isinstance(t, dict):
             return [p for k, v in t.items() for p in check_frame(cell, v, f"target.{k}")]
@@ -299,7 +322,16 @@ class MoveToObjectPose(MotionNode):
     def reads(self) -> set[str]:
         return {self.params.target_var} if self.params.target_var else set()
 
+    def system_writes(self) -> set[str]:
+        pat = self.params.pattern
+        return set(MOTION_WRITES) | ({pattern_var(pat.name)} if pat is not None else set())
+
     def to_action(self, variables: dict[str, Any], label: str) -> A.Action:
+        pat = self.params.pattern
+        if pat is not None:
+            origin = world_pose(pat.origin, variables, "pattern.origin")
+            return A.MoveToObjectPose(label, cfg=_cfg(self.params),
+                                      pattern=pat.to_spec(origin))
         target: Any = self.params.target
         where = "target"
         if self.params.target_var:

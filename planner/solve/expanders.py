@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from planner import pallet as pallet_mod
+from planner import pattern as pattern_mod
 from planner.actions import (
     Action,
     ActionError,
@@ -64,7 +65,7 @@ class Expander:
 EXPANDERS: dict[type[Action], Expander] = {}
 """Every registered expander, by action class."""
 
-STATE_COMPONENTS = ("jps", "prev_T", "held", "world", "tool", "pallet")
+STATE_COMPONENTS = ("jps", "prev_T", "held", "world", "tool", "pallet", "pattern")
 """The plan-state components a failure can depend on."""
 _MOTION_SETS = ("jps", "prev_T")
 
@@ -129,6 +130,11 @@ def _relative(p: Planner, a: RelativeMove, node: Node, lg: ActionLog, place_end:
     prev = node.prev_T
     if a.frame == "tool":
         T = prev @ off
+        # an offset up its own z that goes down in the world (the tool points down): a lift
+        # in the wrong frame, named if it fails (explain's hint)
+        d = off[:3, 3]
+        if d[2] > 0 and (prev[:3, :3] @ d)[2] < -0.5 * float(np.linalg.norm(d)):
+            lg.add("tool_z_down")
     else:
         T = np.eye(4)
         T[:3, :3] = off[:3, :3] @ prev[:3, :3]
@@ -139,7 +145,7 @@ def _relative(p: Planner, a: RelativeMove, node: Node, lg: ActionLog, place_end:
         yield Branch(p.step(a, r, tool, n2), n2)
 
 
-@expander(MoveToObjectPose, sets=_MOTION_SETS, depends=("tool", "held"),
+@expander(MoveToObjectPose, sets=(*_MOTION_SETS, "pattern"), depends=("tool", "held", "pattern"),
           target="reachable object pose")
 def _object_pose(p: Planner, a: MoveToObjectPose, node: Node, lg: ActionLog,
                  place_end: bool):
@@ -147,6 +153,9 @@ def _object_pose(p: Planner, a: MoveToObjectPose, node: Node, lg: ActionLog,
     if not st.picked:
         lg.constraint = "no_candidates"
         lg.add("nothing_picked")
+        return
+    if a.pattern is not None:
+        yield from _pattern_slot(p, a, node, lg, place_end)
         return
     ref = st.picked[0]
     target = a.target
@@ -169,6 +178,46 @@ def _object_pose(p: Planner, a: MoveToObjectPose, node: Node, lg: ActionLog,
         n2 = p.moved_node(node, r, tool)
         yield Branch(p.step(a, r, tool, n2, symmetry=r.alt.meta["k"],
                             objects=[o["id"] for o in st.picked]), n2)
+
+
+def _pattern_slot(p: Planner, a: MoveToObjectPose, node: Node, lg: ActionLog,
+                  place_end: bool):
+    """MoveToObjectPose onto a place pattern: the free slots in order, the first reachable."""
+    st = node.state
+    assert a.pattern is not None
+    g = pattern_mod.grid(a.pattern, f"{a.label}.pattern")
+    pstate = st.patterns.get(g.name)
+    if pstate is None:
+        pstate = pattern_mod.new_state(g)
+    pattern_mod.check_state(pstate, g, f"{g.name}_state")
+    free = pattern_mod.free_slots(pstate, g)
+    lg.add("slots", len(free))
+    if not free:
+        lg.constraint = "no_slot"
+        size = f"{g.rows} rows × {g.columns} columns" + (
+            f" × {g.layers} layers" if g.layers > 1 else "")
+        lg.note = (f"pattern {g.name!r} is full: all {g.slots} slots are taken ({size}; "
+                   f"see `{g.name}_state`)")
+        return
+    ref = st.picked[0]
+    # the part rests on the slot: its centre half its height above the slot's pose
+    up = translation(0.0, 0.0, float(half_extents(ref)[2]))
+    T_obj_tcp = inverse(np.asarray(ref["T_tcp_obj"], dtype=float))
+    n = _symmetry_order(ref)
+    tool = st.active_tool
+    alts = (Alt(g.slot_pose(k) @ rot_z(2 * math.pi * j / n) @ up @ T_obj_tcp,
+                meta={"k": j, "slot": k})
+            for k in free for j in range(n))
+    for r in p.reach(a, node, alts, tool, a.cfg, place_end, lg):
+        k = r.alt.meta["slot"]
+        st2 = st.copy()
+        st2.patterns[g.name] = pattern_mod.take(pstate, g, k, [o["id"] for o in st.picked])
+        n2 = p.moved_node(node, r, tool, state=st2)
+        row, col, layer = g.where(k)
+        yield Branch(p.step(a, r, tool, n2, symmetry=r.alt.meta["k"],
+                            objects=[o["id"] for o in st.picked],
+                            slot={"pattern": g.name, "slot": k, "row": row, "column": col,
+                                  "layer": layer}), n2)
 
 
 # --------------------------------------------------------------------------- picking

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from planner.actions import MoveToPick, MoveTrajectoryByVariable
+from planner.actions import MoveToPick, MoveTrajectoryByVariable, RelativeMove
 from planner.solve.expanders import expander_for
 from planner.solve.nodes import ActionLog
 from planner.solve.state import Failure
@@ -49,13 +49,29 @@ def explain(logs: list[ActionLog], stop: str | None, stats: dict, backend: Motio
         u = upstream[-1]
         note = (f" (after {g.expansions} choice(s) of {u.action.kind} {u.action.label!r})"
                 if g.expansions > 1 else "")
+    collision = None
     for world, q, exclude in g.blocked:
         for n in backend.blocking_names(world, q, exclude):
             g.add(f"collision:{n}")
+        if collision is None:
+            collision = _collision(world, q, exclude)
     g.blocked = []
     constraint = g.constraint or _dominant(g.counts)
     return Failure(g.action.label, g.action.kind, constraint, dict(g.counts),
-                   f"{g.action.kind} {g.action.label!r}: {_describe(g, constraint)}{note}")
+                   f"{g.action.kind} {g.action.label!r}: {_describe(g, constraint)}{note}"
+                   f"{_hint(g, constraint)}",
+                   collision if constraint == "collision" else None)
+
+
+def _collision(world, q, exclude) -> dict | None:
+    """The first blocked target's configuration and its colliding pairs, as JSON (None when
+    the world cannot say which pairs collide)."""
+    blocking = getattr(world, "blocking", None)
+    if blocking is None:
+        return None
+    pairs = [b for b in blocking(q) if b.other not in exclude and b.body not in exclude]
+    return {"joints": [float(x) for x in q],
+            "pairs": [{"body": b.body, "other": b.other} for b in pairs[:6]]}
 
 
 _CONSTRAINT_KEYS = (("out_of_reach", "reachability"), ("in_collision", "collision"),
@@ -85,7 +101,7 @@ def _describe(g: ActionLog, constraint: str) -> str:
             return "the tool already holds objects"
         return "no candidates"
     if constraint == "no_slot":
-        return "no free slot on the pallet fits the picked box(es)"
+        return g.note or "no free slot on the pallet fits the picked box(es)"
     if constraint == "joint_limits":
         return "target outside the joint limits"
     if constraint == "start_mismatch":
@@ -111,11 +127,30 @@ def _describe(g: ActionLog, constraint: str) -> str:
     if c.get("path"):
         names = sorted(((v, k.split(":", 1)[1]) for k, v in c.items() if k.startswith("path:")),
                        key=lambda e: (-e[0], e[1]))
-        parts.append(f"{c['path']} without a collision-free path"
-                     + (" (blocked by " + ", ".join(nm for _, nm in names) + ")" if names else ""))
+        blocked = ("blocked by " + ", ".join(nm for _, nm in names)) if names else ""
+        # ``path`` counts motions (one per IK solution of a target): the candidates left
+        # after reach and collision are the ones that had no path.
+        left = n - c.get("in_collision", 0) - c.get("out_of_reach", 0)
+        tried = c["path"]
+        if 0 < left < tried:
+            parts.append(f"{left} without a collision-free path ({tried} motions tried"
+                         + (f"; {blocked}" if blocked else "") + ")")
+        else:
+            parts.append(f"{tried} without a collision-free path"
+                         + (f" ({blocked})" if blocked else ""))
     if c.get("approach_path"):
         parts.append(f"of which {c['approach_path']} on the straight approach")
     if c.get("branch_limit") or c.get("target_limit"):
         parts.append("search limit reached")
     plural = "candidates" if n != 1 else "candidate"
     return f"no {what} among {n} {plural}" + ("; " + ", ".join(parts) if parts else "")
+
+
+def _hint(g: ActionLog, constraint: str) -> str:
+    """Advice for a failure whose usual cause the counts show, or ""."""
+    if (isinstance(g.action, RelativeMove) and g.counts.get("tool_z_down")
+            and constraint in ("collision", "path")):
+        return (". The offset is along the tool's axes (`frame`: tool), and the tool's z "
+                "points down here, so it moves the tool down: to lift, use the world frame "
+                "(`frame`: world)")
+    return ""

@@ -29,7 +29,8 @@ class PlanState:
     whose ``"pose"`` is their world pose; ``perception`` maps a service id to its
     perception result (contract format; picked objects are removed from it);
     ``pallets`` maps a pallet name to its palletisation state
-    (:mod:`planner.pallet`).
+    (:mod:`planner.pallet`); ``patterns`` maps a place pattern's name to its state
+    (the slots taken, :mod:`planner.pattern`).
     """
 
     jps: np.ndarray
@@ -38,6 +39,7 @@ class PlanState:
     placed: list[dict] = field(default_factory=list)
     perception: dict[str, dict] = field(default_factory=dict)
     pallets: dict[str, dict] = field(default_factory=dict)
+    patterns: dict[str, dict] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self.jps = np.asarray(self.jps, dtype=float)
@@ -45,11 +47,11 @@ class PlanState:
     def copy(self) -> PlanState:
         """A copy sharing nothing mutable with this state's lists and dicts at top level."""
         return PlanState(self.jps.copy(), self.active_tool, list(self.picked), list(self.placed),
-                         dict(self.perception), dict(self.pallets))
+                         dict(self.perception), dict(self.pallets), dict(self.patterns))
 
     def to_json(self) -> dict:
         """JSON form: ``jps``, ``active_tool``, ``picked``, ``placed``, ``perception``,
-        ``pallets``."""
+        ``pallets``, ``patterns``."""
         return {
             "jps": [float(v) for v in self.jps],
             "active_tool": int(self.active_tool),
@@ -57,6 +59,7 @@ class PlanState:
             "placed": copy.deepcopy(self.placed),
             "perception": copy.deepcopy(self.perception),
             "pallets": copy.deepcopy(self.pallets),
+            "patterns": copy.deepcopy(self.patterns),
         }
 
     @classmethod
@@ -73,7 +76,7 @@ class PlanState:
         for key in ("picked", "placed"):
             if not isinstance(d.get(key, []), list):
                 raise ValueError(f"plan state.{key}: expected a list")
-        for key in ("perception", "pallets"):
+        for key in ("perception", "pallets", "patterns"):
             if not isinstance(d.get(key, {}), dict):
                 raise ValueError(f"plan state.{key}: expected a dict")
         return cls(
@@ -83,6 +86,7 @@ class PlanState:
             placed=copy.deepcopy(d.get("placed", [])),
             perception=copy.deepcopy(d.get("perception", {})),
             pallets=copy.deepcopy(d.get("pallets", {})),
+            patterns=copy.deepcopy(d.get("patterns", {})),
         )
 
 
@@ -176,11 +180,17 @@ class Failure:
     constraint: str
     counts: dict[str, int]
     message: str
+    collision: dict | None = None
+    """For a target in collision: ``{"joints": [...], "pairs": [{"body", "other"}, ...]}``, the
+    robot's configuration at that target and what collides there (for the 3D view)."""
 
     def to_json(self) -> dict:
         """JSON form."""
-        return {"label": self.label, "kind": self.kind, "constraint": self.constraint,
-                "counts": dict(self.counts), "message": self.message}
+        out = {"label": self.label, "kind": self.kind, "constraint": self.constraint,
+               "counts": dict(self.counts), "message": self.message}
+        if self.collision is not None:
+            out["collision"] = self.collision
+        return out
 
 
 @dataclass

@@ -33,6 +33,18 @@ export interface JsonSchema {
 
 export const PROTOCOL_VERSION = 1;
 
+/** One step towards the TCP pose an offset is relative to, as the program states it. */
+export interface BaseStep {
+  /** `pose`: a TCP target (a pose, may name its `frame`); `object`: an object target (the TCP holds the object by its grasp); `joints`: joint positions; `offset`: a Relative move's offset from the step before, in `frame`. */
+  kind: "pose" | "object" | "joints" | "offset";
+  /** The step's pose, joints or offset. */
+  value: Json;
+  /** Frame of an `offset` step. */
+  frame: "tool" | "world";
+  /** For an `object` step: the object type whose grasp holds it (None: the scene's first). */
+  object_type: string | null;
+}
+
 /** A validation campaign: many runs of one program over randomised scenes. */
 export interface Campaign {
   /** Campaign name. */
@@ -262,6 +274,14 @@ export interface CellInfo {
   error: string | null;
 }
 
+/** Two things that collide: a robot body, the tool or a held object, and what it hits. */
+export interface CollidingPair {
+  /** Robot link, tool name or held object id. */
+  body: string;
+  /** Obstacle, object id, or another robot body. */
+  other: string;
+}
+
 /** Result of compiling a posted program. */
 export interface CompileResponse {
   /** True when there is no error (warnings allowed). */
@@ -412,6 +432,17 @@ export interface FunctorInfo {
   args_schema: JsonSchema;
 }
 
+/** Editor only: a labelled frame around some nodes of a routine. */
+export interface Group {
+  /** Unique id of the group within its routine. */
+  id: string;
+  /** The group's title. */
+  label?: string;
+  /** Ids of the nodes it frames. */
+  nodes?: string[];
+  [k: string]: unknown;
+}
+
 /** First message on every server WebSocket: protocol version and what follows. */
 export interface HelloMessage {
   type: "hello";
@@ -437,6 +468,8 @@ export interface HistoryEntry {
   revision: number;
   /** When it was replaced, seconds since the epoch. */
   saved_at: number;
+  /** Size of that version's file, bytes. */
+  size: number;
 }
 
 /** The robot's current joint positions (for "teach"). */
@@ -523,6 +556,14 @@ export interface NodeLeft {
   port: string;
 }
 
+/** A node of the program: its routine and id. */
+export interface NodePlace {
+  /** Routine of the node. */
+  routine: string;
+  /** Node id (as in the program file). */
+  node: string;
+}
+
 /** One node type of the catalog. */
 export interface NodeTypeInfo {
   /** Type name used in program files. */
@@ -547,6 +588,19 @@ export interface NodeTypeInfo {
   motion: boolean;
 }
 
+/** Editor only: a note on a routine's canvas. */
+export interface Note {
+  /** Unique id of the note within its routine. */
+  id: string;
+  /** The note's text. */
+  text?: string;
+  /** Top-left corner on the canvas. */
+  position?: [number, number];
+  /** Width and height on the canvas. */
+  size?: [number, number] | null;
+  [k: string]: unknown;
+}
+
 /** Objects the run handled (docs/language.md §8 `objects`). */
 export interface ObjectCounts {
   /** Objects picked. */
@@ -567,6 +621,8 @@ export interface ParamEditedMessage {
   param: string;
   /** New value (a pose, or joint positions). */
   value: Json;
+  /** Set when the gizmo edits a variable (the node's `target_var`): the new value is that variable's initial value, not the parameter's. */
+  variable: string | null;
 }
 
 /** What varies in one spawn of the base scene: how many parts, of which types, where. */
@@ -587,6 +643,14 @@ export interface PartsVariation {
   repeat?: Dist | null;
 }
 
+/** A configuration the planner found in collision, for the 3D view. */
+export interface PlanCollision {
+  /** The robot's joint positions there, radians. */
+  joints: number[];
+  /** What collides there, closest first. */
+  pairs: CollidingPair[];
+}
+
 /** Why the planner found no plan for an invocation of a plan-routine. */
 export interface PlanFailure {
   /** Node the planner could not satisfy, if known. */
@@ -599,6 +663,8 @@ export interface PlanFailure {
   message: string;
   /** Counts the planner gathered while searching. */
   counts: Record<string, Json>;
+  /** When the planner's targets were all in collision (`constraint` `collision`): the robot's configuration at the first of them and what collides there. */
+  collision: PlanCollision | null;
   /** When no option of the routine's PlannerSelects can be planned (`constraint` `no_option`, `node` the first PlannerSelect): each option's own reason, one entry per path through the PlannerSelects; else empty. */
   options: PlanOptionFailure[];
   [k: string]: unknown;
@@ -748,6 +814,135 @@ export interface ProgramList {
   default: string | null;
 }
 
+/** Is a target reachable by the cell's robot (IK)? */
+export interface ReachRequest {
+  /** Cell whose robot is asked. */
+  cell: string;
+  /** The target: a pose (may name its `frame`). */
+  value: Json;
+  /** `tcp`: a pose of the TCP; `object`: a pose of the held object (the TCP holds it by its grasp). */
+  target: "tcp" | "object";
+  /** For `object`: the type whose grasp is used. */
+  object_type: string | null;
+  /** Scene whose object types' grasps are used. */
+  scene: string | null;
+  /** For an offset: what it is relative to (then `value` is the offset). */
+  relative: RelativeTarget | null;
+}
+
+/** The answer of the cell's robot's inverse kinematics for a target. */
+export interface ReachResponse {
+  /** Whether the robot can put its TCP there (IK, within the joint limits). */
+  reachable: boolean;
+  /** Number of IK solutions found (at most 8). */
+  solutions: number;
+  /** The answer in words. */
+  message: string;
+  /** The TCP pose asked of the IK, world. */
+  tcp_pose: Record<string, Json> | null;
+}
+
+/** How the run was asked to go (the options of `POST /api/runs`). */
+export interface RecordOptions {
+  /** Speed of simulated time (0: as fast as possible). */
+  speed: number | null;
+  /** Pre-planning on. */
+  preplan: boolean;
+  /** Step limit, if any. */
+  max_steps: number | null;
+  /** Breakpoints the run started with. */
+  breakpoints: string[];
+}
+
+/** A perception result: the value a `{service}_perception` variable got. */
+export interface RecordPerception {
+  /** `seq` of its `variable_changed` event. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  /** The variable, e.g. `camera_perception`. */
+  variable: string;
+  /** The service that perceived, e.g. `camera`. */
+  service: string;
+  /** The result: objects with their poses and shapes. */
+  value: Json;
+}
+
+/** A plan the planner made for an invocation of a plan-routine (or why it made none). */
+export interface RecordPlan {
+  /** `seq` of its `planning_finished` event. */
+  seq: number;
+  /** When planning finished, seconds since the run started. */
+  t: number;
+  /** The plan-routine. */
+  routine: string;
+  /** Which invocation of the routine (from 1). */
+  invocation: number;
+  /** The invoking node. */
+  node: string | null;
+  /** Planned ahead by the pre-planner. */
+  preplanned: boolean;
+  /** A plan was found. */
+  ok: boolean;
+  /** Planner time, seconds. */
+  planning_s: number;
+  /** Per planned node: its choices (as in `planning_finished`). */
+  steps: Record<string, Json>[];
+  /** The plan's movements. */
+  trajectories: RecordTrajectory[];
+  /** Why there is no plan. */
+  failure: Record<string, Json> | null;
+  [k: string]: unknown;
+}
+
+/** Every variable of the run at one moment. */
+export interface RecordSnapshot {
+  /** `seq` of the last event before the snapshot. */
+  seq: number;
+  /** Seconds since the run started. */
+  t: number;
+  /** Each variable's value. */
+  values: Record<string, Json>;
+}
+
+/** One planned movement: its times and joint positions. */
+export interface RecordTrajectory {
+  /** The motion node it moves for. */
+  node: string | null;
+  /** Joint names, in the order of `positions`. */
+  joint_names: string[];
+  /** Duration, seconds. */
+  duration: number;
+  /** Time of each point from the start of the movement, seconds. */
+  times: number[];
+  /** Joint positions at each point, radians. */
+  positions: number[][];
+}
+
+/** An offset parameter (a Relative move's): what it is relative to. */
+export interface RelativeTarget {
+  /** `tool`: the offset is in the TCP frame of the base; `world`: a translation along world axes and a rotation about the TCP point in world axes. */
+  frame: "tool" | "world";
+  /** The steps from the last target the program fixes to the pose the offset is relative to, oldest first (the previous motion nodes); when the first is an `offset` or there is none, they start from the robot's TCP now. */
+  base: BaseStep[];
+}
+
+/** What the 3D view shows of a recorded run at one moment. */
+export interface ReplayFrame {
+  /** The recorded run. */
+  run_id: string;
+  /** The run's cell. */
+  cell: string;
+  /** The moment shown, seconds since the run started. */
+  t: number;
+  /** Joint positions of the robot then, radians; None: the cell's home. */
+  positions: number[] | null;
+  /** Values then of the variables the 3D view draws: `{service}_perception` (perceived objects), `picked_objects` (held by the tool), `placed_objects`. */
+  variables: Record<string, Json>;
+  /** Movements of the plan of that moment (their tool paths are drawn). */
+  trajectories: RecordTrajectory[];
+}
+
 /** Body of a restore: which earlier version becomes current. */
 export interface RestoreRequest {
   /** The kept revision to restore. */
@@ -798,6 +993,10 @@ export interface Routine {
   nodes?: Node[];
   /** The edges between its nodes. */
   edges?: Edge[];
+  /** Editor only: notes on the canvas; they never change behaviour. */
+  notes?: Note[] | null;
+  /** Editor only: labelled frames around nodes; they never change behaviour. */
+  groups?: Group[] | null;
   [k: string]: unknown;
 }
 
@@ -826,6 +1025,8 @@ export interface RunEnded {
   status: "finished" | "failed" | "stopped";
   /** Why it failed; None when it did not. */
   error: RunError | null;
+  /** When the run failed at a plan-routine that could not be planned (`error.node` is the invoking node, whose `PlanFailure` port is not wired): the node inside the plan-routine the planner could not satisfy. None otherwise. (The run result's `error` keeps its four keys, docs/language.md §8.) */
+  inside: NodePlace | null;
 }
 
 /** Why a run failed or was aborted (docs/language.md §8 `error`). */
@@ -953,6 +1154,55 @@ export interface RunPaused {
   node: string | null;
   /** `pause` (asked), `step` (one node was run), `breakpoint` (the node has one). */
   reason: "pause" | "step" | "breakpoint";
+}
+
+/** Everything a run did, as one file (`GET /api/runs/{id}/record`). */
+export interface RunRecord {
+  /** Format and version. */
+  format: "kilobot.run-record/1";
+  /** The run. */
+  run_id: string;
+  /** `running` while it goes, then how it ended (`finished`, `failed`, `stopped`, `aborted`). */
+  status: string;
+  /** Name of the program run. */
+  program_name: string;
+  /** The program document run (docs/language.md §1). */
+  program: Record<string, Json> | null;
+  /** Revision of the stored program the run ran, when it ran a stored one unchanged; None for a document with unsaved edits. */
+  revision: number | null;
+  /** Digest of the program document (sha256 of its canonical JSON, 16 hex digits). */
+  digest: string | null;
+  /** Cell of the program. */
+  cell: string | null;
+  /** Scene simulated (None: the cell's default). */
+  scene: string | null;
+  /** Seed of the simulation. */
+  seed: number | null;
+  /** Run options. */
+  options: RecordOptions;
+  /** Faults injected. */
+  faults: FaultSpec[];
+  /** Start, seconds since the epoch. */
+  started_at: number | null;
+  /** End, seconds since the epoch. */
+  ended_at: number | null;
+  /** Time of the last event, seconds since the run started. */
+  duration_s: number;
+  /** The run's events, oldest first, each with its `seq` and `t` (docs/language.md §8 and the run event types); `planning_finished` without its trajectories (they are in `plans`), `robot_progress` thinned. */
+  events: Record<string, Json>[];
+  /** Events the run emitted in all. */
+  events_emitted: number;
+  /** Events not in `events`: dropped by the bounded event log, or thinned `robot_progress`. */
+  events_left_out: number;
+  /** Snapshots of every variable: after each 50 changes, and at the end. */
+  variables: RecordSnapshot[];
+  /** Every plan, in order, with its trajectories. */
+  plans: RecordPlan[];
+  /** Every perception result, in order. */
+  perception: RecordPerception[];
+  /** The run result (docs/language.md §8). */
+  result: Record<string, Json> | null;
+  [k: string]: unknown;
 }
 
 /** Start a run: a program (posted or stored) against the simulated services. */
@@ -1131,6 +1381,50 @@ export interface SelectRequest {
   kind: "pose" | "joints" | "none";
   /** Its current value. */
   value: Json;
+  /** For an offset (kind `pose`): what it is relative to — the gizmo is drawn at the base moved by the offset, and a drag writes the offset back. None: an absolute pose. */
+  relative: RelativeTarget | null;
+  /** When the value is a variable's (a node's `target_var`): its name. The gizmo edits the variable's initial value, and `param_edited` names it. */
+  variable: string | null;
+}
+
+/** A snippet as saved: some nodes and the edges between them. */
+export interface SnippetBody {
+  /** What the snippet does, in a line. */
+  description: string;
+  /** Its nodes (no entry node); positions are relative to where it is inserted. */
+  nodes: Node[];
+  /** Edges between its nodes. */
+  edges?: Edge[];
+}
+
+/** A stored snippet. */
+export interface SnippetDocument {
+  /** What the snippet does, in a line. */
+  description: string;
+  /** Its nodes (no entry node); positions are relative to where it is inserted. */
+  nodes: Node[];
+  /** Edges between its nodes. */
+  edges?: Edge[];
+  /** Snippet name. */
+  name: string;
+}
+
+/** A snippet as listed. */
+export interface SnippetInfo {
+  /** Snippet name. */
+  name: string;
+  /** What the snippet does. */
+  description: string;
+  /** How many nodes it holds. */
+  nodes: number;
+  /** The node types it holds. */
+  types: string[];
+}
+
+/** The workspace's snippets, by name. */
+export interface SnippetList {
+  /** The snippets. */
+  snippets: SnippetInfo[];
 }
 
 /** A program document with its name and revision. */
@@ -1162,6 +1456,66 @@ export interface StreamEndMessage {
   run_id: string;
   /** Final status. */
   status: string;
+}
+
+/** Where the robot is now, and the target poses taught from it (``GET /api/scene/teach``). */
+export interface TeachResponse {
+  /** Joint names in the robot's order. */
+  joint_names: string[];
+  /** Joint positions now, radians. */
+  positions: number[];
+  /** Pose of the active tool's TCP: in the world, or in the frame asked for (then it names its `frame`). */
+  tcp_pose: Record<string, Json>;
+  /** Pose for an object target (*Move object to pose*), in the same frame: the held object's pose, else the TCP pose with the grasp of the object type undone (never the tool's orientation as the object's); None when there is no grasp to undo. */
+  object_pose: Record<string, Json> | null;
+  /** Where `object_pose` comes from, or why there is none. */
+  object_from: string;
+  /** `run`: the robot of the run going on this cell; `home`: no run goes, the robot is at the cell's home (where a run starts). */
+  source: "run" | "home";
+  /** The going run read, for `source` `run`. */
+  run_id: string | null;
+}
+
+/** A shipped application a new program can start from (*New* in the IDE). */
+export interface TemplateInfo {
+  /** Template name (the sample program it is). */
+  name: string;
+  /** What the IDE calls it, e.g. `Bin picking`. */
+  title: string;
+  /** What the program does, in one line. */
+  description: string;
+  /** The cell it runs on. */
+  cell: string;
+  /** The scene a run of it uses by default (its cell's default scene). */
+  scene: string | null;
+  /** Why the template cannot be used (its program or cell does not load). */
+  error: string | null;
+}
+
+/** The templates *New* offers (besides an empty program), in the order offered. */
+export interface TemplateList {
+  /** The templates. */
+  templates: TemplateInfo[];
+}
+
+/** A template's program document. */
+export interface TemplateProgram {
+  /** Template name. */
+  name: string;
+  /** The program document (docs/language.md §1). */
+  program: {
+    /** File format and version. */
+    format: "kilobot.program/1";
+    /** Program name. */
+    name: string;
+    /** Name of a cell (a file of the shipped samples/cells/, the workspace's cells/ or a KILOBOT_SAMPLES folder's cells/), or a path to a cell file. */
+    cell: string;
+    /** User variables and their initial values. */
+    variables?: Record<string, Json>;
+    /** The routines; one is called `main`. */
+    routines: Routine[];
+    [k: string]: unknown;
+  };
 }
 
 /** A variable got a new value. */
