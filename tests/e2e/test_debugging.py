@@ -75,7 +75,7 @@ def test_a_breakpoint_pauses_the_run_step_and_resume_go_on(page, server):
     keys = page.eval_on_selector_all("[data-testid=breakpoint-item]",
                                      "els => els.map(e => e.dataset.key)")
     assert keys == ["main/done", "main/sum"]
-    page.fill("[data-testid=time-scale]", "0")
+    page.select_option("[data-testid=run-speed]", "0")
     page.click("[data-testid=run]")
     wait_paused_at(page, "sum", "breakpoint")
     assert page.locator("[data-testid=resume]").is_enabled()
@@ -103,7 +103,7 @@ def test_a_breakpoint_pauses_the_run_step_and_resume_go_on(page, server):
 def test_an_injected_plan_failure_takes_the_exception_path_and_counts_as_proved(page, server):
     open_ide(page, server, "bin_picking")
     wait_compiled(page)
-    page.fill("[data-testid=time-scale]", "0")
+    page.select_option("[data-testid=run-speed]", "0")
     open_debug_panel(page)
     # A run without faults: the pick's PlanFailure port is marked as not taken yet.
     page.click("[data-testid=run]")

@@ -114,6 +114,7 @@ def wait_compiled(page):
 def test_build_program_by_dragging_diagnostics_save_and_reload(page, server):
     open_ide(page, server)
     page.click("[data-testid=new]")
+    page.click("[data-testid=new-empty]")
     page.fill("[data-testid=program-name]", "dragged")
     page.wait_for_selector("[data-testid=node-end]")
     page.click("[data-testid=fit]")
@@ -212,8 +213,8 @@ def test_shipped_sample_runs_to_the_end(page, server):
     open_ide(page, server, name)
     wait_compiled(page)
     assert page.locator("[data-testid=compile-state]").inner_text() == "ok", problems(page)
-    # A fifth of real time: quick, yet the robot's moves leave the pre-planner a window.
-    page.fill("[data-testid=time-scale]", "0.2")
+    # Five times real time: quick, yet the robot's moves leave the pre-planner a window.
+    page.select_option("[data-testid=run-speed]", "5")
     page.click("[data-testid=run]")
     page.wait_for_selector("[data-testid=trace-item]", timeout=LONG)
     page.wait_for_function(
@@ -465,6 +466,7 @@ def test_export_and_import_a_program_file(page, server, tmp_path):
     server.api("PUT", "api/programs/exported", {"program": counter_program("exported"),
                                                 "revision": 0})
     open_ide(page, server, "exported")
+    page.click("[data-testid=toolbar-more]")  # Export is under More…
     with page.expect_download() as dl:
         page.click("[data-testid=export]")
     path = tmp_path / "exported.json"

@@ -134,6 +134,7 @@ def test_new_asks_before_discarding_and_leaving_the_page_is_guarded(page, server
     asked = []
     page.on("dialog", lambda dd: (asked.append(dd.type), dd.dismiss()))
     page.click("[data-testid=new]")
+    page.click("[data-testid=new-empty]")
     page.wait_for_function(
         "() => document.querySelector('[data-testid=program-name]').value === 'untitled'")
     assert asked == []

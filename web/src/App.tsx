@@ -1,31 +1,38 @@
 // The KiloBot IDE: wires the program and run state, the live connections and the panels.
 import { useCallback, useEffect, useMemo, useReducer, useRef, useState } from "react";
 import { api, ApiError } from "./api";
-import type { Diagnostic, ParamEditedMessage, Program, RunSummary } from "./generated/api";
+import type { Diagnostic, ParamEditedMessage, Program, RunRecord, RunSummary } from "./generated/api";
 import { freshId } from "./graph";
+import { diffPrograms } from "./programDiff";
 import { useCanvasView } from "./hooks/useCanvasView";
 import { useCompile } from "./hooks/useCompile";
 import { useDebugSession } from "./hooks/useDebugSession";
 import { usePanelSizes } from "./hooks/usePanelSizes";
+import { useReplay } from "./hooks/useReplay";
 import { useRunStream } from "./hooks/useRunStream";
-import { useSceneLink } from "./hooks/useSceneLink";
+import { sceneSelection, targetOf, useSceneLink } from "./hooks/useSceneLink";
 import { useServerLists } from "./hooks/useServerLists";
 import { useShortcuts } from "./hooks/useShortcuts";
+import { useSnippets } from "./hooks/useSnippets";
 import { estimatedSize, layoutRoutine, needsLayout, type SizeOf } from "./layout";
-import { targetParams } from "./ParamForm";
+import { poseKindOf } from "./ParamForm";
 import { BottomPanel, type BottomTab } from "./panels/BottomPanel";
 import { Canvas } from "./panels/Canvas";
+import { ConflictDialog, type Conflict } from "./panels/ConflictDialog";
 import { DebugPanel } from "./panels/DebugPanel";
+import { HistoryPanel } from "./panels/HistoryPanel";
+import { NewDialog, type NewChoice } from "./panels/NewDialog";
 import { Palette } from "./panels/Palette";
 import { ParamsPanel } from "./panels/ParamsPanel";
+import { ReplayPanel } from "./panels/ReplayPanel";
 import { RoutineTabs } from "./panels/RoutineTabs";
 import { Splitter } from "./panels/Splitter";
 import { Toolbar, type RunOptions } from "./panels/Toolbar";
 import { ValidatePanel, type OpenedRun } from "./panels/ValidatePanel";
 import { Viewer3D } from "./panels/Viewer3D";
 import { nodeKey } from "./state/debug";
-import { clone, initialProgram, isDirty, newRoutine, programReducer, withParams, withRoutine, withoutNodes } from "./state/program";
-import { idleRun, isGoing, runReducer, type RunMessage, type RunStatus } from "./state/run";
+import { clone, initialProgram, isDirty, newRoutine, pieceIds, programReducer, withParams, withPiece, withRoutine, withWire, withoutNodes } from "./state/program";
+import { failureFocus, hasEnded, idleRun, isGoing, runReducer, type RunFailure, type RunMessage, type RunStatus } from "./state/run";
 import { editorProgram, emptyProgram, type Json, type NodeTypeInfo, type ProgramDoc, type ProgramEdge, type ProgramNode } from "./types";
 
 /** A program with every routine that lacks node positions laid out automatically. */
@@ -59,7 +66,7 @@ export default function App() {
   const [activeRoutine, setActiveRoutine] = useState("main");
   const [selected, setSelected] = useState<Set<string>>(new Set());
   const { diagnostics, state: compileState } = useCompile(program);
-  const [options, setOptions] = useState<RunOptions>({ scene: "", preplan: true, timeScale: 1, seed: 0 });
+  const [options, setOptions] = useState<RunOptions>({ scene: "", preplan: true, speed: 1, seed: 0 });
   const [validating, setValidating] = useState(false);
   /** The failure of a campaign run opened from the Validate panel, shown as a problem at its node. */
   const [campaignProblem, setCampaignProblem] = useState<Diagnostic | null>(null);
@@ -68,9 +75,17 @@ export default function App() {
   const [run, runDispatch] = useReducer(runReducer, undefined, idleRun);
   const [bottomTab, setBottomTab] = useState<BottomTab>("problems");
   const [message, setMessage] = useState<{ kind: "info" | "error"; text: string } | null>(null);
-  const [conflict, setConflict] = useState<number | null>(null);
+  /** A save refused because the program was saved elsewhere: the two versions, to choose from. */
+  const [conflict, setConflict] = useState<Conflict | null>(null);
+  const [historyShown, setHistoryShown] = useState(false);
+  /** The program as the shown run started from it: once edited, the run's marks are of an earlier version. */
+  const [ranDoc, setRanDoc] = useState<ProgramDoc | null>(null);
   const [show3d, setShow3d] = useState(() => new URLSearchParams(window.location.search).get("view3d") !== "0");
   const [big3d, setBig3d] = useState(false);
+  const [replaying, setReplaying] = useState(false);
+  const replay = useReplay({ view3d: show3d, onError: useCallback((text: string) => setMessage({ kind: "error", text }), []) });
+  /** What the canvas, variables and timeline show: the replay's moment while there is a replay, else the live run. */
+  const shownRun = replay.state ?? run;
   const panels = usePanelSizes();
   const { sizes } = panels;
   const sideRef = useRef<HTMLElement | null>(null);
@@ -158,13 +173,21 @@ export default function App() {
   }, [catalog, showSoon]);
 
   // ------------------------------------------------------------------ runs
+  /** The program has been changed (beyond moving cards) since the shown run started. */
+  const runOfEarlierVersion = useMemo(
+    () => !!ranDoc && ranDoc !== program && diffPrograms(ranDoc, program).some((d) => d.kind !== "position"),
+    [ranDoc, program],
+  );
   const startingRef = useRef(false);
   const onBatch = useCallback(
     (batch: RunMessage[]) => {
-      if (batch.some((e) => e.type === "run_ended" && e.status === "failed")) setBottomTab("problems");
+      const ended = batch.find((e) => e.type === "run_ended" && e.status === "failed");
+      if (ended) setBottomTab("problems");
       if (!follow) return;
-      const last = [...batch].reverse().find((e) => e.type === "node_entered");
-      if (!last || last.type !== "node_entered") return;
+      // A failure is shown where it happened: inside the plan-routine when it is known there.
+      const failed = ended?.type === "run_ended" && ended.error ? failureFocus({ ...(ended.error as RunFailure), inside: ended.inside }) : null;
+      const last = failed ?? [...batch].reverse().find((e) => e.type === "node_entered");
+      if (!last || !last.routine || !last.node) return;
       const r = last.routine;
       setActiveRoutine((cur) => (programRef.current.routines.some((x) => x.name === r) ? r : cur));
       // Keep the running node in sight: pan (at the same zoom) when it is off screen.
@@ -187,6 +210,7 @@ export default function App() {
         const going = goingRunOn(l.runs, programRef.current.cell, name);
         if (cancelled || !going || going.program !== name || startingRef.current) return;
         runDispatch({ type: "attach", info: going });
+        setRanDoc(programRef.current);
         setBottomTab("trace");
       })
       .catch(() => undefined);
@@ -201,19 +225,22 @@ export default function App() {
     startingRef.current = true;
     setCampaignProblem(null);
     runDispatch({ type: "starting" });
+    setRanDoc(programRef.current);
     setBottomTab("trace");
     try {
       // One run at a time on a simulated cell: one going already (another tab, a reload) is
       // shown instead of starting a second.
       const cell = programRef.current.cell;
-      const going = goingRunOn((await api.runs()).runs, cell, name);
+      // The run this page saw end may still be listed as going for a moment: it is not "going".
+      const ended = hasEnded(run.status) ? run.id : null;
+      const going = goingRunOn((await api.runs()).runs.filter((r) => r.run_id !== ended), cell, name);
       if (going?.program === name) {
         runDispatch({ type: "attach", info: going });
         setMessage({ kind: "info", text: `${name} is running already on cell ${cell} (run ${going.run_id}): showing that run` });
         return;
       }
       if (going) throw new Error(`cell ${cell} is busy: ${going.program} is running on it (run ${going.run_id}); stop that run first`);
-      const info = await api.startRun({ program: { ...programRef.current, name }, scene: options.scene || null, preplan: options.preplan, time_scale: options.timeScale, seed: options.seed, faults: debug.faults, breakpoints: debug.runBreakpoints });
+      const info = await api.startRun({ program: { ...programRef.current, name }, scene: options.scene || null, preplan: options.preplan, speed: options.speed, seed: options.seed, faults: debug.faults, breakpoints: debug.runBreakpoints });
       runDispatch({ type: "started", id: info.run_id });
     } catch (e) {
       const err = e as ApiError;
@@ -236,13 +263,16 @@ export default function App() {
 
   // ------------------------------------------------------------------ canvas edits
   const addNode = useCallback(
-    (type: string, at?: { x: number; y: number }) => {
+    (type: string, at?: { x: number; y: number }, from?: { node: string; port: string }) => {
       const r = programRef.current.routines.find((x) => x.name === routineName);
       if (!r) return;
       const id = freshId(type, new Set(r.nodes.map((n) => n.id)));
       const pos = at ?? rf.screenToFlowPosition({ x: window.innerWidth / 2, y: window.innerHeight / 2 });
       const label = typeInfo.get(type)?.title;
-      edit((doc) => withRoutine(doc, routineName, (rr) => void rr.nodes.push({ id, type, params: {}, position: [Math.round(pos.x), Math.round(pos.y)], label })));
+      edit((doc) => {
+        const added = withRoutine(doc, routineName, (rr) => void rr.nodes.push({ id, type, params: {}, position: [Math.round(pos.x), Math.round(pos.y)], label }));
+        return from ? withWire(added, routineName, from.node, from.port, id) : added;
+      });
       setSelected(new Set([id]));
     },
     [edit, rf, typeInfo, routineName],
@@ -274,24 +304,44 @@ export default function App() {
     const cb = clipboard.current;
     const r = programRef.current.routines.find((x) => x.name === routineName);
     if (!cb || cb.nodes.length === 0 || !r) return;
-    const taken = new Set(r.nodes.map((n) => n.id));
-    const map = new Map<string, string>();
-    for (const n of cb.nodes) {
-      const id = freshId(n.type, taken);
-      taken.add(id);
-      map.set(n.id, id);
-    }
-    edit((doc) =>
-      withRoutine(doc, routineName, (rr) => {
-        for (const n of cb.nodes) {
-          const pos = n.position ?? [0, 0];
-          rr.nodes.push({ ...clone(n), id: map.get(n.id)!, position: [pos[0] + 40, pos[1] + 40] });
-        }
-        for (const e of cb.edges) rr.edges.push({ ...e, from: map.get(e.from)!, to: map.get(e.to)! });
-      }),
-    );
-    setSelected(new Set(map.values()));
+    const ids = pieceIds(r, cb);
+    edit((doc) => withPiece(doc, routineName, cb, ids, 40, 40));
+    setSelected(new Set(ids.values()));
   }, [edit, routineName]);
+
+  const snippetError = useCallback((text: string) => setMessage({ kind: "error", text }), []);
+  const snippets = useSnippets(snippetError);
+  /** Save the selected nodes of the open routine (and the edges between them) as snippet `name`. */
+  const saveSnippet = useCallback(
+    async (name: string, description: string) => {
+      const r = programRef.current.routines.find((x) => x.name === routineName);
+      if (!r) return;
+      const nodes = r.nodes.filter((n) => selected.has(n.id));
+      const edges = r.edges.filter((e) => selected.has(e.from) && selected.has(e.to));
+      await snippets.save(name, { description, nodes, edges });
+    },
+    [routineName, selected, snippets],
+  );
+
+  /** Insert a saved snippet with its top-left node at `at` (flow coordinates; default: the view's middle). */
+  const insertSnippet = useCallback(
+    async (name: string, at?: { x: number; y: number }) => {
+      try {
+        const piece = await api.snippet(name);
+        const r = programRef.current.routines.find((x) => x.name === routineName);
+        if (!r) return;
+        const ids = pieceIds(r, piece);
+        const p = at ?? rf.screenToFlowPosition({ x: window.innerWidth / 2, y: window.innerHeight / 2 });
+        const x0 = Math.min(...piece.nodes.map((n) => n.position?.[0] ?? 0));
+        const y0 = Math.min(...piece.nodes.map((n) => n.position?.[1] ?? 0));
+        edit((doc) => withPiece(doc, routineName, piece, ids, p.x - x0, p.y - y0));
+        setSelected(new Set(ids.values()));
+      } catch (e) {
+        setMessage({ kind: "error", text: `snippet ${name}: ${(e as Error).message}` });
+      }
+    },
+    [edit, routineName, rf],
+  );
 
   const deleteSelected = useCallback(() => {
     const ids = [...selected];
@@ -315,11 +365,14 @@ export default function App() {
         refreshPrograms();
       } catch (e) {
         const err = e as ApiError;
-        if (err.status === 409) {
-          const d = err.detail as { current_revision?: number };
-          setConflict(d?.current_revision ?? 0);
-        }
         setMessage({ kind: "error", text: `not saved: ${err.message}` });
+        if (err.status === 409) {
+          // Saved elsewhere: show what differs between theirs and mine, to choose from.
+          const d = err.detail as { current_revision?: number };
+          const current = d?.current_revision ?? 0;
+          const theirs = current ? await api.program(name).then((t) => editorProgram(t.program), () => null) : null;
+          setConflict({ name, base: rev, current: theirs ? current : 0, theirs, mine: doc });
+        }
       }
     },
     [nameInput, stored, refreshPrograms],
@@ -341,8 +394,24 @@ export default function App() {
     [mayDiscard, loadDocument],
   );
 
+  /** New: asks before unsaved edits go, then offers an empty program and the templates. */
+  const [newShown, setNewShown] = useState(false);
   const newProgram = () => {
-    if (mayDiscard()) loadDocument(emptyProgram("untitled", program.cell), null, 0);
+    if (mayDiscard()) setNewShown(true);
+  };
+  const chooseNew = (c: NewChoice) => {
+    setNewShown(false);
+    if (c.kind === "empty") {
+      loadDocument(emptyProgram("untitled", c.cell), null, 0);
+      return;
+    }
+    // A template opens as a new program, under a name no stored program has, ready to run on its cell.
+    const taken = new Set((programs?.programs ?? []).map((p) => p.name));
+    let name = c.template.name;
+    for (let k = 2; taken.has(name); k++) name = `${c.template.name}_${k}`;
+    loadDocument(editorProgram({ ...c.program, name }), null, 0);
+    setOptions((o) => ({ ...o, scene: "" }));
+    setMessage({ kind: "info", text: `${c.template.title} opened as ${name}: Run runs it on cell ${c.template.cell}${c.template.scene ? ` with scene ${c.template.scene}` : ""}; save it to keep it` });
   };
   const exportProgram = () => {
     const blob = new Blob([JSON.stringify({ ...program, name: nameInput }, null, 2)], { type: "application/json" });
@@ -415,34 +484,43 @@ export default function App() {
     }),
     [program.routines, program.variables, routineName, cellInfo, scenes, program.cell],
   );
-  const selTarget = selInfo ? targetParams(selInfo.params_schema)[0] : undefined;
+  const selection = useMemo(() => sceneSelection(program, routine, selNode, typeInfo), [program, routine, selNode, typeInfo]);
   const scene = useSceneLink({
     shown: show3d,
-    selection: {
-      cell: program.cell,
-      routine: routineName,
-      node: selTarget && selNode ? selNode.id : null,
-      param: selTarget?.name ?? null,
-      kind: selTarget?.kind ?? "none",
-      value: ((selTarget && selNode ? selNode.params?.[selTarget.name] : null) ?? null) as Json,
-    },
+    selection,
     onParamEdited: useCallback(
       (msg: ParamEditedMessage) => {
         const doc = programRef.current;
         const r = doc.routines.find((x) => x.name === msg.routine) ?? doc.routines.find((x) => x.nodes.some((n) => n.id === msg.node));
         const n = r?.nodes.find((x) => x.id === msg.node);
         // The updates of one gizmo drag are one undo step (a press in the 3D view starts the next).
-        if (r && n) edit((d) => withParams(d, r.name, n.id, { ...(n.params ?? {}), [msg.param]: msg.value }), `gizmo:${r.name}/${n.id}/${msg.param}`);
+        // A target given by a variable: the variable's value is what the run uses, so it is edited.
+        const v = msg.variable;
+        if (v) edit((d) => ({ ...d, variables: { ...(d.variables ?? {}), [v]: msg.value as Json } }), `gizmo:variables/${v}`);
+        else if (r && n) edit((d) => withParams(d, r.name, n.id, { ...(n.params ?? {}), [msg.param]: msg.value }), `gizmo:${r.name}/${n.id}/${msg.param}`);
       },
       [edit],
     ),
     onRefused: setProtocolError,
   });
 
+  /** The robot's IK answer for a pose of the selected node (an object target by its grasp, an offset from its base). */
+  const reach = useCallback(
+    (path: string[], value: Json) => {
+      const object = !!selInfo && poseKindOf(selInfo.params_schema, path[0]) === "object";
+      const relative = selection.param === path[0] ? selection.relative : null;
+      return api.reach({ cell: program.cell, value, target: object ? "object" : "tcp", object_type: object && path.length > 1 ? path[path.length - 1] : null, scene: options.scene || null, relative });
+    },
+    [selInfo, selection, program.cell, options.scene],
+  );
+
   const teach = async (kind: "pose" | "joints", path: string[]) => {
     if (!selNode) return;
     try {
-      const params = clone(selNode.params ?? {}) as Record<string, Json>;
+      // A target given by a variable is taught into that variable (the value the run uses).
+      const target = targetOf(program, selNode, selInfo);
+      const viaVar = target?.variable && path[0] === target.param ? target.variable : null;
+      const params = clone(viaVar ? { [path[0]]: target?.value ?? null } : (selNode.params ?? {})) as Record<string, Json>;
       let cur: Record<string, Json> = params;
       for (const k of path.slice(0, -1)) {
         if (!cur[k] || typeof cur[k] !== "object") cur[k] = {};
@@ -451,11 +529,20 @@ export default function App() {
       // A pose given in a frame of the cell is taught in that frame.
       const old = cur[path[path.length - 1]];
       const frame = old && typeof old === "object" && !Array.isArray(old) && typeof old.frame === "string" ? old.frame : undefined;
-      const j = await api.joints(program.cell, frame);
-      cur[path[path.length - 1]] = (kind === "pose" ? j.tcp_pose : j.positions) as Json;
+      // An object target takes the object's pose (held, or the TCP with the grasp undone), never the tool's.
+      const objectTarget = kind === "pose" && selInfo !== undefined && poseKindOf(selInfo.params_schema, path[0]) === "object";
+      const objectType = objectTarget && path.length > 1 ? path[path.length - 1] : undefined;
+      // Read from the server at the moment of the click: the going run's robot, else home.
+      const j = await api.teach({ cell: program.cell, frame, objectType, scene: options.scene || undefined });
+      const taught = objectTarget ? j.object_pose : kind === "pose" ? j.tcp_pose : j.positions;
+      if (!taught) throw new Error(j.object_from);
+      cur[path[path.length - 1]] = taught as Json;
       const id = selNode.id;
-      edit((doc) => withParams(doc, routineName, id, params));
-      setMessage({ kind: "info", text: `taught ${path.join(".")} from the robot (${j.source})` });
+      if (viaVar) edit((doc) => ({ ...doc, variables: { ...(doc.variables ?? {}), [viaVar]: params[path[0]] } }));
+      else edit((doc) => withParams(doc, routineName, id, params));
+      const from = j.source === "run" ? "the robot of the going run" : "the robot at home (no run goes)";
+      const what = viaVar ? `variable ${viaVar} (the target the run uses)` : path.join(".");
+      setMessage({ kind: "info", text: `taught ${what} from ${from}${objectTarget ? `: ${j.object_from}` : ""}` });
     } catch (e) {
       setMessage({ kind: "error", text: `teach failed: ${(e as Error).message}` });
     }
@@ -474,6 +561,34 @@ export default function App() {
     },
     [view, routineName],
   );
+
+  // ------------------------------------------------------------------ replay
+  /** A node as people read it: its label (else its id), as the open program names it. */
+  const labelOf = useCallback((r: string, id: string) => {
+    const n = program.routines.find((x) => x.name === r)?.nodes.find((x) => x.id === id);
+    return n?.label ? `${n.label} (${r})` : `${r}/${id}`;
+  }, [program]);
+  /** The program a replayed record ran, in the editor (unsaved, like an import). */
+  const openRecordProgram = (record: RunRecord) => {
+    if (!record.program || !mayDiscard()) return;
+    loadDocument(editorProgram(record.program as unknown as Program), null, 0, false);
+    setNameInput(record.program_name);
+    setMessage({ kind: "info", text: `opened the program of run ${record.run_id}; save it to keep it` });
+  };
+  // A run started (or attached to) ends the replay: the canvas shows the live run again.
+  const closeReplay = replay.close;
+  useEffect(() => {
+    if (run.id) closeReplay();
+  }, [run.id, closeReplay]);
+  // The replayed node stays in sight, as the running node does.
+  const replayActive = replay.state?.active;
+  useEffect(() => {
+    if (!follow || !replayActive) return;
+    const { routine: r, node } = replayActive;
+    setActiveRoutine((cur) => (programRef.current.routines.some((x) => x.name === r) ? r : cur));
+    const n = programRef.current.routines.find((x) => x.name === r)?.nodes.find((x) => x.id === node);
+    if (n?.position) view.keepInSight(n.position[0], n.position[1]);
+  }, [follow, replayActive, view]);
 
   /** A failed campaign run in the editor: its program, its scene and seed for the next Run, its failing node. */
   const [pendingFocus, setPendingFocus] = useState<{ routine: string | null; node: string | null } | null>(null);
@@ -523,8 +638,33 @@ export default function App() {
         onLayout={() => void layoutActive()}
         onRun={() => void startRun()}
         onControl={(a) => void control(a)}
+        replaying={replaying}
+        onReplay={() => {
+          if (replaying) replay.close();
+          setReplaying(!replaying);
+        }}
         validating={validating}
-        onValidate={() => setValidating((v) => !v)}
+        onValidate={() => {
+          setValidating((v) => !v);
+          setHistoryShown(false);
+        }}
+        historyShown={historyShown}
+        onHistory={() => {
+          setHistoryShown((v) => !v);
+          setValidating(false);
+        }}
+      />
+      <ReplayPanel
+        shown={replaying}
+        onClose={() => {
+          setReplaying(false);
+          replay.close();
+        }}
+        controls={replay}
+        refresh={run.status}
+        programName={nameInput}
+        labelOf={labelOf}
+        onOpenProgram={openRecordProgram}
       />
       <ValidatePanel
         shown={validating}
@@ -536,27 +676,48 @@ export default function App() {
         onOpenRun={(r) => void openCampaignRun(r)}
         onRefused={setProtocolError}
       />
+      <HistoryPanel
+        shown={historyShown}
+        name={stored.name}
+        revision={stored.revision}
+        doc={program}
+        dirty={dirty}
+        onRestored={(s) => loadDocument(editorProgram(s.program), s.name, s.revision)}
+        onClose={() => setHistoryShown(false)}
+        onMessage={(kind, text) => setMessage({ kind, text })}
+      />
+      {newShown && <NewDialog cell={program.cell} cells={cells} onChoose={chooseNew} onCancel={() => setNewShown(false)} />}
+      {conflict && (
+        <ConflictDialog
+          conflict={conflict}
+          onKeepMine={() => void save(conflict.current)}
+          onTakeTheirs={() => void openProgram(conflict.name, true)}
+          onCancel={() => setConflict(null)}
+        />
+      )}
       {protocolError ? (
         <div className="message error protocol" data-testid="protocol-banner" role="alert">{protocolError}</div>
       ) : message && (
         <div className={`message ${message.kind}`} data-testid="message" onClick={() => setMessage(null)}>
           {message.text}
-          {conflict !== null && (
-            <>
-              {" "}
-              <button data-testid="conflict-reload" onClick={() => stored.name && void openProgram(stored.name, true)}>Reload theirs</button>
-              <button data-testid="conflict-overwrite" onClick={() => void save(conflict)}>Overwrite with mine</button>
-            </>
-          )}
         </div>
       )}
-      <Palette catalog={catalog} catalogError={catalogError} routine={routine} onAdd={(t) => addNode(t)} />
+      <Palette
+        catalog={catalog}
+        catalogError={catalogError}
+        routine={routine}
+        onAdd={(t) => addNode(t)}
+        snippets={snippets.snippets}
+        onAddSnippet={(n) => void insertSnippet(n)}
+        onDeleteSnippet={(n) => snippets.remove(n).catch((e: Error) => setMessage({ kind: "error", text: `snippet ${n}: ${e.message}` }))}
+      />
       <main className="canvas">
         <RoutineTabs
           program={program}
           active={routine?.name}
           diagnostics={diagnostics}
           follow={follow}
+          failedRoutine={run.status === "failed" ? failureFocus(run.error)?.routine : null}
           onFollow={setFollow}
           onOpen={openRoutine}
           onAdd={addRoutine}
@@ -570,14 +731,17 @@ export default function App() {
           catalogLoaded={!!catalog}
           selected={selected}
           diagnostics={shownDiagnostics}
-          run={run}
+          run={shownRun}
+          runOfEarlierVersion={runOfEarlierVersion}
           breakpoints={debug.breakpoints}
           onBreakpoint={debug.toggleBreakpoint}
           coverage={debug.coverage}
           onSelect={setSelected}
           onEdit={edit}
           onGestureEnd={endGesture}
-          onDropType={(t, at) => addNode(t, rf.screenToFlowPosition(at))}
+          onDropType={(t, at, from) => addNode(t, rf.screenToFlowPosition(at), from)}
+          onDropSnippet={(n, at) => void insertSnippet(n, rf.screenToFlowPosition(at))}
+          onSaveSnippet={saveSnippet}
           onFocus={focusNode}
         />
       </main>
@@ -595,7 +759,14 @@ export default function App() {
           onEdit={edit}
           onGestureEnd={endGesture}
           onTeach={(k, p) => void teach(k, p)}
-          onFocusPose={() => setShow3d(true)}
+          onFocusPose={(p, k) => {
+            // Edit in 3D on an unset target: it starts where the robot is (the TCP, or the object it would hold).
+            const t = targetOf(program, selNode, selInfo);
+            if (t && p[0] === t.param && (t.value === null || t.value === undefined)) void teach(k, p);
+            setShow3d(true);
+          }}
+          selection={selection}
+          reach={reach}
         />
         <DebugPanel program={program} typeInfo={typeInfo} services={choices.services} debug={debug} run={run} onFocus={focusNode} />
         {show3d && !big3d && (
@@ -611,7 +782,7 @@ export default function App() {
         )}
         <Viewer3D shown={show3d} big={big3d} connected={scene.connected} onShow={setShow3d} onBig={setBig3d} onPress={endGesture} />
       </aside>
-      <BottomPanel tab={bottomTab} onTab={setBottomTab} diagnostics={shownDiagnostics} compileState={compileState} run={run} onFocus={focusNode} />
+      <BottomPanel tab={bottomTab} onTab={setBottomTab} diagnostics={shownDiagnostics} compileState={compileState} run={shownRun} replayAt={replay.replay ? { t: replay.t, duration: replay.replay.duration } : null} onFocus={focusNode} />
     </div>
   );
 }

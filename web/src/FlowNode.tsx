@@ -15,7 +15,8 @@ export interface FlowNodeData extends Record<string, unknown> {
   entry: boolean;
   unknown: boolean;
   diagnostics: Diagnostic[];
-  state: "" | "active" | "paused" | "preplan" | "failed" | "visited";
+  /** `failed_inside`: an invoke whose plan-routine failed (the node that failed is inside it). */
+  state: "" | "active" | "paused" | "preplan" | "failed" | "failed_inside" | "visited";
   summary: string[];
   /** The run pauses before this node. */
   breakpoint: boolean;
@@ -60,6 +61,11 @@ function FlowNodeView({ id, data, selected }: NodeProps<KiloNode>) {
         {data.state === "active" && <span className="badge active">running</span>}
         {data.state === "paused" && <span className="badge paused" data-testid={`node-paused-${id}`}>paused here</span>}
         {data.state === "failed" && <span className="badge failed">failed</span>}
+        {data.state === "failed_inside" && (
+          <span className="badge failed" data-testid={`node-failed-inside-${id}`} title="The routine this node invokes failed: the failing node is marked in its tab">
+            failed inside
+          </span>
+        )}
         {data.diagnostics.length > 0 && (
           // A badge in the head, the messages in its tooltip: the card keeps its size and its ports stay put.
           <span

@@ -1,5 +1,6 @@
 // A small form generated from a node type's JSON schema (field descriptions are the help).
-import { useState } from "react";
+import { useEffect, useState } from "react";
+import type { ReachResponse } from "./generated/api";
 import type { Json, JsonSchema } from "./types";
 
 /** Lists of values a field may offer, by kind: `routines`, `services`, `variables`, `frames`, `object_types`. */
@@ -13,13 +14,34 @@ export type Choices = Record<string, string[]>;
 export interface ParamHint {
   widget?: "joints";
   choices?: string;
+  /** `x-pose`: what a pose is the pose of — `object` (the held object, not the TCP), `offset` (relative to the previous target). */
+  pose?: "object" | "offset";
+  /** `x-replaces`: a variable's name that, when set, is used instead of this other parameter. */
+  replaces?: string;
+  /** `x-frame-param`: for an offset, the parameter naming the frame it is given in (`tool`, `world`). */
+  frameParam?: string;
 }
 
 /** The hint of a parameter with schema `s` (the `x-…` keys of the field itself). */
 export function hintOf(s: JsonSchema): ParamHint {
   const widget = s["x-widget"];
   const choices = s["x-choices"];
-  return { widget: widget === "joints" ? "joints" : undefined, choices: typeof choices === "string" ? choices : undefined };
+  const pose = s["x-pose"];
+  const replaces = s["x-replaces"];
+  const frameParam = s["x-frame-param"];
+  return {
+    widget: widget === "joints" ? "joints" : undefined,
+    choices: typeof choices === "string" ? choices : undefined,
+    pose: pose === "object" || pose === "offset" ? pose : undefined,
+    replaces: typeof replaces === "string" ? replaces : undefined,
+    frameParam: typeof frameParam === "string" ? frameParam : undefined,
+  };
+}
+
+/** What pose parameter `name` of a node type's schema is the pose of (its `x-pose`), if it says. */
+export function poseKindOf(schema: JsonSchema, name: string): ParamHint["pose"] {
+  const p = schema.properties?.[name];
+  return p ? hintOf(p).pose : undefined;
 }
 
 interface Ctx {
@@ -28,6 +50,36 @@ interface Ctx {
   choices?: Choices;
   onTeach?: (kind: "pose" | "joints", path: string[]) => void;
   onFocusPose?: (path: string[], kind: "pose" | "joints") => void;
+  /** Asks whether the robot reaches the pose at `path` (shown next to the pose). */
+  reach?: (path: string[], value: Json) => Promise<ReachResponse>;
+}
+
+/** The robot's answer for a pose (IK), asked a moment after the pose last changed. */
+function ReachBadge(props: { path: string[]; value: Json | undefined; ask: NonNullable<Ctx["reach"]>; testid: string }) {
+  const [answer, setAnswer] = useState<{ key: string; ok: boolean | null; text: string } | null>(null);
+  const key = JSON.stringify(props.value ?? null);
+  const { ask, path } = props;
+  const where = path.join(".");
+  useEffect(() => {
+    if (props.value === undefined || props.value === null) return;
+    let live = true;
+    const t = setTimeout(() => {
+      ask(where.split("."), JSON.parse(key) as Json)
+        .then((r) => live && setAnswer({ key, ok: r.reachable, text: r.message }))
+        .catch((e: Error) => live && setAnswer({ key, ok: null, text: e.message }));
+    }, 250);
+    return () => {
+      live = false;
+      clearTimeout(t);
+    };
+  }, [key, ask, where, props.value]);
+  if (props.value === undefined || props.value === null || !answer || answer.key !== key) return null;
+  return (
+    <div className={`reach ${answer.ok === true ? "ok" : answer.ok === false ? "no" : ""}`} data-testid={`${props.testid}-reach`} data-reachable={answer.ok === null ? "" : answer.ok ? "1" : "0"} title="By the inverse kinematics of the cell's robot (collisions are for the planner to find)">
+      {answer.ok === true ? "✓ " : answer.ok === false ? "✕ " : ""}
+      {answer.text}
+    </div>
+  );
 }
 
 export function resolve(s: JsonSchema, root: JsonSchema): JsonSchema {
@@ -90,6 +142,9 @@ export function targetParams(schema: JsonSchema): { name: string; kind: "pose" |
 
 const DEG = 180 / Math.PI;
 
+/** What a choice without a value shows. */
+const NOT_SET = "— not set —";
+
 function quatToRpy(q: number[]): [number, number, number] {
   const [w, x, y, z] = q;
   const roll = Math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y));
@@ -111,7 +166,7 @@ function round(v: number, d = 2): number {
   return Math.round(v * f) / f;
 }
 
-function NumberInput(props: { value: number | undefined; onChange: (v: number) => void; testid: string; step?: number; integer?: boolean }) {
+function NumberInput(props: { value: number | undefined; onChange: (v: number) => void; testid: string; step?: number; integer?: boolean; placeholder?: string }) {
   const [text, setText] = useState<string | null>(null);
   const shown = text ?? (props.value === undefined || props.value === null ? "" : String(props.value));
   return (
@@ -120,6 +175,7 @@ function NumberInput(props: { value: number | undefined; onChange: (v: number) =
       data-testid={props.testid}
       step={props.step ?? (props.integer ? 1 : "any")}
       value={shown}
+      placeholder={props.placeholder}
       onChange={(e) => {
         setText(e.target.value);
         const v = props.integer ? parseInt(e.target.value, 10) : parseFloat(e.target.value);
@@ -130,8 +186,11 @@ function NumberInput(props: { value: number | undefined; onChange: (v: number) =
   );
 }
 
-function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; frames?: string[] }) {
-  const v = (props.value ?? { position: [0, 0, 0], orientation: [1, 0, 0, 0] }) as { position: number[]; orientation: number[]; frame?: string };
+export function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; frames?: string[] }) {
+  // An unset pose shows blank fields (not 0/0/0, which would look like a pose at the origin);
+  // the first number typed makes it a pose, the others starting at 0.
+  const unset = props.value === undefined || props.value === null;
+  const v = (unset ? { position: [0, 0, 0], orientation: [1, 0, 0, 0] } : props.value) as { position: number[]; orientation: number[]; frame?: string };
   const pos = v.position ?? [0, 0, 0];
   const rpy = quatToRpy(v.orientation ?? [1, 0, 0, 0]);
   const frame = v.frame ?? "world";
@@ -171,7 +230,7 @@ function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void
         {["x", "y", "z"].map((a, i) => (
           <label key={a}>
             {a} mm
-            <NumberInput testid={`${props.testid}-${a}`} value={round(pos[i] * 1000, 1)} onChange={(n) => setPos(i, n)} />
+            <NumberInput testid={`${props.testid}-${a}`} value={unset ? undefined : round(pos[i] * 1000, 1)} onChange={(n) => setPos(i, n)} />
           </label>
         ))}
       </div>
@@ -179,7 +238,7 @@ function PoseField(props: { value: Json | undefined; onChange: (v: Json) => void
         {["roll", "pitch", "yaw"].map((a, i) => (
           <label key={a}>
             {a}°
-            <NumberInput testid={`${props.testid}-${a}`} value={round(rpy[i] * DEG, 1)} onChange={(n) => setRot(i, n)} />
+            <NumberInput testid={`${props.testid}-${a}`} value={unset ? undefined : round(rpy[i] * DEG, 1)} onChange={(n) => setRot(i, n)} />
           </label>
         ))}
       </div>
@@ -240,8 +299,9 @@ function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; test
   );
 }
 
-function JointsField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; n?: number }) {
-  const q = Array.isArray(props.value) ? (props.value as number[]) : new Array(props.n ?? 6).fill(0);
+export function JointsField(props: { value: Json | undefined; onChange: (v: Json) => void; testid: string; n?: number }) {
+  const unset = !Array.isArray(props.value);
+  const q = unset ? new Array(props.n ?? 6).fill(0) : (props.value as number[]);
   return (
     <div className="row wrap" data-testid={props.testid}>
       {q.map((v, i) => (
@@ -249,7 +309,7 @@ function JointsField(props: { value: Json | undefined; onChange: (v: Json) => vo
           j{i + 1}°
           <NumberInput
             testid={`${props.testid}-${i}`}
-            value={round(v * DEG, 1)}
+            value={unset ? undefined : round(v * DEG, 1)}
             onChange={(d) => {
               const n = [...q];
               n[i] = d / DEG;
@@ -269,6 +329,10 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const help = schema.description ?? props.schema.description;
   const title = props.schema.title ?? (props.name.charAt(0).toUpperCase() + props.name.slice(1).replace(/_/g, " "));
   const value = props.value;
+  // Unset and nothing fills it in: shown empty with a mark, never as a value that looks set.
+  const hasDefault = schema.default !== undefined && schema.default !== null;
+  const unset = (value === undefined || value === null) && !hasDefault;
+  const needed = props.required && !nullable;
   let input: React.ReactNode;
   const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
   const poseMap = !!schema["x-alternatives"] && !poseValue && typeof value === "object" && !Array.isArray(value);
@@ -278,9 +342,14 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
     input = (
       <>
         <PoseField value={value} onChange={props.onChange} testid={testid} frames={ctx.choices?.frames} />
+        {ctx.reach && <ReachBadge path={path} value={value} ask={ctx.reach} testid={testid} />}
         <div className="row">
-          {ctx.onTeach && <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>Teach (robot's TCP)</button>}
-          {ctx.onFocusPose && <button onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}
+          {ctx.onTeach && hintOf(props.schema).pose !== "offset" && (
+            <button data-testid={`${testid}-teach`} onClick={() => ctx.onTeach?.("pose", path)}>
+              {hintOf(props.schema).pose === "object" ? "Teach (the object under the tool)" : "Teach (robot's TCP)"}
+            </button>
+          )}
+          {ctx.onFocusPose && <button data-testid={`${testid}-edit3d`} onClick={() => ctx.onFocusPose?.(path, "pose")}>Edit in 3D</button>}
           {Boolean(schema["x-alternatives"]) && (
             <button data-testid={`${testid}-per-type`} title="a different pose for each object type" onClick={() => props.onChange({ [ctx.choices?.object_types?.[0] ?? "type_1"]: value ?? DEFAULT_POSE } as Json)}>
               per object type
@@ -299,7 +368,8 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   } else if (schema.enum || schema.const !== undefined) {
     const opts = schema.enum ?? [schema.const as Json];
     input = (
-      <select data-testid={testid} value={JSON.stringify(value ?? schema.default ?? opts[0])} onChange={(e) => props.onChange(JSON.parse(e.target.value))}>
+      <select data-testid={testid} className={unset ? "unset" : ""} value={unset ? "" : JSON.stringify(value ?? schema.default ?? opts[0])} onChange={(e) => props.onChange(e.target.value === "" ? undefined : JSON.parse(e.target.value))}>
+        {unset && <option value="">{NOT_SET}</option>}
         {opts.map((o) => (
           <option key={JSON.stringify(o)} value={JSON.stringify(o)}>
             {String(o)}
@@ -307,17 +377,27 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
         ))}
       </select>
     );
+  } else if (schema.type === "boolean" && !hasDefault) {
+    // No default: three states, "not set" among them (a checkbox would show it as false).
+    const shown = value === true ? "true" : value === false ? "false" : "";
+    input = (
+      <select data-testid={testid} className={shown === "" ? "unset" : ""} value={shown} onChange={(e) => props.onChange(e.target.value === "" ? undefined : e.target.value === "true")}>
+        <option value="">{NOT_SET}</option>
+        <option value="true">true</option>
+        <option value="false">false</option>
+      </select>
+    );
   } else if (schema.type === "boolean") {
     input = <input type="checkbox" data-testid={testid} checked={Boolean(value ?? schema.default)} onChange={(e) => props.onChange(e.target.checked)} />;
   } else if (schema.type === "number" || schema.type === "integer") {
-    input = <NumberInput testid={testid} integer={schema.type === "integer"} value={(value ?? schema.default) as number | undefined} onChange={props.onChange} />;
+    input = <NumberInput testid={testid} integer={schema.type === "integer"} placeholder={unset && needed ? "required" : undefined} value={(value ?? schema.default) as number | undefined} onChange={props.onChange} />;
   } else if (schema.type === "string") {
     const kind = hintOf(props.schema).choices;
     const options = kind ? ctx.choices?.[kind] : undefined;
     const listId = options ? `choices-${path.join("-")}` : undefined;
     input = (
       <>
-        <input type="text" list={listId} data-testid={testid} value={(value ?? "") as string} placeholder={schema.default !== undefined && schema.default !== null ? String(schema.default) : ""} onChange={(e) => props.onChange(e.target.value)} />
+        <input type="text" list={listId} data-testid={testid} value={(value ?? "") as string} placeholder={hasDefault ? String(schema.default) : needed ? "required" : ""} onChange={(e) => props.onChange(e.target.value)} />
         {options && (
           <datalist id={listId}>
             {options.map((o) => (
@@ -373,8 +453,13 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
       <div className="field-head">
         <span className="field-name" title={help}>
           {title}
-          {props.required && !nullable ? " *" : ""}
+          {needed ? " *" : ""}
         </span>
+        {unset && needed && (
+          <span className="unset-mark" data-testid={`${testid}-unset`} title="This field has no value yet: the program cannot run until it is set">
+            required · not set
+          </span>
+        )}
         {value !== undefined && !props.required && (
           <button className="link" title="use the default" onClick={() => props.onChange(undefined)}>
             reset
@@ -416,6 +501,15 @@ function JsonText(props: { value: Json | undefined; onChange: (v: Json | undefin
   );
 }
 
+/** A target parameter whose value the run takes from a variable instead (e.g. `target_var`). */
+export interface VariableTarget {
+  param: string;
+  variable: string;
+  value: Json;
+  /** The variable's new initial value. */
+  onChange: (v: Json | undefined) => void;
+}
+
 export function ParamForm(props: {
   schema: JsonSchema;
   params: Record<string, Json>;
@@ -423,31 +517,44 @@ export function ParamForm(props: {
   onChange: (p: Record<string, Json>, param: string) => void;
   onTeach?: Ctx["onTeach"];
   onFocusPose?: Ctx["onFocusPose"];
+  reach?: Ctx["reach"];
   choices?: Ctx["choices"];
+  /** Set when a target is given by a variable: that parameter shows and edits the variable. */
+  variableTarget?: VariableTarget | null;
 }) {
-  const ctx: Ctx = { root: props.schema, onTeach: props.onTeach, onFocusPose: props.onFocusPose, choices: props.choices };
+  const ctx: Ctx = { root: props.schema, onTeach: props.onTeach, onFocusPose: props.onFocusPose, reach: props.reach, choices: props.choices };
+  const vt = props.variableTarget;
   const root = resolve(props.schema, props.schema);
   const entries = Object.entries(root.properties ?? {});
   if (entries.length === 0) return <div className="muted">This node has no parameters.</div>;
   return (
     <div className="form">
-      {entries.map(([k, s]) => (
-        <Field
-          key={k}
-          name={k}
-          schema={s}
-          value={props.params[k]}
-          path={[k]}
-          ctx={ctx}
-          required={(root.required ?? []).includes(k)}
-          onChange={(v) => {
-            const n = { ...props.params };
-            if (v === undefined) delete n[k];
-            else n[k] = v;
-            props.onChange(n, k);
-          }}
-        />
-      ))}
+      {entries.map(([k, s]) =>
+        vt && vt.param === k ? (
+          <div key={k} className="var-target-field">
+            <div className="var-target" data-testid={`param-${k}-via-var`}>
+              The run takes this target from variable <b>{vt.variable}</b>: the pose below, Teach and the 3D gizmo edit that variable's initial value.
+            </div>
+            <Field name={k} schema={s} value={vt.value ?? undefined} path={[k]} ctx={ctx} required={false} onChange={vt.onChange} />
+          </div>
+        ) : (
+          <Field
+            key={k}
+            name={k}
+            schema={s}
+            value={props.params[k]}
+            path={[k]}
+            ctx={ctx}
+            required={(root.required ?? []).includes(k)}
+            onChange={(v) => {
+              const n = { ...props.params };
+              if (v === undefined) delete n[k];
+              else n[k] = v;
+              props.onChange(n, k);
+            }}
+          />
+        ),
+      )}
     </div>
   );
 }

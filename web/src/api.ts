@@ -9,14 +9,26 @@ import {
   type CampaignRun,
   type CellInfo,
   type CompileResponse,
+  type History,
   type JointsResponse,
+  type TeachResponse,
+  type ReachRequest,
+  type ReachResponse,
   type ProgramList,
+  type ReplayFrame,
   type RunInfo,
   type RunList,
+  type RunRecord,
   type RunRequest,
   type SceneInfo,
   type SelectRequest,
+  type SnippetBody,
+  type SnippetDocument,
+  type SnippetInfo,
+  type SnippetList,
   type StoredProgram,
+  type TemplateList,
+  type TemplateProgram,
 } from "./generated/api";
 import type { Catalog, ProgramDoc } from "./types";
 
@@ -101,6 +113,17 @@ export const api = {
   program: (name: string) => call<StoredProgram>("GET", `api/programs/${encodeURIComponent(name)}`),
   save: (name: string, program: ProgramDoc, revision: number) =>
     call<StoredProgram>("PUT", `api/programs/${encodeURIComponent(name)}`, { program, revision }),
+  /** The kept earlier versions of a stored program, newest first. */
+  history: (name: string) => call<History>("GET", `api/programs/${encodeURIComponent(name)}/history`),
+  /** One version of a stored program (a kept one, or the current one). */
+  version: (name: string, revision: number) => call<StoredProgram>("GET", `api/programs/${encodeURIComponent(name)}/history/${revision}`),
+  /** Make kept version `revision` current again, as a new revision; `base` is the current one the editor knows (409 else). */
+  restore: (name: string, revision: number, base: number) =>
+    call<StoredProgram>("POST", `api/programs/${encodeURIComponent(name)}/restore`, { revision, base_revision: base }),
+  /** The shipped applications New offers as templates. */
+  templates: () => call<TemplateList>("GET", "api/templates"),
+  /** A template's program document, as shipped. */
+  template: (name: string) => call<TemplateProgram>("GET", `api/templates/${encodeURIComponent(name)}`),
   compile: (program: ProgramDoc) => call<CompileResponse>("POST", "api/compile", program),
   cells: () => call<CellInfo[]>("GET", "api/cells"),
   scenes: () => call<SceneInfo[]>("GET", "api/scenes"),
@@ -111,7 +134,15 @@ export const api = {
   /** Replace the breakpoints of a going run (`routine/node` or node ids). */
   setBreakpoints: (id: string, breakpoints: RunRequest["breakpoints"]) =>
     call<RunInfo>("PUT", `api/runs/${id}/breakpoints`, { breakpoints }),
+  snippets: () => call<SnippetList>("GET", "api/snippets"),
+  snippet: (name: string) => call<SnippetDocument>("GET", `api/snippets/${encodeURIComponent(name)}`),
+  saveSnippet: (name: string, body: SnippetBody) => call<SnippetInfo>("PUT", `api/snippets/${encodeURIComponent(name)}`, body),
+  deleteSnippet: (name: string) => call<null>("DELETE", `api/snippets/${encodeURIComponent(name)}`),
   runs: () => call<RunList>("GET", "api/runs"),
+  /** The record of an ended run (everything it did, one file); `recordUrl` downloads it. */
+  record: (id: string) => call<RunRecord>("GET", recordUrl(id)),
+  /** Show a recorded run's moment in the 3D view (answers once it is drawn). */
+  replayFrame: (frame: ReplayFrame) => call<Record<string, unknown>>("POST", "api/replay/frame", frame),
   select: (req: SelectRequest) => call<Record<string, unknown>>("POST", "api/scene/select", req),
   startCampaign: (req: Partial<CampaignRequest>) => call<CampaignInfo>("POST", "api/campaigns", req),
   campaign: (id: string) => call<CampaignInfo>("GET", `api/campaigns/${encodeURIComponent(id)}`),
@@ -122,7 +153,14 @@ export const api = {
   campaignRun: (id: string, index: number) => call<CampaignRun>("GET", `api/campaigns/${encodeURIComponent(id)}/runs/${index}`),
   joints: (cell: string, frame?: string) =>
     call<JointsResponse>("GET", `api/scene/joints?cell=${encodeURIComponent(cell)}${frame ? `&frame=${encodeURIComponent(frame)}` : ""}`),
+  /** Whether the cell's robot reaches a target (IK). */
+  reach: (req: ReachRequest) => call<ReachResponse>("POST", "api/scene/reach", req),
+  /** Where the robot is now (the going run's robot, else home), and the poses taught from it. */
+  teach: (q: { cell: string; frame?: string; objectType?: string; scene?: string }) =>
+    call<TeachResponse>("GET", `api/scene/teach?${new URLSearchParams({ cell: q.cell, ...(q.frame ? { frame: q.frame } : {}), ...(q.objectType ? { object_type: q.objectType } : {}), ...(q.scene ? { scene: q.scene } : {}) }).toString()}`),
 };
+
+export const recordUrl = (id: string) => `api/runs/${encodeURIComponent(id)}/record`;
 
 export function wsUrl(path: string): string {
   const u = new URL(path, window.location.href);

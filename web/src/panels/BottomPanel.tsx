@@ -3,6 +3,7 @@ import type { Diagnostic } from "../generated/api";
 import { SafeStatePanel } from "../SafeStatePanel";
 import type { RunState } from "../state/run";
 import { Timeline } from "../Timeline";
+import { CycleStatsTable } from "./CycleStatsTable";
 import type { CompileState } from "../hooks/useCompile";
 
 export type BottomTab = "problems" | "log" | "variables" | "timeline" | "trace";
@@ -13,6 +14,8 @@ export function BottomPanel(props: {
   diagnostics: Diagnostic[];
   compileState: CompileState;
   run: RunState;
+  /** A replay's moment and the whole run's length: the timeline shows a cursor there. */
+  replayAt?: { t: number; duration: number } | null;
   onFocus: (routine: string | null | undefined, node: string | null | undefined) => void;
 }) {
   const { run, diagnostics, tab, onFocus } = props;
@@ -34,9 +37,9 @@ export function BottomPanel(props: {
         {tab === "problems" && (
           <ul className="problems" data-testid="problems">
             {run.error && (
-              <li className="problem error run-error" data-testid="run-error" onClick={() => onFocus(run.error?.routine, run.error?.node)}>
+              <li className="problem error run-error" data-testid="run-error" onClick={() => onFocus(run.error?.inside?.routine ?? run.error?.routine, run.error?.inside?.node ?? run.error?.node)}>
                 <b>run failed</b> {run.error.code ? `${run.error.code}: ` : ""}
-                {run.error.routine ? `${run.error.routine}/${run.error.node}: ` : ""}
+                {run.error.routine ? `${run.error.routine}/${run.error.node}${run.error.inside ? ` (failed inside, at ${run.error.inside.routine}/${run.error.inside.node})` : ""}: ` : ""}
                 {run.error.message}
               </li>
             )}
@@ -83,7 +86,12 @@ export function BottomPanel(props: {
             </tbody>
           </table>
         )}
-        {tab === "timeline" && <Timeline rows={run.plans} now={run.t} />}
+        {tab === "timeline" && (
+          <>
+            <CycleStatsTable rows={run.plans} />
+            <Timeline rows={run.plans} now={run.t} cursor={props.replayAt?.t} span={props.replayAt?.duration} />
+          </>
+        )}
       </div>
     </footer>
   );

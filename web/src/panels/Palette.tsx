@@ -1,6 +1,7 @@
 // The node palette: the catalog's node types by family, searchable; those the open routine does
 // not allow (the catalog's `allowed_in`) are dimmed.
 import { useMemo, useState } from "react";
+import type { SnippetInfo } from "../generated/api";
 import type { Catalog, EditorRoutine, NodeTypeInfo } from "../types";
 
 /** Whether a node of type `t` may be placed in a routine of `kind`, as the catalog states it. */
@@ -10,7 +11,19 @@ export function allowedIn(t: NodeTypeInfo, kind: EditorRoutine["kind"]): boolean
     || (t.motion && t.allowed_in === "plan" && kind === "routine");
 }
 
-export function Palette(props: { catalog: Catalog | null; catalogError: string | null; routine: EditorRoutine | undefined; onAdd: (type: string) => void }) {
+/** Whether node type `t` matches the search text `q` (lower case): type, title, doc or family. */
+export const matchesSearch = (t: NodeTypeInfo, q: string) => !q || `${t.type} ${t.title} ${t.doc} ${t.family}`.toLowerCase().includes(q);
+
+export function Palette(props: {
+  catalog: Catalog | null;
+  catalogError: string | null;
+  routine: EditorRoutine | undefined;
+  onAdd: (type: string) => void;
+  /** The workspace's snippets: double-click or drag one onto the canvas to insert it. */
+  snippets?: SnippetInfo[];
+  onAddSnippet?: (name: string) => void;
+  onDeleteSnippet?: (name: string) => void;
+}) {
   const [search, setSearch] = useState("");
   const { catalog } = props;
   const groups = useMemo(() => {
@@ -19,7 +32,7 @@ export function Palette(props: { catalog: Catalog | null; catalogError: string |
     for (const fam of catalog?.families ?? []) out.set(fam, []);
     for (const t of catalog?.node_types ?? []) {
       if (t.allowed_in === "entry") continue;
-      if (q && !`${t.type} ${t.title} ${t.doc} ${t.family}`.toLowerCase().includes(q)) continue;
+      if (!matchesSearch(t, q)) continue;
       if (!out.has(t.family)) out.set(t.family, []);
       out.get(t.family)!.push(t);
     }
@@ -56,6 +69,45 @@ export function Palette(props: { catalog: Catalog | null; catalogError: string |
           })}
         </div>
       ))}
+      {(() => {
+        const q = search.trim().toLowerCase();
+        const shown = (props.snippets ?? []).filter((sn) => !q || `${sn.name} ${sn.description}`.toLowerCase().includes(q));
+        if (!shown.length) return null;
+        return (
+          <div className="family" data-testid="palette-snippets">
+            <div className="family-name">snippets</div>
+            {shown.map((sn) => (
+              <div
+                key={sn.name}
+                className="palette-item snippet"
+                data-testid={`snippet-${sn.name}`}
+                draggable
+                title={`${sn.description || sn.name}\n${sn.nodes} node(s): ${sn.types.join(", ")}\nDouble-click or drag onto the canvas to insert.`}
+                onDragStart={(e) => {
+                  e.dataTransfer.setData("application/kilobot-snippet", sn.name);
+                  e.dataTransfer.effectAllowed = "copy";
+                }}
+                onDoubleClick={() => props.onAddSnippet?.(sn.name)}
+              >
+                {sn.name}
+                {props.onDeleteSnippet && (
+                  <button
+                    className="snippet-delete"
+                    data-testid={`snippet-delete-${sn.name}`}
+                    title={`Delete the snippet ${sn.name}`}
+                    onClick={(e) => {
+                      e.stopPropagation();
+                      if (window.confirm(`Delete the snippet ${sn.name}?`)) props.onDeleteSnippet!(sn.name);
+                    }}
+                  >
+                    ×
+                  </button>
+                )}
+              </div>
+            ))}
+          </div>
+        );
+      })()}
     </aside>
   );
 }

@@ -2,7 +2,7 @@
 // single node selected, the program's own settings. Typing in one field is one undo step.
 import { ParamForm } from "../ParamForm";
 import { withParams, withRoutine } from "../state/program";
-import type { CellInfo } from "../generated/api";
+import type { CellInfo, ReachResponse, SelectRequest } from "../generated/api";
 import type { Json, NodeTypeInfo, ProgramDoc, ProgramNode } from "../types";
 import { ProgramPanel } from "./ProgramPanel";
 
@@ -17,7 +17,11 @@ export function ParamsPanel(props: {
   onEdit: (update: (doc: ProgramDoc) => ProgramDoc, group?: string) => void;
   onGestureEnd: () => void;
   onTeach: (kind: "pose" | "joints", path: string[]) => void;
-  onFocusPose: () => void;
+  onFocusPose: (path: string[], kind: "pose" | "joints") => void;
+  /** What the 3D view edits for the node: its target, and the variable that holds it, if any. */
+  selection?: SelectRequest;
+  /** Asks whether the robot reaches a pose of the node (shown next to the pose). */
+  reach?: (path: string[], value: Json) => Promise<ReachResponse>;
 }) {
   const { node, info, routine, onEdit } = props;
   const setField = (id: string, field: "label" | "comment", value: string) =>
@@ -49,7 +53,21 @@ export function ParamsPanel(props: {
               onChange={(p, field) => onEdit((doc) => withParams(doc, routine, node.id, p), `param:${routine}/${node.id}/${field}`)}
               onTeach={props.onTeach}
               onFocusPose={props.onFocusPose}
+              reach={props.reach}
               choices={props.choices}
+              variableTarget={
+                props.selection?.variable && props.selection.param
+                  ? {
+                      param: props.selection.param,
+                      variable: props.selection.variable,
+                      value: (props.selection.value ?? null) as Json,
+                      onChange: (v) => {
+                        const name = props.selection?.variable;
+                        if (name) onEdit((doc) => ({ ...doc, variables: { ...(doc.variables ?? {}), [name]: (v ?? null) as Json } }), `variable:${name}`);
+                      },
+                    }
+                  : null
+              }
             />
           ) : (
             <div className="error">Unknown node type {node.type}.</div>

@@ -1,7 +1,7 @@
 // The program's own settings: its cell, the plan budget of the open plan-routine, its variables.
-import { useState } from "react";
 import type { CellInfo } from "../generated/api";
-import type { ProgramDoc } from "../types";
+import type { Json, ProgramDoc } from "../types";
+import { VariablesForm } from "./VariablesForm";
 
 export function ProgramPanel(props: {
   program: ProgramDoc;
@@ -11,8 +11,6 @@ export function ProgramPanel(props: {
   onEdit: (update: (doc: ProgramDoc) => ProgramDoc, group?: string) => void;
 }) {
   const { program } = props;
-  const [vars, setVars] = useState<string | null>(null);
-  const [bad, setBad] = useState(false);
   const cell = props.cells.find((c) => c.name === program.cell);
   const sources = [...new Set(props.cells.map((c) => c.source))];
   const routine = program.routines.find((r) => r.name === props.routine);
@@ -74,27 +72,9 @@ export function ProgramPanel(props: {
         </div>
       )}
       <div className="field">
-        <span className="field-name">variables (JSON)</span>
-        <textarea
-          className={bad ? "bad" : ""}
-          data-testid="program-variables"
-          rows={6}
-          value={vars ?? JSON.stringify(program.variables ?? {}, null, 1)}
-          onChange={(e) => {
-            setVars(e.target.value);
-            try {
-              const v = JSON.parse(e.target.value);
-              if (v && typeof v === "object" && !Array.isArray(v)) {
-                setBad(false);
-                props.onEdit((doc) => ({ ...doc, variables: v }), "variables");
-              } else setBad(true);
-            } catch {
-              setBad(true);
-            }
-          }}
-          onBlur={() => setVars(null)}
-        />
-        <div className="help">User variables and their initial values.</div>
+        <span className="field-name" title="User variables and their initial values (the program's `variables`)">variables</span>
+        <VariablesForm variables={(program.variables ?? {}) as Record<string, Json>} frames={cell?.frames} onChange={(v) => props.onEdit((doc) => ({ ...doc, variables: v }), "variables")} />
+        <div className="help">User variables and their initial values: a name, a type and the value a run starts with. Nodes read them and set them (Set variable, counters).</div>
       </div>
       <p className="muted">Select a node to edit its parameters. Drag nodes from the palette; connect an out-port (bottom) to a node's in-port (top). Red ports and dashed red edges are exceptions; purple edges loop back up. Layout (L) arranges the routine, Fit (F) shows it. Drag the panels' edges to resize them.</p>
     </div>

@@ -8,6 +8,8 @@ export function RoutineTabs(props: {
   active: string | undefined;
   diagnostics: Diagnostic[];
   follow: boolean;
+  /** The routine a failed run failed in (its tab is marked), if any. */
+  failedRoutine?: string | null;
   onFollow: (v: boolean) => void;
   onOpen: (name: string) => void;
   onAdd: (name: string, kind: "routine" | "plan") => boolean;
@@ -20,7 +22,7 @@ export function RoutineTabs(props: {
   return (
     <div className="tabs" data-testid="routine-tabs">
       {props.program.routines.map((r) => (
-        <div key={r.name} className={`tab ${r.name === props.active ? "active" : ""} ${r.kind}`} data-testid={`tab-${r.name}`} onClick={() => props.onOpen(r.name)}>
+        <div key={r.name} className={`tab ${r.name === props.active ? "active" : ""} ${r.kind} ${r.name === props.failedRoutine ? "run-failed" : ""}`} data-testid={`tab-${r.name}`} data-run-failed={r.name === props.failedRoutine ? "1" : undefined} title={r.name === props.failedRoutine ? "The run failed in this routine" : undefined} onClick={() => props.onOpen(r.name)}>
           {r.kind === "plan" ? "⚙ " : ""}
           {r.name}
           {props.diagnostics.some((d) => d.routine === r.name && d.severity === "error") && <span className="dot" />}

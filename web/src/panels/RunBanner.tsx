@@ -1,4 +1,5 @@
 // What the run is doing, in one line over the canvas; a failure names the node (click: show it).
+// A run of a program edited since it started says so: its marks are of an earlier version.
 import type { RunState } from "../state/run";
 
 export function RunBanner(props: {
@@ -6,6 +7,8 @@ export function RunBanner(props: {
   /** The name a node is shown by (its label, else its type's title). */
   labelOf: (routine: string, node: string) => string;
   onFocus: (routine: string | null | undefined, node: string | null | undefined) => void;
+  /** The program has been edited since this run started. */
+  earlierVersion?: boolean;
 }) {
   const { run } = props;
   if (run.status === "idle") return null;
@@ -39,14 +42,19 @@ export function RunBanner(props: {
     case "aborted": {
       const e = run.error;
       const what = run.status === "failed" ? "Failed" : "Aborted";
-      text = `${what}${e?.node ? ` at ${e.routine} / ${e.node}` : ""}: ${e?.message ?? (run.result ? "no reason given" : "waiting for the server's reason…")}${e?.code ? ` (${e.code})` : ""}`;
-      if (e?.node) target = e;
+      const inside = e?.inside ? ` (inside: ${props.labelOf(e.inside.routine, e.inside.node)} · ${e.inside.routine} / ${e.inside.node})` : "";
+      text = `${what}${e?.node ? ` at ${e.routine} / ${e.node}${inside}` : ""}: ${e?.message ?? (run.result ? "no reason given" : "waiting for the server's reason…")}${e?.code ? ` (${e.code})` : ""}`;
+      if (e?.inside) target = e.inside;
+      else if (e?.node) target = e;
       break;
     }
   }
+  const earlier = props.earlierVersion && run.status !== "starting";
+  if (earlier) text += " · a run of an earlier version: the program has been edited since";
   return (
     <div
-      className={`run-banner run-${run.status === "aborted" ? "failed" : run.status} ${target ? "clickable" : ""}`}
+      className={`run-banner run-${run.status === "aborted" ? "failed" : run.status} ${target ? "clickable" : ""} ${earlier ? "earlier" : ""}`}
+      data-earlier={earlier ? "1" : "0"}
       data-testid="run-banner"
       data-link={run.link ?? ""}
       title={target ? "Show this node" : undefined}

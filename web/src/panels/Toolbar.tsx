@@ -1,8 +1,44 @@
 // The toolbar: open, name, save, new, import and export a program; edit; run and control runs.
+import { useEffect, useRef, useState, type ReactNode } from "react";
 import type { ProgramInfo, SceneInfo } from "../generated/api";
 import { isGoing, type RunState } from "../state/run";
 
-export interface RunOptions { scene: string; preplan: boolean; timeScale: number; seed: number }
+/** How the next Run goes. `speed`: simulated seconds per wall-clock second (1 real time, 0 as fast as possible). */
+export interface RunOptions { scene: string; preplan: boolean; speed: number; seed: number }
+
+/** The speeds the Run control offers (`speed` of POST /api/runs). */
+export const SPEEDS: { speed: number; label: string; title: string }[] = [
+  { speed: 0.5, label: "×0.5", title: "half as fast as the real robot" },
+  { speed: 1, label: "×1", title: "real time: as fast as the real robot" },
+  { speed: 2, label: "×2", title: "twice as fast as the real robot" },
+  { speed: 5, label: "×5", title: "five times as fast as the real robot" },
+  { speed: 0, label: "max", title: "as fast as the computer can: no waiting for the robot's moves" },
+];
+
+/**
+ * Items under a button of the toolbar (a small menu; a press elsewhere closes it); with
+ * `inlineFrom`, on a screen at least that wide (px) they sit in the row instead.
+ */
+function ToolbarGroup(props: { label: string; title: string; testid: string; inlineFrom?: 1700; children: ReactNode }) {
+  const [open, setOpen] = useState(false);
+  const ref = useRef<HTMLDivElement | null>(null);
+  useEffect(() => {
+    if (!open) return;
+    const close = (e: PointerEvent) => {
+      if (!ref.current?.contains(e.target as Node)) setOpen(false);
+    };
+    window.addEventListener("pointerdown", close, true);
+    return () => window.removeEventListener("pointerdown", close, true);
+  }, [open]);
+  return (
+    <div className={`toolbar-more ${props.inlineFrom ? `below-${props.inlineFrom}` : ""} ${open ? "open" : ""}`} ref={ref}>
+      <button type="button" className="more-toggle" data-testid={props.testid} aria-expanded={open} onClick={() => setOpen((o) => !o)} title={props.title}>
+        {props.label}
+      </button>
+      <div className="more-items">{props.children}</div>
+    </div>
+  );
+}
 
 export function Toolbar(props: {
   programs: ProgramInfo[];
@@ -35,6 +71,10 @@ export function Toolbar(props: {
   onControl: (a: "stop" | "pause" | "resume" | "step") => void;
   validating: boolean;
   onValidate: () => void;
+  replaying: boolean;
+  onReplay: () => void;
+  historyShown: boolean;
+  onHistory: () => void;
 }) {
   const { run, options } = props;
   const going = isGoing(run.status);
@@ -51,33 +91,44 @@ export function Toolbar(props: {
         ))}
       </select>
       <input data-testid="program-name" className="name" value={props.name} onChange={(e) => props.onName(e.target.value)} title="Program name (saving under a new name makes a copy)" />
-      <span className="muted" data-testid="revision" data-dirty={props.dirty ? "1" : "0"}>
-        rev {props.revision}
-        {props.dirty ? " •" : ""}
-      </span>
+      {/* The revision is the way to the program's history: its saved versions, compared, restored. */}
+      <button
+        data-testid="history"
+        className={`rev ${props.historyShown ? "active" : ""}`}
+        disabled={!props.storedName}
+        onClick={props.onHistory}
+        title={props.storedName ? "History: the saved versions of this program (compare, restore)" : "Not saved yet: save the program to keep its versions"}
+      >
+        <span data-testid="revision" data-dirty={props.dirty ? "1" : "0"}>
+          rev {props.revision}
+          {props.dirty ? " •" : ""}
+        </span>
+      </button>
       <button data-testid="save" onClick={props.onSave} title="Save (Ctrl+S)">Save</button>
       <button data-testid="new" onClick={props.onNew}>New</button>
-      <label className="button">
-        Import
-        <input
-          type="file"
-          accept=".json,application/json"
-          data-testid="import"
-          hidden
-          onChange={(e) => {
-            const f = e.target.files?.[0];
-            e.target.value = "";
-            if (f) props.onImport(f);
-          }}
-        />
-      </label>
-      <button data-testid="export" onClick={props.onExport}>Export</button>
+      <ToolbarGroup label="More…" title="Import, export, copy, paste, delete" testid="toolbar-more">
+          <label className="button">
+            Import
+            <input
+              type="file"
+              accept=".json,application/json"
+              data-testid="import"
+              hidden
+              onChange={(e) => {
+                const f = e.target.files?.[0];
+                e.target.value = "";
+                if (f) props.onImport(f);
+              }}
+            />
+          </label>
+          <button data-testid="export" onClick={props.onExport}>Export</button>
+          <button data-testid="copy" onClick={props.onCopy} title="Copy (Ctrl+C)">Copy</button>
+          <button data-testid="paste" onClick={props.onPaste} title="Paste (Ctrl+V)">Paste</button>
+          <button data-testid="delete" onClick={props.onDelete} title="Delete the selected nodes (Del)">Delete</button>
+      </ToolbarGroup>
       <span className="sep" />
       <button data-testid="undo" data-steps={props.undoSteps} disabled={!props.undoSteps} onClick={props.onUndo} title="Undo (Ctrl+Z)">↶</button>
       <button data-testid="redo" data-steps={props.redoSteps} disabled={!props.redoSteps} onClick={props.onRedo} title="Redo (Ctrl+Shift+Z)">↷</button>
-      <button onClick={props.onCopy} title="Copy (Ctrl+C)">Copy</button>
-      <button onClick={props.onPaste} title="Paste (Ctrl+V)">Paste</button>
-      <button data-testid="delete" onClick={props.onDelete} title="Delete (Del)">Delete</button>
       <button data-testid="fit" onClick={props.onFit} title="Show the routine (F); a long one is shown from its top at a readable zoom">Fit</button>
       <button data-testid="layout" onClick={props.onLayout} title="Arrange the routine's nodes top to bottom (L); undo restores them">Layout</button>
       <span className="sep" />
@@ -92,15 +143,26 @@ export function Toolbar(props: {
             </option>
           ))}
       </select>
-      <label title="Plan the next plan-routine while the robot moves">
-        <input type="checkbox" data-testid="preplan" checked={options.preplan} onChange={(e) => props.onOptions({ ...options, preplan: e.target.checked })} /> pre-plan
-      </label>
-      <label title="Time factor of the simulation: 1 real time, 0.5 twice as fast, 0 as fast as possible">
-        ×<input type="number" className="short" min={0} step={0.25} value={options.timeScale} data-testid="time-scale" onChange={(e) => props.onOptions({ ...options, timeScale: Math.max(0, parseFloat(e.target.value) || 0) })} />
-      </label>
-      <label title="Seed of the run's scene (part poses, noise, faults)">
-        seed <input type="number" className="short" min={0} step={1} value={options.seed} data-testid="run-seed" onChange={(e) => props.onOptions({ ...options, seed: Math.max(0, Math.round(parseFloat(e.target.value) || 0)) })} />
-      </label>
+      <select
+        data-testid="run-speed"
+        value={String(options.speed)}
+        onChange={(e) => props.onOptions({ ...options, speed: parseFloat(e.target.value) })}
+        title={`Speed of the simulated robot: ${SPEEDS.find((s) => s.speed === options.speed)?.title ?? `×${options.speed}`}`}
+      >
+        {/* A speed set elsewhere (a run attached to) that the list does not have. */}
+        {!SPEEDS.some((s) => s.speed === options.speed) && <option value={String(options.speed)}>×{options.speed}</option>}
+        {SPEEDS.map((s) => (
+          <option key={s.speed} value={String(s.speed)} title={s.title}>{s.label}</option>
+        ))}
+      </select>
+      <ToolbarGroup label="Options…" title={`Run options: pre-planning ${options.preplan ? "on" : "off"}, seed ${options.seed}`} testid="run-options" inlineFrom={1700}>
+        <label title="Plan the next plan-routine while the robot moves">
+          <input type="checkbox" data-testid="preplan" checked={options.preplan} onChange={(e) => props.onOptions({ ...options, preplan: e.target.checked })} /> pre-plan
+        </label>
+        <label title="Seed of the run's scene (part poses, noise, faults)">
+          seed <input type="number" className="short" min={0} step={1} value={options.seed} data-testid="run-seed" onChange={(e) => props.onOptions({ ...options, seed: Math.max(0, Math.round(parseFloat(e.target.value) || 0)) })} />
+        </label>
+      </ToolbarGroup>
       <button data-testid="run" className="primary" disabled={going} onClick={props.onRun}>▶ Run</button>
       {/* Words, not media glyphs: the fonts of a plain Linux desktop draw ⏵ as an empty box. */}
       <button data-testid="pause" disabled={run.status !== "running"} onClick={() => props.onControl("pause")} title="Pause before the next node">Pause</button>
@@ -108,6 +170,7 @@ export function Toolbar(props: {
       <button data-testid="step" disabled={!going} onClick={() => props.onControl("step")} title="Run one node, then pause">Step</button>
       <button data-testid="stop" disabled={!going || !run.id} onClick={() => props.onControl("stop")}>■ Stop</button>
       <span className={`status status-${run.status}`} data-testid="run-status">{run.status}</span>
+      <button data-testid="replay" className={props.replaying ? "active" : ""} onClick={props.onReplay} title="Replay a recorded run with a time slider, or compare two runs">Replay</button>
       <button data-testid="validate" className={props.validating ? "active" : ""} onClick={props.onValidate} title="Validate the program over many randomised runs (a campaign)">Validate</button>
     </header>
   );

@@ -4,7 +4,8 @@
 // typing in one field, one drag of a card or of the 3D gizmo), and the edits after it with the
 // same group replace the step instead of adding one, until the gesture ends (`end_group`: the
 // field loses focus, the drag stops) or another edit comes.
-import type { EditorRoutine, Json, ProgramDoc } from "../types";
+import { freshId } from "../graph";
+import type { EditorRoutine, Json, ProgramDoc, ProgramEdge, ProgramNode } from "../types";
 
 /** Most undo steps kept. */
 export const HISTORY_LIMIT = 200;
@@ -108,6 +109,8 @@ export function withoutNodes(doc: ProgramDoc, routine: string, ids: string[]): P
   return withRoutine(doc, routine, (r) => {
     r.nodes = r.nodes.filter((n) => !ids.includes(n.id));
     r.edges = r.edges.filter((e) => !ids.includes(e.from) && !ids.includes(e.to));
+    // the groups lose those nodes; a group left with none goes
+    if (r.groups) r.groups = r.groups.map((g) => ({ ...g, nodes: (g.nodes ?? []).filter((n) => !ids.includes(n)) })).filter((g) => g.nodes.length > 0);
   });
 }
 
@@ -122,6 +125,66 @@ export function newRoutine(name: string, kind: "routine" | "plan"): EditorRoutin
     ],
     edges: [{ from: "entry", port: "next", to: "exit" }],
   };
+}
+
+/** The first port of a node that is not an exception port (its "next"). */
+export const mainPort = (ports: { name: string; exception: boolean }[]): string | undefined => ports.find((p) => !p.exception)?.name;
+
+/** Whether node `id` of `r` has no edge in or out: only such a node is spliced onto a wire. */
+export const isLoose = (r: EditorRoutine, id: string) => !r.edges.some((e) => e.from === id || e.to === id);
+
+/**
+ * `doc` with the loose node `id` put onto the wire leaving `from` by `port`: that wire now enters
+ * `id`, and `id`'s `out` port goes where the wire went. `doc` itself when the wire is not there,
+ * the node is not loose, or the wire leaves or enters the node itself.
+ */
+export function withSplice(doc: ProgramDoc, routine: string, id: string, wire: { from: string; port: string }, out: string): ProgramDoc {
+  const r = doc.routines.find((x) => x.name === routine);
+  const edge = r?.edges.find((e) => e.from === wire.from && e.port === wire.port);
+  if (!r || !edge || edge.to === id || edge.from === id || !isLoose(r, id)) return doc;
+  return withRoutine(doc, routine, (rr) => {
+    const e = rr.edges.find((x) => x.from === wire.from && x.port === wire.port)!;
+    const to = e.to;
+    e.to = id;
+    rr.edges.push({ from: id, port: out, to });
+  });
+}
+
+/** `doc` with a wire from `from`'s `port` to `to` (replacing the wire that port had). */
+export function withWire(doc: ProgramDoc, routine: string, from: string, port: string, to: string): ProgramDoc {
+  return withRoutine(doc, routine, (r) => {
+    r.edges = r.edges.filter((e) => !(e.from === from && e.port === port));
+    r.edges.push({ from, port, to });
+  });
+}
+
+/** Some nodes and the edges between them: what copy puts on the clipboard, and a snippet. */
+export interface Piece {
+  nodes: ProgramNode[];
+  edges?: ProgramEdge[];
+}
+
+/** Fresh ids in routine `r` for the nodes of `piece` (old id → new id). */
+export function pieceIds(r: EditorRoutine, piece: Piece): Map<string, string> {
+  const taken = new Set(r.nodes.map((n) => n.id));
+  const map = new Map<string, string>();
+  for (const n of piece.nodes) {
+    const id = freshId(n.type, taken);
+    taken.add(id);
+    map.set(n.id, id);
+  }
+  return map;
+}
+
+/** `doc` with `piece` added to `routine` under the ids `ids`, each node moved by `dx`, `dy`. */
+export function withPiece(doc: ProgramDoc, routine: string, piece: Piece, ids: Map<string, string>, dx: number, dy: number): ProgramDoc {
+  return withRoutine(doc, routine, (r) => {
+    for (const n of piece.nodes) {
+      const pos = n.position ?? [0, 0];
+      r.nodes.push({ ...clone(n), id: ids.get(n.id)!, position: [Math.round(pos[0] + dx), Math.round(pos[1] + dy)] });
+    }
+    for (const e of piece.edges ?? []) if (ids.has(e.from) && ids.has(e.to)) r.edges.push({ ...e, from: ids.get(e.from)!, to: ids.get(e.to)! });
+  });
 }
 
 export { clone };

@@ -1,6 +1,6 @@
 import { describe, expect, it } from "vitest";
 import type { RunInfo } from "../generated/api";
-import { idleRun, runReducer, type RunAction, type RunMessage, type RunState } from "./run";
+import { failureFocus, failureMark, idleRun, runReducer, type RunAction, type RunMessage, type RunState } from "./run";
 
 const apply = (s: RunState, ...actions: RunAction[]) => actions.reduce(runReducer, s);
 let seq = 0;
@@ -32,7 +32,7 @@ describe("runReducer", () => {
 
   it("shows the server's error when the stream lost the run_ended event", () => {
     seq = 0;
-    const err = { code: "E_ROBOT", routine: "main", node: "move", message: "the robot faulted" };
+    const err = { code: "E_ROBOT", routine: "main", node: "move", message: "the robot faulted", inside: null };
     let s = apply(idleRun(), { type: "started", id: "r1" }, { type: "events", events: [entered("move"), { type: "stream_end", run_id: "r1", status: "failed" }] });
     expect(s.status).toBe("failed");
     expect(s.error).toBeNull();
@@ -71,5 +71,20 @@ describe("runReducer", () => {
     seq = 0;
     const s = apply(idleRun(), { type: "started", id: "r1" }, { type: "events", events: [ev({ type: "run_ended", status: "stopped", error: null })] }, { type: "control", status: "running" });
     expect(s.status).toBe("stopped");
+  });
+
+  it("marks a failure inside a plan-routine there, and its invoking node as failed inside", () => {
+    const error = { code: "E_UNHANDLED_EXCEPTION", routine: "main", node: "inv", message: "no plan", inside: { routine: "pick", node: "grasp" } };
+    const run = { status: "failed" as const, error };
+    expect(failureMark(run, "pick", "grasp")).toBe("failed");
+    expect(failureMark(run, "main", "inv")).toBe("failed_inside");
+    expect(failureMark(run, "main", "other")).toBeNull();
+    expect(failureFocus(error)).toEqual({ routine: "pick", node: "grasp" });
+    // a failure at a node itself marks that node only
+    const plain = { status: "failed" as const, error: { ...error, inside: null } };
+    expect(failureMark(plain, "main", "inv")).toBe("failed");
+    expect(failureMark(plain, "pick", "grasp")).toBeNull();
+    expect(failureFocus(plain.error)).toEqual({ routine: "main", node: "inv" });
+    expect(failureMark({ status: "running", error: null }, "main", "inv")).toBeNull();
   });
 });

@@ -1,10 +1,11 @@
 // The run the editor shows: a reducer over the run's event stream and what the server says of it.
-import { assertNever, type RunError, type RunEvent, type RunInfo, type RunPaused, type RunResult, type RunSummary, type ServerMessage } from "../generated/api";
+import { assertNever, type NodePlace, type RunError, type RunEvent, type RunInfo, type RunPaused, type RunResult, type RunSummary, type ServerMessage } from "../generated/api";
 import type { PlanRow } from "../Timeline";
 
 export type RunStatus = "idle" | "starting" | "running" | "paused" | "finished" | "failed" | "stopped" | "aborted";
 export interface LogLine { t: number; level: string; text: string; routine?: string | null; node?: string | null }
-export type RunFailure = Partial<Pick<RunError, "code" | "routine" | "node" | "message">>;
+/** A run's failure: the run result's `error`, and (from `run_ended`) the node inside a plan-routine it failed at. */
+export type RunFailure = Partial<Pick<RunError, "code" | "routine" | "node" | "message">> & { inside?: NodePlace | null };
 
 export interface RunState {
   id: string | null;
@@ -84,6 +85,25 @@ export function mergePlans(rows: PlanRow[], result: RunResult | null | undefined
   return out;
 }
 
+/**
+ * How a failed run marks node `node` of `routine`: `failed` where it failed — for a plan-routine
+ * that could not be planned, the node inside it the planner could not satisfy — and
+ * `failed_inside` on the node that invoked it; null elsewhere (or when the run did not fail).
+ */
+export function failureMark(run: Pick<RunState, "status" | "error">, routine: string, node: string): "failed" | "failed_inside" | null {
+  const e = run.error;
+  if (run.status !== "failed" || !e?.node) return null;
+  const at = e.routine === routine && e.node === node;
+  if (e.inside) {
+    if (e.inside.routine === routine && e.inside.node === node) return "failed";
+    return at ? "failed_inside" : null;
+  }
+  return at ? "failed" : null;
+}
+
+/** The routine and node a failure is best shown at (inside the plan-routine when it is known there). */
+export const failureFocus = (e: RunFailure | null | undefined) => (e?.inside ? e.inside : e?.node ? { routine: e.routine ?? null, node: e.node } : null);
+
 const failedAt = (e: RunFailure | null) => (e?.node ? { routine: String(e.routine), node: String(e.node) } : null);
 
 /** The run state after one message of the run's event stream (an event seen before is skipped). */
@@ -161,7 +181,7 @@ export function reduceEvent(s: RunState, ev: RunMessage): RunState {
       break;
     case "run_ended":
       n.status = statusOf(ev.status, "failed");
-      n.error = (ev.error as RunFailure | null) ?? s.error;
+      n.error = ev.error ? { ...(ev.error as RunFailure), inside: ev.inside ?? null } : s.error;
       n.active = n.status === "failed" ? failedAt(n.error) : null;
       n.paused = null;
       n.preplan = null;
