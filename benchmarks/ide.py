@@ -224,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
         span_s = ((stream["last"] or 0) - (stream["first"] or 0)) / 1000
         figures["bin_picking"] = {
             "status": status, "scene": "bin_parts", "speed": 1, "wall_s": round(wall, 1),
-            "picked": (result.get("counts") or {}).get("picked"),
+            "picked": (result.get("objects") or {}).get("picked"),
             "run_to_highlight_ms": bin_first, "run_to_first_event_ms": bin_arrived,
             "events": stream["events"], "stream_s": round(span_s, 1),
             "events_per_s": stream["events"] / span_s if span_s > 0 else None,
