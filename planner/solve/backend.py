@@ -105,6 +105,11 @@ class MotionBackend(Protocol):
         """Names of what ``q`` collides with, for the failure counts."""
         ...
 
+    def blocking_pairs(self, world: Any, q: Any, exclude: Any = ()) -> list[Blocking]:
+        """The colliding pairs at ``q`` (closest first), leaving out the objects ``exclude``:
+        what a failure shows in 3D."""
+        ...
+
     def motion(self, world: Any, q0: Any, goal: Any, cfg: Any, tool: int, *, seed: int,
                linear: bool, start_world: Any = None, end_remove: Any = (),
                end_ignore: Any = None, contact_distance: float = 0.1, end_world: Any = None
@@ -368,6 +373,10 @@ class RealBackend:
         """Names of what a configuration collides with (obstacles, objects, or ``self``),
         leaving out the objects ``exclude``."""
         return sorted(set(_obstacles_at(world, q)) - set(exclude)) or ["unknown"]
+
+    def blocking_pairs(self, world, q, exclude=()) -> list[Blocking]:
+        """The colliding pairs at ``q`` (closest first), leaving out the objects ``exclude``."""
+        return [b for b in world.blocking(q) if b.body not in exclude and b.other not in exclude]
 
     def linear_cfg(self, cfg):
         """The config of a straight line at the same speed (approach of a pick)."""

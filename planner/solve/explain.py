@@ -54,7 +54,9 @@ def explain(logs: list[ActionLog], stop: str | None, stats: dict, backend: Motio
         for n in backend.blocking_names(world, q, exclude):
             g.add(f"collision:{n}")
         if collision is None:
-            collision = _collision(world, q, exclude)
+            pairs = backend.blocking_pairs(world, q, exclude)
+            collision = {"joints": [float(x) for x in q],
+                         "pairs": [{"body": b.body, "other": b.other} for b in pairs[:6]]}
     g.blocked = []
     constraint = g.constraint or _dominant(g.counts)
     return Failure(g.action.label, g.action.kind, constraint, dict(g.counts),
@@ -62,16 +64,6 @@ def explain(logs: list[ActionLog], stop: str | None, stats: dict, backend: Motio
                    f"{_hint(g, constraint)}",
                    collision if constraint == "collision" else None)
 
-
-def _collision(world, q, exclude) -> dict | None:
-    """The first blocked target's configuration and its colliding pairs, as JSON (None when
-    the world cannot say which pairs collide)."""
-    blocking = getattr(world, "blocking", None)
-    if blocking is None:
-        return None
-    pairs = [b for b in blocking(q) if b.other not in exclude and b.body not in exclude]
-    return {"joints": [float(x) for x in q],
-            "pairs": [{"body": b.body, "other": b.other} for b in pairs[:6]]}
 
 
 _CONSTRAINT_KEYS = (("out_of_reach", "reachability"), ("in_collision", "collision"),

@@ -322,7 +322,8 @@ def test_teach_and_two_gizmo_drags_are_three_undo_steps(page, server):
         timeout=LONG)
     select_node(page, "go", "param-target-x")
     assert page.input_value("[data-testid=param-target-x]") == "400"
-    tcp = server.api("GET", "api/scene/joints?cell=ur5_bin")["tcp_pose"]
+    # Teach takes the robot as the server has it (no run goes: home), not the 3D view's picture
+    tcp = server.api("GET", "api/scene/teach?cell=ur5_bin")["tcp_pose"]
     taught = str(round(tcp["position"][0] * 1000, 1)).removesuffix(".0")
     # The taught pose is selected in the 3D view (its gizmo) once the page has told the scene.
     with page.expect_response(lambda r: "api/scene/select" in r.url and r.ok, timeout=LONG):

@@ -24,6 +24,7 @@ from planner.actions import (
     RelativeMove,
     Select,
 )
+from planner.collision import Blocking
 from planner.geometry import Pose, rot_x
 from planner.solve import MotionOutcome, Planner, PlanState, SearchLimits
 from planner.timing import time_parameterize
@@ -167,6 +168,10 @@ class Backend:
 
     def blocking_names(self, world, q, exclude=()):
         return sorted(set(world.blocking(q)) - set(exclude)) or ["unknown"]
+
+    def blocking_pairs(self, world, q, exclude=()):
+        return [Blocking("robot", n) for n in self.blocking_names(world, q, exclude)
+                if n != "unknown"]
 
     def motion(self, world, q0, goal, cfg, tool, *, seed, linear, start_world=None,
                end_remove=(), end_ignore=None, contact_distance=0.05, end_world=None):
