@@ -134,10 +134,13 @@ def wait_ended(page, url: str, timeout_ms: int) -> str:
 
 
 def open_program(page, url: str, program: str, view3d: bool) -> None:
+    """Open ``program`` in the IDE at ``url`` and wait until it is compiled, its scenes known
+    and (with ``view3d``) the 3D view connected (also used by ``scripts/screenshots.py``)."""
     page.goto(f"{url}/?program={program}&view3d={'1' if view3d else '0'}")
     page.wait_for_function(
         "n => document.querySelector('[data-testid=program-name]')?.value === n", arg=program)
     page.wait_for_selector("[data-testid=node-entry]")
+    page.wait_for_selector("[data-testid=scene-select][data-loaded='1']")
     page.wait_for_function(
         "() => document.querySelector('[data-testid=compile-state]').textContent === 'ok'",
         timeout=120_000)

@@ -78,19 +78,10 @@ class Shooter:
 
     # ------------------------------------------------------------------ helpers
     def open(self, program: str, view3d: bool) -> None:
-        page = self.page
-        page.goto(f"{self.url}/?program={program}&view3d={'1' if view3d else '0'}")
-        page.wait_for_function(
-            "n => document.querySelector('[data-testid=program-name]')?.value === n", arg=program)
-        page.wait_for_selector("[data-testid=node-entry]")
-        page.wait_for_selector("[data-testid=scene-select][data-loaded='1']")
-        page.wait_for_function(
-            "() => document.querySelector('[data-testid=compile-state]').textContent === 'ok'",
-            timeout=120_000)
+        from benchmarks.ide import open_program
+
+        open_program(self.page, self.url, program, view3d)
         if view3d:
-            page.wait_for_function(
-                "() => !document.querySelector('.viewer-head').textContent.includes('connecting')",
-                timeout=120_000)
             self.settle_3d()
 
     def settle_3d(self, ms: int = 3000) -> None:
