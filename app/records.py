@@ -157,7 +157,9 @@ class RunRecord(BaseModel):
     digest: str | None = Field(None, description=(
         "Digest of the program document (sha256 of its canonical JSON, 16 hex digits)."))
     cell: str | None = Field(None, description="Cell of the program.")
-    scene: str | None = Field(None, description="Scene simulated (None: the cell's default).")
+    scene: str | None = Field(None, description=(
+        "Scene simulated: the one the run request named, else the cell's default scene (None: "
+        "no scene serves the cell)."))
     seed: int | None = Field(None, description="Seed of the simulation.")
     options: RecordOptions = Field(RecordOptions(), description="Run options.")
     faults: list[FaultSpec] = Field([], description="Faults injected.")

@@ -7,14 +7,17 @@ workspace and opens the IDE in headless Debian Chromium (Playwright, as ``tests/
 * **Run → first highlight**: from the click on *Run* (the real mouse) to the first card drawn
   as running, in the page's own clock (``performance.now``); the counter sample, median of
   several runs, and the first run of bin picking;
-* **streaming**: ``bin_picking`` on ``bin_parts`` (twenty parts) at ×1 (real time) with the 3D
-  view shown: run events received per second over the run's WebSocket, and the intervals of
-  ``requestAnimationFrame`` in the IDE's page (median, 95th percentile, longest) while it
-  streams;
+* **streaming**: ``bin_picking`` on ``bin_parts`` (twenty parts) at ×1 (real time), once with
+  the 3D view shown and once without it: run events received per second over the run's
+  WebSocket, and the intervals of ``requestAnimationFrame`` in the IDE's page (median, 95th
+  percentile, longest) while it streams;
 * **bundle**: the main chunk and the layout engine's (ELK) chunk of ``web/dist``, raw and
   gzipped, and whether the page loads ELK before *Layout* is used.
 
     .venv/bin/python benchmarks/ide.py [--quick] [--json]
+
+Run from another checkout (copied into its ``benchmarks/``), it measures that version of the
+IDE: an older run list (a bare list) and an IDE without the speed control are read as such.
 
 WebGL is SwiftShader (software) in this browser, so the frame times are those of a machine
 without a GPU: an upper bound of what a desktop shows. The robot's overrun slack is raised as
@@ -124,9 +127,7 @@ def wait_ended(page, url: str, timeout_ms: int) -> str:
         "() => ['finished', 'failed', 'stopped', 'aborted'].includes("
         "document.querySelector('[data-testid=run-status]').textContent)", timeout=timeout_ms)
     deadline = time.monotonic() + 60
-    while any(r["status"] in ("starting", "running", "paused")
-              for r in json.loads(urllib.request.urlopen(f"{url}/api/runs", timeout=30).read())[
-                  "runs"]):
+    while any(r["status"] in ("starting", "running", "paused") for r in _runs(url)):
         if time.monotonic() > deadline:
             raise SystemExit("the server still lists the run as going a minute after its end")
         time.sleep(0.1)
@@ -162,6 +163,54 @@ def first_highlight_ms(page) -> tuple[float, float]:
     return hl["active"] - hl["click"], (entered - hl["click"]) if entered else float("nan")
 
 
+def _runs(url: str) -> list[dict]:
+    """The server's run list (a page of it, or the bare list older servers answer)."""
+    got = json.loads(urllib.request.urlopen(f"{url}/api/runs", timeout=30).read())
+    return got["runs"] if isinstance(got, dict) else got
+
+
+def _speed_one(page) -> None:
+    """Set the Run control to ×1 (real time); an IDE without the control ran at ×1."""
+    if page.locator("[data-testid=run-speed]").count():
+        page.select_option("[data-testid=run-speed]", "1")
+
+
+def stream(browser, url: str, view3d: bool) -> dict:
+    """Run bin picking on ``bin_parts`` at ×1 in a new page: its first highlight, the events
+    received and the page's frame intervals while it streams."""
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.set_default_timeout(60_000)
+    page.add_init_script(_COUNT_EVENTS)
+    open_program(page, url, "bin_picking", view3d=view3d)
+    _speed_one(page)
+    if page.locator("[data-testid=scene-select] option[value=bin_parts]").count():
+        page.select_option("[data-testid=scene-select]", "bin_parts")
+    page.evaluate("() => { window.__frames = []; window.__recording = true; }")
+    t0 = time.monotonic()
+    first, arrived = first_highlight_ms(page)
+    status = wait_ended(page, url, 1_800_000)
+    wall = time.monotonic() - t0
+    page.evaluate("() => { window.__recording = false; }")
+    frames = page.evaluate("() => window.__frames")
+    got = page.evaluate("() => window.__stream")
+    info = max((r for r in _runs(url) if r["program"] == "bin_picking"),
+               key=lambda r: r.get("started_at") or 0)  # the run just ended
+    result = json.loads(page.evaluate(
+        f"() => fetch('api/runs/{info['run_id']}').then(r => r.text())")).get("result") or {}
+    page.close()
+    span_s = ((got["last"] or 0) - (got["first"] or 0)) / 1000
+    return {
+        "status": status, "scene": "bin_parts", "speed": 1, "view3d": view3d,
+        "wall_s": round(wall, 1), "picked": (result.get("objects") or {}).get("picked"),
+        "run_to_highlight_ms": first, "run_to_first_event_ms": arrived,
+        "events": got["events"], "stream_s": round(span_s, 1),
+        "events_per_s": got["events"] / span_s if span_s > 0 else None,
+        "frames": len(frames),
+        "frame_ms": {"median": statistics.median(frames), "p95": percentile(frames, 0.95),
+                     "max": max(frames)} if frames else None,
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="fewer repetitions")
@@ -190,7 +239,7 @@ def main(argv: list[str] | None = None) -> int:
             # editor's own path; a loop without one ends before any card is drawn running)
             _put(url, counter_program("counter"))
             open_program(page, url, "counter", view3d=False)
-            page.select_option("[data-testid=run-speed]", "1")
+            _speed_one(page)
             shown, got = first_highlight_ms(page)
             times.append(shown)
             arrived.append(got)
@@ -203,38 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="kilobot-bench-ide-") as ws, \
             served(Path(ws)) as (_, url), sync_playwright() as p:
         browser = p.chromium.launch(executable_path=CHROMIUM, args=FLAGS, headless=True)
-        page = browser.new_page(viewport={"width": 1280, "height": 800})
-        page.set_default_timeout(60_000)
-        page.add_init_script(_COUNT_EVENTS)
-        # Bin picking at real time with the 3D view: its first highlight, then the stream.
-        open_program(page, url, "bin_picking", view3d=True)
-        page.select_option("[data-testid=run-speed]", "1")
-        if page.locator("[data-testid=scene-select] option[value=bin_parts]").count():
-            page.select_option("[data-testid=scene-select]", "bin_parts")
-        page.evaluate("() => { window.__frames = []; window.__recording = true; }")
-        t0 = time.monotonic()
-        bin_first, bin_arrived = first_highlight_ms(page)
-        status = wait_ended(page, url, 1_800_000)
-        wall = time.monotonic() - t0
-        page.evaluate("() => { window.__recording = false; }")
-        frames = page.evaluate("() => window.__frames")
-        stream = page.evaluate("() => window.__stream")
-        info = [r for r in json.loads(page.evaluate(
-            "() => fetch('api/runs').then(r => r.text())"))["runs"]
-            if r["program"] == "bin_picking"][0]
-        result = json.loads(page.evaluate(
-            f"() => fetch('api/runs/{info['run_id']}').then(r => r.text())")).get("result") or {}
-        span_s = ((stream["last"] or 0) - (stream["first"] or 0)) / 1000
-        figures["bin_picking"] = {
-            "status": status, "scene": "bin_parts", "speed": 1, "wall_s": round(wall, 1),
-            "picked": (result.get("objects") or {}).get("picked"),
-            "run_to_highlight_ms": bin_first, "run_to_first_event_ms": bin_arrived,
-            "events": stream["events"], "stream_s": round(span_s, 1),
-            "events_per_s": stream["events"] / span_s if span_s > 0 else None,
-            "frames": len(frames),
-            "frame_ms": {"median": statistics.median(frames), "p95": percentile(frames, 0.95),
-                         "max": max(frames)} if frames else None,
-        }
+        # Bin picking at real time, with the 3D view and then without it (the editor's own
+        # cost: in this browser the 3D view's software WebGL shares the page's main thread).
+        for key, view3d in (("bin_picking", True), ("bin_picking_no_3d", False)):
+            figures[key] = stream(browser, url, view3d)
         browser.close()
 
     if args.json:
@@ -251,16 +272,18 @@ def main(argv: list[str] | None = None) -> int:
     print(f"Run → first highlighted node ({h['program']}, {h['runs']} runs, no 3D view): median "
           f"{h['median']:.0f} ms (min {h['min']:.0f}, max {h['max']:.0f}); its node_entered "
           f"event arrived after {h['event_arrived_median']:.0f} ms")
-    s = figures["bin_picking"]
-    print(f"bin_picking ×1, 3D view on: {s['status']}, {s['picked']} picked in {s['wall_s']} s; "
-          f"Run → first highlight {s['run_to_highlight_ms']:.0f} ms (first node_entered "
-          f"received after {s['run_to_first_event_ms']:.0f} ms)")
-    rate = f"{s['events_per_s']:.1f}" if s["events_per_s"] else "n/a"
-    print(f"  events received: {s['events']} in {s['stream_s']} s = {rate} events/s")
-    if s["frame_ms"]:
-        f = s["frame_ms"]
-        print(f"  frame time (requestAnimationFrame, {s['frames']} frames): median "
-              f"{f['median']:.1f} ms, p95 {f['p95']:.1f} ms, longest {f['max']:.0f} ms")
+    for key in ("bin_picking", "bin_picking_no_3d"):
+        s = figures[key]
+        print(f"bin_picking ×1, 3D view {'on' if s['view3d'] else 'off'}: {s['status']}, "
+              f"{s['picked']} picked in {s['wall_s']} s; Run → first highlight "
+              f"{s['run_to_highlight_ms']:.0f} ms (first node_entered received after "
+              f"{s['run_to_first_event_ms']:.0f} ms)")
+        rate = f"{s['events_per_s']:.1f}" if s["events_per_s"] else "n/a"
+        print(f"  events received: {s['events']} in {s['stream_s']} s = {rate} events/s")
+        if s["frame_ms"]:
+            f = s["frame_ms"]
+            print(f"  frame time (requestAnimationFrame, {s['frames']} frames): median "
+                  f"{f['median']:.1f} ms, p95 {f['p95']:.1f} ms, longest {f['max']:.0f} ms")
     return 0
 
 

@@ -311,6 +311,7 @@ class RunManager:
         except ImportError as e:
             raise HTTPException(503, f"the runner is not available: {e}") from None
         from app.routers.deps import plain_name
+        from app.sim.scene import default_scene
 
         scene = None
         if req.scene is not None:
@@ -327,6 +328,10 @@ class RunManager:
                                 diagnostics=[d.model_dump() for d in result.diagnostics])
             if scene is not None:
                 await asyncio.to_thread(self._check_scene_serves, scene, result.program.cell)
+            else:  # the cell's default, resolved here so the run list and record name it
+                scene = await asyncio.to_thread(default_scene, result.program.cell,
+                                                self.workspace)
+            scene_name = scene.name if scene is not None else None
             scale = req.wall_scale()
             try:
                 run = Run(result.program, scene=scene, seed=req.seed,
@@ -338,11 +343,11 @@ class RunManager:
                 raise api_error(422, str(e), code="bad_fault", where="body.faults") from None
             rid = run.id
             m = ManagedRun(run_id=str(rid), program=str(program.get("name", "program")),
-                           scene=req.scene, run=run, cell=cell, log=self._new_log(str(rid)),
+                           scene=scene_name, run=run, cell=cell, log=self._new_log(str(rid)),
                            speed=0.0 if scale == 0 else 1.0 / scale, started_at=time.time())
             m.record = records.RecordBuilder(
                 run_id=m.run_id, program_name=m.program, program=program, revision=revision,
-                cell=cell, scene=req.scene, seed=req.seed,
+                cell=cell, scene=scene_name, seed=req.seed,
                 options=records.RecordOptions(speed=m.speed, preplan=req.preplan,
                                               max_steps=req.max_steps,
                                               breakpoints=req.breakpoints),

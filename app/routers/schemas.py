@@ -351,8 +351,9 @@ class RunSummary(BaseModel):
                          "`aborted` (the server stopped while the run was going).")
     program: str = Field(..., description="Name of the program being run.")
     cell: str | None = Field(None, description="Cell the program names.")
-    scene: str | None = Field(None, description="Scene simulated, as the request named it "
-                                                "(None: the cell's default scene).")
+    scene: str | None = Field(None, description="Scene simulated: the one the request named, "
+                                                "else the cell's default scene (None: no scene "
+                                                "serves the cell).")
     speed: float | None = Field(
         None, description="Speed of simulated time (1 real time, 0 as fast as possible); "
                           "None for runs of an older server.")

@@ -126,12 +126,15 @@ def test_the_record_survives_a_restart_and_names_the_stored_revision(tmp_path):
     # A new server over the same workspace: the records are there, unchanged.
     with make_client(tmp_path) as client:
         after = {rid: record_of(client, rid) for rid in rids}
-        listed = {r["run_id"] for r in client.get("/api/runs").json()["runs"]}
-    assert after == before and set(rids) <= listed
+        listed = {r["run_id"]: r["scene"] for r in client.get("/api/runs").json()["runs"]}
+    assert after == before and set(rids) <= listed.keys()
     a, b, c = (after[rid] for rid in rids)
     assert a["revision"] == b["revision"] == revision  # stored, or posted unchanged
     assert c["revision"] is None and c["digest"] != a["digest"] == b["digest"]
     assert c["faults"] == [{"node": "wait", "kind": "error", "times": 1}]
+    # A run that named no scene names the cell's default, in its record and in the run list.
+    assert {r["scene"] for r in (a, b, c)} == {"bin_parts"}
+    assert {listed[rid] for rid in rids} == {"bin_parts"}
     assert [e["node"] for e in a["events"] if e["type"] == "node_entered"][-2:] == ["log", "end"]
     assert a["result"]["variables"]["i"] == 4
 

@@ -54,6 +54,27 @@ def test_save_a_selection_as_a_snippet_and_insert_it_elsewhere(page, server):
             ("branch_1", "true", "increase_counter_1")} <= edges
     assert next(n for n in r["nodes"] if n["id"] == "branch_1")["params"] == {"condition": "i < 4"}
 
+    # delete it from the palette: the browser asks first; cancelled, it stays
+    asked: list[str] = []
+
+    def answer(accept: bool):
+        def on_dialog(d):
+            asked.append(d.message)
+            d.accept() if accept else d.dismiss()
+        return on_dialog
+
+    page.once("dialog", answer(False))
+    page.click("[data-testid=snippet-delete-count_loop]")
+    assert asked == ["Delete the snippet count_loop?"]
+    assert [s["name"] for s in server.api("GET", "api/snippets")["snippets"]] == ["count_loop"]
+    assert page.locator("[data-testid=snippet-count_loop]").count() == 1
+    page.once("dialog", answer(True))
+    page.click("[data-testid=snippet-delete-count_loop]")
+    page.wait_for_selector("[data-testid=snippet-count_loop]", state="detached", timeout=LONG)
+    assert len(asked) == 2 and server.api("GET", "api/snippets")["snippets"] == []
+    # the program it went into keeps its nodes
+    assert page.locator("[data-testid=node-wait_1]").count() == 1
+
 
 def _offset(page, fx: float, fy: float) -> dict:
     x, y = empty_point(page, fx, fy)

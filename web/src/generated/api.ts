@@ -1097,7 +1097,7 @@ export interface RunInfo {
   program: string;
   /** Cell the program names. */
   cell: string | null;
-  /** Scene simulated, as the request named it (None: the cell's default scene). */
+  /** Scene simulated: the one the request named, else the cell's default scene (None: no scene serves the cell). */
   scene: string | null;
   /** Speed of simulated time (1 real time, 0 as fast as possible); None for runs of an older server. */
   speed: number | null;
@@ -1174,7 +1174,7 @@ export interface RunRecord {
   digest: string | null;
   /** Cell of the program. */
   cell: string | null;
-  /** Scene simulated (None: the cell's default). */
+  /** Scene simulated: the one the run request named, else the cell's default scene (None: no scene serves the cell). */
   scene: string | null;
   /** Seed of the simulation. */
   seed: number | null;
@@ -1289,7 +1289,7 @@ export interface RunSummary {
   program: string;
   /** Cell the program names. */
   cell: string | null;
-  /** Scene simulated, as the request named it (None: the cell's default scene). */
+  /** Scene simulated: the one the request named, else the cell's default scene (None: no scene serves the cell). */
   scene: string | null;
   /** Speed of simulated time (1 real time, 0 as fast as possible); None for runs of an older server. */
   speed: number | null;
