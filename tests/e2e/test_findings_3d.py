@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from tests.e2e.test_ide import LONG, open_ide, select_node, wait_compiled
 from tests.e2e.test_ide_editing import put, stop_going_runs, wait_status
@@ -168,6 +169,45 @@ def test_teach_reads_the_robot_now_and_an_object_target_takes_the_objects_pose(p
     for k in ("roll", "pitch"):
         assert abs(float(page.input_value(f"[data-testid=param-target-{k}]"))) < 1
     assert "grasp 'top'" in page.inner_text("[data-testid=message]")
+
+
+def test_each_object_type_row_is_taught_as_its_own_object_and_checked_for_reach(page, server):
+    stop_going_runs(server)
+    rows = {"part_a": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]},
+            "part_b": {"position": [0.1, 0.5, 0.2], "orientation": [1, 0, 0, 0]}}
+    prog = program("teach_types", [
+        {"id": "put", "type": "MoveToObjectPose", "position": [0, 120], "params": {
+            "target": rows}},
+        {"id": "end", "type": "RoutineExit", "position": [0, 240]}],
+        chain("entry", "put", "end"))
+    put(server, "teach_types", prog)
+    open_ide(page, server, "teach_types")
+    wait_compiled(page)
+    select_node(page, "put", "param-target-1-teach")
+    at_home = tcp_of(HOME)
+    # Each row is its type's object under the cup at home: part_b's centre 2 cm below the TCP,
+    # part_a's 1.5 cm (the centres of their top faces, where their grasps are).
+    for i, kind in enumerate(("part_a", "part_b")):
+        assert f"the {kind} under the tool" in page.inner_text(f"[data-testid=param-target-{i}-teach]")
+    page.click("[data-testid=param-target-1-teach]")
+    page.wait_for_function("v => document.querySelector('[data-testid=param-target-1-z]').value "
+                           "=== v", arg=mm(at_home[2, 3] - 0.02), timeout=LONG)
+    assert "part_b" in page.inner_text("[data-testid=message]")
+    assert page.input_value("[data-testid=param-target-0-z]") == mm(0.2)  # the other row kept
+    page.click("[data-testid=param-target-0-teach]")
+    page.wait_for_function("v => document.querySelector('[data-testid=param-target-0-z]').value "
+                           "=== v", arg=mm(at_home[2, 3] - 0.015), timeout=LONG)
+    # Each row says whether the robot reaches it (an object taught from home is reached).
+    for i in (0, 1):
+        page.wait_for_selector(f"[data-testid=param-target-{i}-reach][data-reachable='1']",
+                               timeout=LONG)
+    page.keyboard.press("Control+s")
+    page.wait_for_selector("[data-testid=revision][data-dirty='0']", timeout=LONG)
+    saved = server.api("GET", "api/programs/teach_types")["program"]["routines"][0]["nodes"]
+    target = next(n for n in saved if n["id"] == "put")["params"]["target"]
+    assert set(target) == {"part_a", "part_b"}
+    assert target["part_b"]["position"][2] == pytest.approx(at_home[2, 3] - 0.02, abs=1e-3)
+    assert target["part_a"]["position"][2] == pytest.approx(at_home[2, 3] - 0.015, abs=1e-3)
 
 
 def open_3d(page, server, name: str):

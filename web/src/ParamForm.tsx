@@ -249,12 +249,16 @@ export function PoseField(props: { value: Json | undefined; onChange: (v: Json) 
 type PoseMap = Record<string, Json>;
 const DEFAULT_POSE: Json = { position: [0, 0, 0], orientation: [1, 0, 0, 0] };
 
-/** A map object type → pose: one row per type (its name, then the pose), types added or removed. */
-function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; testid: string; types?: string[]; frames?: string[] }) {
+/** A map object type → pose: one row per type (its name, then the pose, taught and checked for
+ * reach as that type's), types added or removed. */
+function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; testid: string; path: string[]; ctx: Ctx; object: boolean }) {
+  const { ctx } = props;
+  const types = ctx.choices?.object_types;
+  const frames = ctx.choices?.frames;
   const entries = Object.entries(props.value);
   const set = (rows: [string, Json][]) => props.onChange(Object.fromEntries(rows) as Json);
   const listId = `${props.testid}-types`;
-  const unused = (props.types ?? []).find((t) => !(t in props.value));
+  const unused = (types ?? []).find((t) => !(t in props.value));
   return (
     <div className="pose-map" data-testid={`${props.testid}-map`}>
       {entries.map(([k, v], i) => (
@@ -274,7 +278,15 @@ function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; test
               ✕
             </button>
           </div>
-          <PoseField value={v} frames={props.frames} testid={`${props.testid}-${i}`} onChange={(p) => set(entries.map(([kk, vv], j) => [kk, j === i ? p : vv]))} />
+          <PoseField value={v} frames={frames} testid={`${props.testid}-${i}`} onChange={(p) => set(entries.map(([kk, vv], j) => [kk, j === i ? p : vv]))} />
+          {ctx.reach && <ReachBadge path={[...props.path, k]} value={v} ask={ctx.reach} testid={`${props.testid}-${i}`} />}
+          {ctx.onTeach && (
+            <div className="row">
+              <button data-testid={`${props.testid}-${i}-teach`} onClick={() => ctx.onTeach?.("pose", [...props.path, k])}>
+                {props.object ? `Teach (the ${k} under the tool)` : "Teach (robot's TCP)"}
+              </button>
+            </div>
+          )}
         </div>
       ))}
       <div className="row">
@@ -288,9 +300,9 @@ function PoseMapField(props: { value: PoseMap; onChange: (v: Json) => void; test
           one pose for all
         </button>
       </div>
-      {props.types && (
+      {types && (
         <datalist id={listId}>
-          {props.types.map((t) => (
+          {types.map((t) => (
             <option key={t} value={t} />
           ))}
         </datalist>
@@ -337,7 +349,7 @@ function Field(props: { name: string; schema: JsonSchema; value: Json | undefine
   const poseValue = value === undefined || value === null || (typeof value === "object" && !Array.isArray(value) && "position" in value);
   const poseMap = !!schema["x-alternatives"] && !poseValue && typeof value === "object" && !Array.isArray(value);
   if (isPoseSchema(schema, ctx.root) && poseMap) {
-    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} types={ctx.choices?.object_types} frames={ctx.choices?.frames} />;
+    input = <PoseMapField value={value as PoseMap} onChange={props.onChange} testid={testid} path={path} ctx={ctx} object={hintOf(props.schema).pose === "object"} />;
   } else if (isPoseSchema(schema, ctx.root) && (poseValue || !schema["x-alternatives"])) {
     input = (
       <>
