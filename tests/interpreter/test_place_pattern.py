@@ -218,6 +218,35 @@ def test_a_loop_of_picks_fills_distinct_slots_without_a_counter(pool, preplan):
         assert not any(p["preplanned"] for p in plans)
 
 
+def test_another_arm_tool_and_part_fill_a_grid_on_its_table(pool):
+    """The pattern holds for any cell: a Panda (7 joints, numeric IK) with its parallel-jaw
+    hand takes pegs (cylinders) from its tray and stands them in a 2 × 2 grid on the table,
+    given in the table's frame (origin on its top face)."""
+    grid = {"name": "grid", "origin": {"position": [0.0, 0.25, 0.02], "orientation": [1, 0, 0, 0],
+                                       "frame": "table"},
+            "rows": 2, "columns": 2, "pitch_x": 0.08, "pitch_y": 0.08}
+    prog = program(grid, 3)
+    prog["cell"] = "panda_table"
+    base = load_scene("tray_pegs")
+    spawn = base.spawns[0]
+    objs = [c.model_copy(update={"count": 3}) for c in spawn.objects]
+    scene = base.model_copy(update={"spawns": [spawn.model_copy(update={"objects": objs})]})
+    result, the_run = run(prog, pool, preplan=True, scene=scene)
+    assert result["status"] == "finished", result["error"]
+    assert result["objects"] == {"picked": 3, "placed": 3}
+    state = result["variables"]["grid_state"]
+    assert [(t["row"], t["column"]) for t in state["taken"]] == [(1, 1), (1, 2), (2, 1)]
+    assert state["free"] == 1
+    T_table = load_cell("panda_table").frames()["table"].matrix()
+    placed = {o["id"]: o for o in the_run.world.snapshot()["objects"] if o["placed"]}
+    for t in state["taken"]:
+        (oid,) = t["objects"]
+        p = np.asarray(placed[oid]["pose"]["position"])
+        assert np.linalg.norm(p[:2] - np.asarray(t["pose"]["position"][:2])) < 0.01, (oid, p)
+        on_table = np.linalg.inv(T_table) @ np.append(p, 1.0)
+        assert on_table[2] == pytest.approx(0.02 + 0.03, abs=0.005)  # standing on the table top
+
+
 def test_a_full_pattern_fails_naming_the_node_and_the_pattern(pool):
     small = {**TRAY, "rows": 1, "columns": 2}
     result, _ = run(program(small, 3), pool, preplan=True, scene=few_parts(2, 2))
