@@ -5,7 +5,8 @@ file opened there): at each moment it sends what the 3D view draws — the robot
 the perceived, held and placed objects, the current plan's movements — as a
 :class:`app.records.ReplayFrame`. The scene shows it the way it shows a live run, as the
 events of a run named ``replay:<run_id>`` (:meth:`app.scene3d.Scene3D.on_event`); a run
-started later takes the view back.
+started later takes the view back. While a run goes, the view is that run's: a replay frame
+is refused (409), so nobody watching the live run is shown a recorded robot instead.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from typing import Any
 from fastapi import APIRouter
 
 from app.records import ReplayFrame
-from app.routers.deps import Scene, api_error, plain_name
+from app.routers.deps import Runs, Scene, api_error, plain_name
 from app.routers.schemas import ErrorResponse
 
 router = APIRouter(prefix="/api/replay", tags=["replay"])
@@ -50,14 +51,25 @@ def show_frame(scene: Any, frame: ReplayFrame) -> None:
 
 
 @router.post("/frame", summary="Show a recorded run's moment in the 3D view",
-             responses={503: {"model": ErrorResponse, "description": "the 3D view is off"}})
-async def replay_frame(frame: ReplayFrame, scene: Scene) -> dict[str, Any]:
+             responses={409: {"model": ErrorResponse,
+                              "description": "a run goes: the 3D view is that run's"},
+                        503: {"model": ErrorResponse, "description": "the 3D view is off"}})
+async def replay_frame(frame: ReplayFrame, scene: Scene, runs: Runs) -> dict[str, Any]:
     """The 3D view shows the robot at `positions`, the objects of `variables` and the tool
-    paths of `trajectories` (a replay's moment `t`), and answers once they are drawn."""
+    paths of `trajectories` (a replay's moment `t`), and answers once they are drawn.
+    Refused while a run goes (the view shows that run)."""
+    from app.teach import going_run
+
     plain_name(frame.cell, "cell")
     if scene is None:
         raise api_error(503, "the 3D view is switched off on this server (kilobot serve "
                              "--no-3d): a replay shows the canvas, variables and timeline "
                              "only", code="no_3d_view")
+    live = going_run(runs)
+    if live is not None:
+        raise api_error(409, f"the 3D view shows run {live.run_id} ({live.program}, going on "
+                             f"cell {live.cell}): a replay shows the canvas, variables and "
+                             "timeline only until it ends", code="view_in_use",
+                        run_id=live.run_id)
     await asyncio.to_thread(show_frame, scene, frame)
     return {"run_id": frame.run_id, "t": frame.t, "shown": True}

@@ -17,6 +17,7 @@ from app.routers.schemas import ErrorResponse
 from tests.apiclient import make_client
 from tests.app.test_api_runs import program as counter_program
 from tests.app.test_api_runs import wait_end
+from tests.wait_helpers import until_sync
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -240,6 +241,32 @@ def test_a_recorded_moment_is_shown_in_the_3d_view(tmp_path):
     with make_client(tmp_path / "no3d") as client:
         r = client.post("/api/replay/frame", json=frame)
         assert r.status_code == 503 and r.json()["detail"]["code"] == "no_3d_view"
+
+
+def test_a_replay_leaves_the_3d_view_to_a_going_run(tmp_path):
+    """While a run goes, the 3D view is that run's: a replay moment is refused, naming it,
+    and the view goes on following the run; once it has ended, the replay is shown."""
+    frame = {"run_id": "old", "cell": "ur5_bin", "t": 0.5, "positions": [0.0] * 6,
+             "variables": {}, "trajectories": []}
+    with make_client(tmp_path, scene3d=True) as client:
+        r = client.post("/api/runs", json={"program": counter_program(wait_s=600, loops=1),
+                                           "speed": 1})
+        assert r.status_code == 201, r.text
+        rid = r.json()["run_id"]
+        until_sync(lambda: client.get(f"/api/runs/{rid}").json()["status"] == "running",
+                   what="the run to go")
+        scene = client.app.state.scene
+        refused = client.post("/api/replay/frame", json=frame)
+        assert refused.status_code == 409, refused.text
+        detail = refused.json()["detail"]
+        assert detail["code"] == "view_in_use" and detail["run_id"] == rid
+        assert rid in detail["message"] and "counter" in detail["message"]
+        assert scene.run_id == rid
+        assert client.post(f"/api/runs/{rid}/stop").status_code == 200
+        wait_end(client, rid)
+        until_sync(lambda: client.post("/api/replay/frame", json=frame).status_code == 200,
+                   what="the replay to be shown once the run has ended")
+        assert scene.run_id == "replay:old"
 
 
 def test_the_digest_is_the_document_s_however_its_keys_and_numbers_are_written():
