@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import json
 
-from tests.e2e.test_ide import LONG, open_ide, wait_compiled
-from tests.e2e.test_ide_editing import wait_status
+from tests.e2e.test_ide import LONG, counter_program, open_ide, wait_compiled
+from tests.e2e.test_ide_editing import put, stop_going_runs, wait_status
 from tests.wait_helpers import until_sync
 
 PROGRAM = "capture_count"
@@ -170,3 +170,37 @@ def test_compare_two_runs_names_where_they_diverged(page, server):
     assert cells[1] == cells[4] == "Take image (main)" and (cells[3], cells[6]) == ("ok", "error")
     for k in (2, 5):  # the time of the step in each run, in seconds
         assert float(cells[k]) >= 0
+
+
+def test_a_replay_leaves_the_3d_view_to_a_going_run(page, server):
+    """Someone replays a run while another run goes on the cell: the 3D view stays with the
+    live run (the replay says why it is not shown there) and follows the replay once the
+    live run has ended."""
+    stop_going_runs(server)
+    done = server.api("POST", "/api/runs", {"program_name": PROGRAM, "speed": 0})
+    until_sync(lambda: server.api("GET", f"/api/runs/{done['run_id']}")["result"] is not None,
+               "the recorded run ended", timeout_s=240, every_s=0.2)
+    hold = counter_program("replay_hold")
+    next(n for n in hold["routines"][0]["nodes"] if n["id"] == "wait")["params"]["seconds"] = 600
+    put(server, "replay_hold", hold)
+    live = server.api("POST", "/api/runs", {"program_name": "replay_hold", "speed": 1})["run_id"]
+    until_sync(lambda: server.api("GET", "api/scene/shown")["run_id"] == live,
+               "the 3D view follows the live run", timeout_s=120, every_s=0.2)
+    open_ide(page, server, PROGRAM, view3d=True)
+    wait_compiled(page)
+    page.click("[data-testid=replay]")
+    page.click(f"[data-testid=replay-open-{done['run_id']}]")
+    problem = page.locator("[data-testid=replay-view-problem]")
+    problem.wait_for(timeout=LONG)
+    assert f"shows run {live}" in problem.inner_text() and "replay_hold" in problem.inner_text()
+    assert server.api("GET", "api/scene/shown")["run_id"] == live
+    # The live run ends: the next moment the replay is moved to is shown in the 3D view.
+    server.api("POST", f"api/runs/{live}/stop")
+    until_sync(lambda: server.api("GET", f"/api/runs/{live}")["result"] is not None,
+               "the live run ended", timeout_s=120, every_s=0.2)
+    duration = float(page.get_attribute("[data-testid=replay-slider]", "max"))
+    drag_slider_to(page, duration / 2, duration)
+    problem.wait_for(state="detached", timeout=LONG)
+    until_sync(lambda: server.api("GET", "api/scene/shown")["run_id"] == f"replay:{done['run_id']}",
+               "the 3D view follows the replay", timeout_s=60, every_s=0.2)
+    page.click("[data-testid=replay-close]")
