@@ -189,7 +189,7 @@ def test_record_and_replay_frame_are_in_the_openapi_document(client):
     assert schema == {"$ref": "#/components/schemas/RunRecord"}
     assert "plans" in doc["components"]["schemas"]["RunRecord"]["properties"]
     frame = doc["paths"]["/api/replay/frame"]["post"]
-    assert set(frame["responses"]) >= {"200", "422", "503"}
+    assert set(frame["responses"]) >= {"200", "409", "422", "503"}
 
 
 def test_robot_progress_is_thinned_keeping_each_motion_s_start_and_end():
