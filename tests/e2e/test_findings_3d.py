@@ -325,3 +325,72 @@ def test_the_form_says_whether_the_robot_reaches_a_target(page, server):
     page.keyboard.type("400")
     page.wait_for_selector("[data-testid=param-target-reach][data-reachable='1']", timeout=LONG)
     assert "reachable" in page.inner_text("[data-testid=param-target-reach]")
+
+
+def test_a_target_in_collision_is_drawn_in_3d_with_what_it_hits(page, server):
+    """A plan that fails because its target is in collision: the 3D view draws the robot
+    there as a red ghost with a label naming the pair; a run that plans clears it."""
+    from tests.app.test_scene_collision import moving_to
+    from tests.interpreter.test_failure_places import INTO_TABLE
+
+    stop_going_runs(server)
+    for name, joints in (("into_table", INTO_TABLE), ("clear_move", A_Q)):
+        doc = moving_to(joints)
+        doc["name"] = name
+        for r in doc["routines"]:
+            for i, n in enumerate(r["nodes"]):
+                n.setdefault("position", [0, 120 * i])
+                if n["id"] == "e":  # the page is ready once the entry card is drawn
+                    n["id"] = "entry"
+            for e in r["edges"]:
+                e["from"] = "entry" if e["from"] == "e" else e["from"]
+        put(server, name, doc)
+    open_3d(page, server, "into_table")
+    wait_compiled(page)
+    page.click("[data-testid=run]")
+    wait_status(page, "failed", timeout=LONG)
+    coll = server.api("GET", "api/scene/shown")["collision"]
+    assert coll["joints"] == pytest.approx(INTO_TABLE)
+    assert {"body": "upper_arm_link", "other": "table"} in coll["pairs"]
+    # What a person sees: the red ghost and the table in red fill a part of the view.
+    ghost = wait_red(page, lambda n: n > RED_SHOWN)
+    # the same target made free: the plan is found, the ghost and the red table go
+    page.select_option("[data-testid=program-select]", "clear_move")
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=program-name]').value === 'clear_move'")
+    wait_compiled(page)
+    page.click("[data-testid=run]")
+    wait_status(page, "finished", timeout=LONG)
+    assert server.api("GET", "api/scene/shown")["collision"] is None
+    wait_red(page, lambda n: n < ghost / 4)
+
+
+#: Red pixels of the 3D view above which the collision ghost is drawn (the ghost and the table
+#: in red are about 55,000 of the docked view in a 1500 × 900 page; none are red without them).
+RED_SHOWN = 3000
+
+
+def red_pixels(page) -> int:
+    """Pixels of the 3D view that read as red (the collision colour, blended or not)."""
+    import io
+
+    from PIL import Image
+
+    png = page.locator("[data-testid=viewer3d]").screenshot()
+    im = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    r, g, b = im[..., 0], im[..., 1], im[..., 2]
+    return int(((r - (g + b) / 2 > 60) & (np.abs(g - b) < 40)).sum())
+
+
+def wait_red(page, ok, timeout_s: float = 60.0) -> int:
+    """Screenshots of the 3D view until its red pixel count satisfies ``ok``; the count."""
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        n = red_pixels(page)
+        if ok(n):
+            return n
+        if time.monotonic() > deadline:
+            raise AssertionError(f"the 3D view's red pixels stayed at {n}")
+        page.wait_for_timeout(500)
