@@ -241,10 +241,39 @@ class Shooter:
         self.shot("conflict.png")
         page.click("[data-testid=conflict-cancel]")
 
+    def starting(self) -> None:
+        """new.png: New, with the empty program and the templates."""
+        page = self.page
+        self.open("counter_loop", view3d=False)
+        page.click("[data-testid=new]")
+        page.wait_for_selector("[data-testid=new-template-tray_pick_place]:not([disabled])")
+        self.shot("new.png", clip=self.box("[data-testid=new-dialog]"))
+        page.click("[data-testid=new-cancel]")
+
+    def replaying(self) -> None:
+        """replay.png: the Runs panel, an ended run replayed with the slider dragged back."""
+        from tests.e2e.test_replay import drag_slider_to
+
+        page = self.page
+        self.open("capture_count", view3d=False)
+        page.select_option("[data-testid=run-speed]", "0")
+        page.click("[data-testid=run]")
+        self.wait_status("finished", "failed", "stopped")
+        rid = api(self.url, "GET", "api/runs")["runs"][0]["run_id"]
+        page.click("[data-testid=replay]")
+        page.click(f"[data-testid=replay-open-{rid}]")
+        page.wait_for_selector("[data-testid=replay-slider]")
+        duration = float(page.get_attribute("[data-testid=replay-slider]", "max"))
+        drag_slider_to(page, duration * 0.4, duration)
+        page.wait_for_selector(".kilo-node.state-active")
+        page.click("[data-testid=bottom-variables]")
+        self.shot("replay.png")
+        page.click("[data-testid=replay-hide]")
 
 SHOTS: dict[str, Callable[[Shooter], None]] = {
     "editing": Shooter.editing, "running": Shooter.running, "debugging": Shooter.debugging,
     "validating": Shooter.validating, "history": Shooter.history,
+    "starting": Shooter.starting, "replaying": Shooter.replaying,
 }
 
 

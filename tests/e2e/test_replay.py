@@ -204,3 +204,35 @@ def test_a_replay_leaves_the_3d_view_to_a_going_run(page, server):
     until_sync(lambda: server.api("GET", "api/scene/shown")["run_id"] == f"replay:{done['run_id']}",
                "the 3D view follows the replay", timeout_s=60, every_s=0.2)
     page.click("[data-testid=replay-close]")
+
+
+def test_the_runs_list_shows_a_going_run_in_the_editor(page, server):
+    """The runs of the server, going and ended, are listed; a going run of another program is
+    shown in the editor with one click (its program opens, the running card is highlighted,
+    Stop stops it), and once ended it is listed for replay."""
+    stop_going_runs(server)
+    hold = counter_program("runs_hold")
+    next(n for n in hold["routines"][0]["nodes"] if n["id"] == "wait")["params"]["seconds"] = 600
+    put(server, "runs_hold", hold)
+    put(server, "runs_other", counter_program("runs_other"))
+    live = server.api("POST", "/api/runs", {"program_name": "runs_hold", "speed": 1})["run_id"]
+    until_sync(lambda: server.api("GET", f"/api/runs/{live}")["status"] == "running",
+               "the run goes", timeout_s=120, every_s=0.2)
+    open_ide(page, server, "runs_other")
+    wait_compiled(page)
+    assert page.inner_text("[data-testid=run-status]") == "idle"  # another program's run
+    page.click("[data-testid=replay]")
+    page.wait_for_selector(f"[data-testid=replay-run][data-run='{live}'][data-status=running]",
+                           timeout=LONG)
+    assert page.locator(f"[data-testid=replay-open-{live}]").count() == 0  # not replayable yet
+    page.click(f"[data-testid=runs-show-{live}]")
+    page.wait_for_function(
+        "() => document.querySelector('[data-testid=program-name]').value === 'runs_hold'",
+        timeout=LONG)
+    page.wait_for_selector("[data-testid=node-wait][data-state=active]", timeout=LONG)
+    wait_status(page, "running")
+    page.click("[data-testid=stop]")
+    wait_status(page, "stopped", timeout=LONG)
+    page.wait_for_selector(f"[data-testid=replay-run][data-run='{live}'][data-status=stopped]",
+                           timeout=LONG)
+    page.wait_for_selector(f"[data-testid=replay-open-{live}]", timeout=LONG)

@@ -569,6 +569,22 @@ export default function App() {
     return n?.label ? `${n.label} (${r})` : `${r}/${id}`;
   }, [program]);
   /** The program a replayed record ran, in the editor (unsaved, like an import). */
+  /** Show a going run in the editor: attach to it, its program opened first when another is. */
+  const showRun = async (r: RunSummary) => {
+    replay.close();
+    if (r.program === (stored.name ?? nameInput) && r.cell === programRef.current.cell) {
+      runDispatch({ type: "attach", info: r });
+      setRanDoc(programRef.current);
+      setBottomTab("trace");
+      return;
+    }
+    // The program opened by name: the editor then attaches to its going run (as after a reload).
+    if (!programs?.programs.some((p) => p.name === r.program)) {
+      setMessage({ kind: "error", text: `run ${r.run_id} runs program ${r.program}, which is not stored in the workspace: it cannot be shown in the editor` });
+      return;
+    }
+    await openProgram(r.program);
+  };
   const openRecordProgram = (record: RunRecord) => {
     if (!record.program || !mayDiscard()) return;
     loadDocument(editorProgram(record.program as unknown as Program), null, 0, false);
@@ -665,6 +681,7 @@ export default function App() {
         programName={nameInput}
         labelOf={labelOf}
         onOpenProgram={openRecordProgram}
+        onShowRun={(r) => void showRun(r)}
       />
       <ValidatePanel
         shown={validating}

@@ -1,14 +1,17 @@
-// The Replay panel: the runs the server has recorded (or a record file) replayed with a time
-// slider — the canvas highlight, variables, timeline and 3D view follow it — and two runs
-// compared step by step (CompareRuns).
+// The Runs panel: the server's runs, going and ended. A going run is shown in the editor (it
+// attaches to it, as a reload does); an ended one (or a record file) is replayed with a time
+// slider — the canvas highlight, variables, timeline and 3D view follow it — and two ended
+// runs are compared step by step (CompareRuns).
 import { useEffect, useState } from "react";
 import { api, recordUrl } from "../api";
 import type { RunRecord, RunSummary } from "../generated/api";
 import type { ReplayControls } from "../hooks/useReplay";
-import { hasEnded, type RunStatus } from "../state/run";
+import { hasEnded, isGoing, type RunStatus } from "../state/run";
 import { CompareRuns } from "./CompareRuns";
 
 const clock = (at: number | null | undefined) => (at ? new Date(at * 1000).toLocaleTimeString() : "");
+/** How often the list is read again while the panel is open (ms): runs start and end. */
+const LIST_EVERY_MS = 2000;
 
 export function ReplayPanel(props: {
   shown: boolean;
@@ -20,6 +23,8 @@ export function ReplayPanel(props: {
   programName: string;
   labelOf: (routine: string, node: string) => string;
   onOpenProgram: (record: RunRecord) => void;
+  /** Show a going run in the editor (its program opened, the editor attached to the run). */
+  onShowRun: (run: RunSummary) => void;
 }) {
   const { controls: c, shown } = props;
   const [runs, setRuns] = useState<RunSummary[]>([]);
@@ -30,18 +35,25 @@ export function ReplayPanel(props: {
   useEffect(() => {
     if (!shown) return;
     let gone = false;
-    api
-      .runs()
-      .then((l) => {
-        if (gone) return;
-        setRuns(l.runs.filter((r) => hasEnded(r.status as RunStatus)));
-        setListError(null);
-      })
-      .catch((e: Error) => !gone && setListError(e.message));
+    const read = () =>
+      api
+        .runs()
+        .then((l) => {
+          if (gone) return;
+          // Going runs first, then the ended ones, newest first (the server's order).
+          const going = l.runs.filter((r) => isGoing(r.status as RunStatus));
+          setRuns([...going, ...l.runs.filter((r) => hasEnded(r.status as RunStatus))]);
+          setListError(null);
+        })
+        .catch((e: Error) => !gone && setListError(e.message));
+    void read();
+    const every = setInterval(() => void read(), LIST_EVERY_MS);
     return () => {
       gone = true;
+      clearInterval(every);
     };
   }, [shown, props.refresh]);
+  const goingCount = runs.filter((r) => isGoing(r.status as RunStatus)).length;
 
   const rp = c.replay;
   const record = rp?.record;
@@ -50,7 +62,7 @@ export function ReplayPanel(props: {
   return (
     <section className="replay" data-testid="replay-panel" hidden={!shown} data-replaying={rp ? "1" : "0"}>
       <header className="replay-head">
-        <b>Replay</b>
+        <b>Runs</b>
         {record ? (
           <span className="muted" data-testid="replay-source">
             {record.program_name} · {c.source} · {record.status}
@@ -59,7 +71,7 @@ export function ReplayPanel(props: {
             {record.revision ? ` · rev ${record.revision}` : record.digest ? ` · unsaved edits (${record.digest.slice(0, 8)})` : ""}
           </span>
         ) : (
-          <span className="muted">choose a run below, or open a record file</span>
+          <span className="muted">show a going run, replay an ended one, or open a record file</span>
         )}
         <button className="link replay-close" data-testid="replay-hide" onClick={props.onClose} title="Hide the panel (the replay ends: the canvas shows the live run again)">✕</button>
       </header>
@@ -100,7 +112,7 @@ export function ReplayPanel(props: {
       <div className="replay-body">
         <div className="replay-row">
           <button className="link" data-testid="replay-list-toggle" aria-expanded={listOpen} onClick={() => setListOpen((o) => !o)}>
-            {listOpen ? "▾" : "▸"} recorded runs ({runs.length})
+            {listOpen ? "▾" : "▸"} runs ({goingCount} going, {runs.length - goingCount} ended)
           </button>
           <label className="button" title="Replay a record file (exported from this or another server)">
             Open record file
@@ -135,27 +147,34 @@ export function ReplayPanel(props: {
             <tbody>
               {runs.length === 0 && (
                 <tr>
-                  <td colSpan={8} className="muted">No run has ended yet on this server.</td>
+                  <td colSpan={8} className="muted">No run yet on this server.</td>
                 </tr>
               )}
-              {runs.map((r) => (
-                <tr key={r.run_id} data-testid="replay-run" data-run={r.run_id} data-status={r.status} className={record?.run_id === r.run_id ? "current" : ""}>
-                  <td>{r.program}</td>
-                  <td><code>{r.run_id}</code></td>
-                  <td>{r.status}{r.error_code ? ` (${r.error_code})` : ""}</td>
-                  <td>{clock(r.started_at)}</td>
-                  <td>{r.counts?.steps ?? ""}</td>
-                  <td>
-                    <button data-testid={`replay-open-${r.run_id}`} onClick={() => void c.openRun(r.run_id)}>Replay</button>
-                  </td>
-                  <td>
-                    <input type="radio" name="compare-a" data-testid={`compare-a-${r.run_id}`} checked={pair.a === r.run_id} onChange={() => setPair((p) => ({ ...p, a: r.run_id }))} />
-                  </td>
-                  <td>
-                    <input type="radio" name="compare-b" data-testid={`compare-b-${r.run_id}`} checked={pair.b === r.run_id} onChange={() => setPair((p) => ({ ...p, b: r.run_id }))} />
-                  </td>
-                </tr>
-              ))}
+              {runs.map((r) => {
+                const going = isGoing(r.status as RunStatus);
+                return (
+                  <tr key={r.run_id} data-testid="replay-run" data-run={r.run_id} data-status={r.status} className={`${record?.run_id === r.run_id ? "current" : ""}${going ? " going" : ""}`}>
+                    <td>{r.program}</td>
+                    <td><code>{r.run_id}</code></td>
+                    <td>{r.status}{r.error_code ? ` (${r.error_code})` : ""}</td>
+                    <td>{clock(r.started_at)}</td>
+                    <td>{r.counts?.steps ?? ""}</td>
+                    <td>
+                      {going ? (
+                        <button data-testid={`runs-show-${r.run_id}`} onClick={() => props.onShowRun(r)} title="Show this run in the editor: its program, the running node, trace, variables, timeline">Show</button>
+                      ) : (
+                        <button data-testid={`replay-open-${r.run_id}`} onClick={() => void c.openRun(r.run_id)}>Replay</button>
+                      )}
+                    </td>
+                    <td>
+                      {!going && <input type="radio" name="compare-a" data-testid={`compare-a-${r.run_id}`} checked={pair.a === r.run_id} onChange={() => setPair((p) => ({ ...p, a: r.run_id }))} />}
+                    </td>
+                    <td>
+                      {!going && <input type="radio" name="compare-b" data-testid={`compare-b-${r.run_id}`} checked={pair.b === r.run_id} onChange={() => setPair((p) => ({ ...p, b: r.run_id }))} />}
+                    </td>
+                  </tr>
+                );
+              })}
             </tbody>
           </table>
         )}

@@ -170,7 +170,7 @@ export function Toolbar(props: {
       <button data-testid="step" disabled={!going} onClick={() => props.onControl("step")} title="Run one node, then pause">Step</button>
       <button data-testid="stop" disabled={!going || !run.id} onClick={() => props.onControl("stop")}>■ Stop</button>
       <span className={`status status-${run.status}`} data-testid="run-status">{run.status}</span>
-      <button data-testid="replay" className={props.replaying ? "active" : ""} onClick={props.onReplay} title="Replay a recorded run with a time slider, or compare two runs">Replay</button>
+      <button data-testid="replay" className={props.replaying ? "active" : ""} onClick={props.onReplay} title="The server's runs: show a going one in the editor, replay an ended one with a time slider, or compare two">Runs</button>
       <button data-testid="validate" className={props.validating ? "active" : ""} onClick={props.onValidate} title="Validate the program over many randomised runs (a campaign)">Validate</button>
     </header>
   );
