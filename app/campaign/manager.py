@@ -111,8 +111,14 @@ class CampaignManager:
         self._forget_old()
         loop = asyncio.get_running_loop()
 
+        def post(fn: Any, *args: Any) -> None:
+            # Once the server has stopped (its loop closed) nobody is left to tell: the runs'
+            # results and the report are on disk, where a resumed campaign reads them.
+            with contextlib.suppress(RuntimeError):
+                loop.call_soon_threadsafe(fn, *args)
+
         def on_event(d: dict[str, Any]) -> None:
-            loop.call_soon_threadsafe(self._publish, m, d)
+            post(self._publish, m, d)
 
         def work() -> None:
             status, error = "finished", None
@@ -121,6 +127,8 @@ class CampaignManager:
                                          workers=workers, on_event=on_event, stop=m.stop)
                 if m.stop.is_set() and prog.done < total:
                     status = "stopped"
+            except SystemExit as e:  # Ray shut down under it: the server is stopping
+                status, error = "stopped", f"the server stopped during the campaign ({e})"
             except Exception as e:  # noqa: BLE001 - the campaign failed, the server goes on
                 status, error = "failed", f"{type(e).__name__}: {e}"
             report = None
@@ -133,7 +141,7 @@ class CampaignManager:
 
                 atomic_write(m.out / "report.json", json.dumps(report, indent=2))
                 atomic_write(m.out / "report.html", html_page(report))
-            loop.call_soon_threadsafe(self._end, m, status, error, report)
+            post(self._end, m, status, error, report)
 
         m.status = "running"
         threading.Thread(target=work, name=f"campaign-{cid}", daemon=True).start()

@@ -8,6 +8,7 @@ import json
 import re
 
 from tests.e2e.test_ide import LONG, counter_program, open_ide, select_node, wait_compiled
+from tests.wait_helpers import until_sync
 
 
 def undo_steps(page) -> int:
@@ -363,3 +364,38 @@ def test_teach_and_two_gizmo_drags_are_three_undo_steps(page, server):
     page.wait_for_function(
         "() => document.querySelector('[data-testid=param-target-x]').value === '400'")
     wait_steps(page, 0)
+
+
+def _holder(held: list):
+    def hold(route):
+        held.append(route)
+    return hold
+
+
+def test_the_start_up_program_never_replaces_what_the_user_began(page, server):
+    """The program the IDE opens first arrives after the user has typed a name, or opened a
+    template: what they began stays, the start-up program is not loaded over it."""
+    default = server.api("GET", "api/programs")["default"]
+    for begin in ("typed", "template"):
+        held: list = []
+        hold = _holder(held)  # the request is answered when the test says
+        page.route(f"**/api/programs/{default}", hold)
+        page.goto(server.url + "?view3d=0")
+        page.wait_for_selector("[data-testid=palette-Wait]", timeout=LONG)
+        until_sync(lambda held=held: held or page.wait_for_timeout(50), "the start-up request")
+        if begin == "typed":
+            page.fill("[data-testid=program-name]", "my_first")
+            expected = "my_first"
+        else:
+            page.click("[data-testid=new]")
+            page.click("[data-testid=new-template-tray_pick_place]:not([disabled])")
+            page.wait_for_function(
+                "() => document.querySelector('[data-testid=program-name]').value"
+                ".startsWith('tray_pick_place')", timeout=LONG)
+            expected = page.input_value("[data-testid=program-name]")
+        with page.expect_response(lambda r: f"api/programs/{default}" in r.url):
+            held[0].continue_()
+        # once the answer has been handled (a frame and a task later), nothing replaced it
+        page.evaluate("() => new Promise(r => requestAnimationFrame(() => setTimeout(r, 0)))")
+        assert page.input_value("[data-testid=program-name]") == expected, begin
+        page.unroute(f"**/api/programs/{default}", hold)

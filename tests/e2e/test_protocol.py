@@ -34,6 +34,12 @@ def test_a_server_speaking_the_same_protocol_gets_the_program(page, server):
     page.on("request", lambda r: sent.append(f"{r.method} {r.url.split('?')[0]}"))
     page.goto(server.url + "?view3d=0")
     page.wait_for_selector("[data-testid=palette-Wait]", timeout=LONG)
+    # The server's default program has opened (a name typed before it has would be replaced
+    # by its own), and compiled.
+    default = server.api("GET", "api/programs")["default"]
+    page.wait_for_function(
+        "n => document.querySelector('[data-testid=program-name]').value === n", arg=default,
+        timeout=LONG)
     page.wait_for_selector("[data-testid=compile-state]:text('ok')", timeout=LONG)
     page.fill("[data-testid=program-name]", "same_protocol")
     page.click("[data-testid=save]")

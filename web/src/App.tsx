@@ -92,6 +92,10 @@ export default function App() {
   const clipboard = useRef<{ nodes: ProgramNode[]; edges: ProgramEdge[] } | null>(null);
   const programRef = useRef(program);
   programRef.current = program;
+  /** The editor's first document: the program asked for at start-up replaces only this one. */
+  const firstDoc = useRef(program);
+  /** The program's name was typed by the user (then the start-up program leaves it). */
+  const nameTyped = useRef(false);
 
   const typeInfo = useMemo(() => new Map((catalog?.node_types ?? []).map((t) => [t.type, t])), [catalog]);
   const typeInfoRef = useRef(typeInfo);
@@ -160,7 +164,11 @@ export default function App() {
     if (!pick) return;
     api
       .program(pick)
-      .then((s) => loadDocument(editorProgram(s.program), s.name, s.revision))
+      .then((s) => {
+        // Someone who has already begun (New, Import, an edit, a name typed) keeps their work.
+        if (programRef.current !== firstDoc.current || nameTyped.current) return;
+        loadDocument(editorProgram(s.program), s.name, s.revision);
+      })
       .catch((e: Error) => setMessage({ kind: "error", text: `cannot open ${pick}: ${e.message}` }));
   }, [programs, loadDocument]);
   useEffect(() => {
@@ -639,7 +647,10 @@ export default function App() {
         options={options}
         run={run}
         onOptions={setOptions}
-        onName={setNameInput}
+        onName={(name: string) => {
+          nameTyped.current = true;
+          setNameInput(name);
+        }}
         onOpen={(n) => void openProgram(n)}
         onSave={() => void save()}
         onNew={newProgram}
