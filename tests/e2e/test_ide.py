@@ -89,10 +89,30 @@ def click_in_form(page, node_id: str, field: str):
     raise AssertionError(f"{field!r} of node {node_id!r} could not be clicked")
 
 
+_STILL = """([sel, ms]) => {
+  const el = document.querySelector(sel);
+  if (!el) return false;
+  const r = el.getBoundingClientRect();
+  const key = [r.x, r.y, r.width, r.height].join(",");
+  const seen = (window.__still ??= {});
+  const now = performance.now();
+  if (!seen[sel] || seen[sel].key !== key) { seen[sel] = { key, since: now }; return false; }
+  return now - seen[sel].since >= ms;
+}"""
+
+
+def settled_box(page, selector: str, still_ms: int = 300) -> dict:
+    """The element's box once the view has stopped moving under it — it has not moved for
+    ``still_ms`` of the page's time (the view is fitted again a moment after a routine opens,
+    cards grow as they are measured): a person aims when the view is still."""
+    page.wait_for_function(_STILL, arg=[selector, still_ms], polling="raf", timeout=LONG)
+    return page.locator(selector).bounding_box()
+
+
 def drag_handle(page, src: str, dst: str):
     """Drag from one React Flow handle to another with the mouse, as a person would."""
-    a = page.locator(src).bounding_box()
-    b = page.locator(dst).bounding_box()
+    a = settled_box(page, src)
+    b = settled_box(page, dst)
     page.mouse.move(a["x"] + a["width"] / 2, a["y"] + a["height"] / 2)
     page.mouse.down()
     page.mouse.move(b["x"] + b["width"] / 2, b["y"] + b["height"] / 2, steps=12)
