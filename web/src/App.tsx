@@ -207,6 +207,13 @@ export default function App() {
   useRunStream(run.id, runDispatch, { onBatch, onRefused: setProtocolError });
   const debug = useDebugSession(stored.name ?? nameInput, program, run, useCallback((text: string) => setMessage({ kind: "error", text }), []));
 
+  /** Show a going run of the open program: canvas highlight, trace, variables, timeline, 3D. */
+  const attachTo = useCallback((info: RunSummary) => {
+    runDispatch({ type: "attach", info });
+    setRanDoc(programRef.current);
+    setBottomTab("trace");
+  }, []);
+
   // After a reload mid-run: the run of this program still going on the server is shown again.
   useEffect(() => {
     const name = stored.name;
@@ -217,15 +224,13 @@ export default function App() {
       .then((l) => {
         const going = goingRunOn(l.runs, programRef.current.cell, name);
         if (cancelled || !going || going.program !== name || startingRef.current) return;
-        runDispatch({ type: "attach", info: going });
-        setRanDoc(programRef.current);
-        setBottomTab("trace");
+        attachTo(going);
       })
       .catch(() => undefined);
     return () => {
       cancelled = true;
     };
-  }, [stored.name]);
+  }, [stored.name, attachTo]);
 
   const startRun = async () => {
     if (isGoing(run.status) || startingRef.current) return;
@@ -581,9 +586,7 @@ export default function App() {
   const showRun = async (r: RunSummary) => {
     replay.close();
     if (r.program === (stored.name ?? nameInput) && r.cell === programRef.current.cell) {
-      runDispatch({ type: "attach", info: r });
-      setRanDoc(programRef.current);
-      setBottomTab("trace");
+      attachTo(r);
       return;
     }
     // The program opened by name: the editor then attaches to its going run (as after a reload).
